@@ -1,0 +1,30 @@
+#pragma once
+/// The CLI's commands as plain functions (so tests can call them): each returns a process exit
+/// code and prints results to `out`, diagnostics to `err`.
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+namespace hemo::apps {
+
+double median(std::vector<double> v);
+
+struct NnpsBenchOptions {
+  std::vector<std::size_t> sizes{4800, 100000, 1000000};
+  std::vector<int> threads{1, 2};
+  double min_seconds = 0.5;  ///< per measurement, at least 3 repetitions
+  bool json = false;
+};
+int bench_nnps(const NnpsBenchOptions& o, std::ostream& out, std::ostream& err);
+
+struct DemoOptions {
+  std::string out_dir = "out/demo";
+  bool overwrite = false;
+  double seconds = 1.5;   ///< simulated time
+  double fps = 30.0;      ///< frames written per simulated second
+  int threads = 0;
+};
+int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err);
+
+}  // namespace hemo::apps

@@ -1,0 +1,179 @@
+#pragma once
+/// The uniform grid of the neighbour search (NNPS), built every step and reused by collision
+/// detection and surface reconstruction (Shi, Chen & Liao 2020).
+///
+/// Bounds are the min/max of the particle positions; cell index = floor((x - origin) / cell_size);
+/// particles are counting-sorted by cell so each cell's particles are contiguous ("sorted
+/// index" s = 0..n-1; order()[s] is the caller's particle index). Sorted copies of the positions
+/// are kept so queries read memory in cell order whatever order the caller's particles are in.
+///
+/// If the dense cell array would exceed `max_dense_cells` (a few particles flying far away), the
+/// grid switches to a sparse mode: only occupied cells are stored, found through a hash table.
+/// Queries give identical answers in both modes; only speed differs.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "hemo/status.hpp"
+#include "hemo/types.hpp"
+
+namespace hemo {
+
+struct GridSettings {
+  /// Cell edge length (m). For SPH this is the kernel support h.
+  float cell_size = 0.0f;
+  /// Largest dense cell array before falling back to the sparse mode. 0 = automatic:
+  /// max(2^20, 16 * particle count).
+  std::uint64_t max_dense_cells = 0;
+  /// OpenMP threads (0 = default). Builds of under ~50k particles run on one thread: measured
+  /// faster here, the parallel counting sort does not pay at that size.
+  int threads = 0;
+};
+
+/// A run of particles in sorted order, [begin, end).
+struct ParticleRange {
+  std::uint32_t begin = 0;
+  std::uint32_t end = 0;
+  bool empty() const { return begin == end; }
+  std::uint32_t size() const { return end - begin; }
+};
+
+/// One cell that holds particles.
+struct OccupiedCell {
+  Vec3i coords;
+  ParticleRange particles;
+};
+
+class UniformGrid {
+ public:
+  /// Largest number of cells along one axis (2^21): positions spanning more than this many cells
+  /// are rejected as out of range instead of overflowing cell keys.
+  static constexpr std::int64_t kMaxCellsPerAxis = std::int64_t{1} << 21;
+
+  /// Builds the grid over n particles given as three coordinate arrays. Fails (and leaves the
+  /// grid empty) for a non-positive cell size, non-finite positions or positions spread over more
+  /// than kMaxCellsPerAxis cells.
+  Status build(const float* x, const float* y, const float* z, std::size_t n,
+               const GridSettings& settings);
+
+  bool dense() const { return dense_; }
+  std::size_t particle_count() const { return order_.size(); }
+  float cell_size() const { return cell_; }
+  Vec3f origin() const { return origin_; }
+  /// Cells along each axis.
+  Vec3i dims() const { return dims_; }
+  /// Bounds of the particles the grid was built on.
+  const Aabb& particle_bounds() const { return bounds_; }
+
+  /// Cell coordinates of any point; may lie outside [0, dims). Clamped to a range that cannot
+  /// overflow for far-away or infinite points.
+  Vec3i cell_of(const Vec3f& p) const;
+  bool inside(const Vec3i& c) const {
+    return c.x() >= 0 && c.y() >= 0 && c.z() >= 0 && c.x() < dims_.x() && c.y() < dims_.y() &&
+           c.z() < dims_.z();
+  }
+  /// Particles of a cell (empty outside the grid).
+  ParticleRange particles_of(const Vec3i& c) const;
+
+  /// Cells holding particles, in sorted order (their ranges cover 0..n-1 in sequence).
+  std::span<const OccupiedCell> occupied_cells() const { return occupied_; }
+
+  /// Calls f(const OccupiedCell&) for every occupied cell overlapped by the box [lo, hi].
+  template <class F>
+  void for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const;
+
+  /// Calls f(ParticleRange) for contiguous particle runs covering every cell within `reach`
+  /// cells of c (reach 1: the cell and its 26 neighbours). In dense mode one run per row of cells.
+  template <class F>
+  void for_each_neighbor_run(const Vec3i& c, int reach, F&& f) const;
+
+  /// Sorted particle s is the caller's particle order()[s].
+  std::span<const std::uint32_t> order() const { return order_; }
+  /// Positions in sorted order (m).
+  const float* sorted_x() const { return sx_.data(); }
+  const float* sorted_y() const { return sy_.data(); }
+  const float* sorted_z() const { return sz_.data(); }
+  /// Declares that the caller has reordered its particles into the grid's order (e.g.
+  /// ParticleSet::permute(order())), so that sorted index == particle index from now on.
+  void relabel_identity();
+
+ private:
+  std::int64_t linear(const Vec3i& c) const {
+    return c.x() + dims_.x() * (static_cast<std::int64_t>(c.y()) +
+                                static_cast<std::int64_t>(dims_.y()) * c.z());
+  }
+  std::int64_t find_sparse(std::int64_t key) const;  // index into occupied_, or -1
+  void build_dense(const float* x, const float* y, const float* z, std::size_t n, int threads);
+  void build_sparse(const float* x, const float* y, const float* z, std::size_t n);
+
+  bool dense_ = true;
+  float cell_ = 0.0f;
+  float inv_cell_ = 0.0f;
+  Vec3f origin_{Vec3f::Zero()};
+  Vec3i dims_{Vec3i::Zero()};
+  Aabb bounds_;
+  std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums
+  std::vector<OccupiedCell> occupied_;
+  std::vector<std::int64_t> hash_keys_;    // sparse: open addressing, -1 = empty
+  std::vector<std::uint32_t> hash_slots_;
+  std::vector<std::uint32_t> order_;
+  std::vector<float> sx_, sy_, sz_;
+  std::vector<std::uint32_t> cell_id_;     // build scratch
+  std::vector<std::uint32_t> thread_hist_; // build scratch
+  std::vector<std::pair<std::int64_t, std::uint32_t>> sparse_keys_;  // build scratch
+};
+
+// ---- inline templates ----
+
+template <class F>
+void UniformGrid::for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const {
+  if (occupied_.empty()) return;
+  Vec3i a = cell_of(lo).cwiseMax(Vec3i::Zero());
+  Vec3i b = cell_of(hi).cwiseMin(dims_ - Vec3i::Ones());
+  if ((a.array() > b.array()).any()) return;
+  const std::int64_t box_cells = std::int64_t{b.x() - a.x() + 1} * (b.y() - a.y() + 1) *
+                                 (b.z() - a.z() + 1);
+  if (!dense_ && box_cells > static_cast<std::int64_t>(occupied_.size())) {
+    for (const OccupiedCell& c : occupied_)
+      if ((c.coords.array() >= a.array()).all() && (c.coords.array() <= b.array()).all()) f(c);
+    return;
+  }
+  for (int k = a.z(); k <= b.z(); ++k)
+    for (int j = a.y(); j <= b.y(); ++j) {
+      if (dense_) {
+        const std::int64_t row = linear(Vec3i(0, j, k));
+        for (int i = a.x(); i <= b.x(); ++i) {
+          const std::uint32_t s = cell_start_[row + i], e = cell_start_[row + i + 1];
+          if (s != e) f(OccupiedCell{Vec3i(i, j, k), ParticleRange{s, e}});
+        }
+      } else {
+        for (int i = a.x(); i <= b.x(); ++i) {
+          const std::int64_t slot = find_sparse(linear(Vec3i(i, j, k)));
+          if (slot >= 0) f(occupied_[slot]);
+        }
+      }
+    }
+}
+
+template <class F>
+void UniformGrid::for_each_neighbor_run(const Vec3i& c, int reach, F&& f) const {
+  const int i0 = std::max(c.x() - reach, 0), i1 = std::min(c.x() + reach, dims_.x() - 1);
+  const int j0 = std::max(c.y() - reach, 0), j1 = std::min(c.y() + reach, dims_.y() - 1);
+  const int k0 = std::max(c.z() - reach, 0), k1 = std::min(c.z() + reach, dims_.z() - 1);
+  if (i0 > i1) return;
+  for (int k = k0; k <= k1; ++k)
+    for (int j = j0; j <= j1; ++j) {
+      if (dense_) {
+        const std::int64_t row = linear(Vec3i(0, j, k));
+        const std::uint32_t s = cell_start_[row + i0], e = cell_start_[row + i1 + 1];
+        if (s != e) f(ParticleRange{s, e});
+      } else {
+        for (int i = i0; i <= i1; ++i) {
+          const std::int64_t slot = find_sparse(linear(Vec3i(i, j, k)));
+          if (slot >= 0) f(occupied_[slot].particles);
+        }
+      }
+    }
+}
+
+}  // namespace hemo

@@ -1,0 +1,40 @@
+#pragma once
+/// SPH smoothing kernels. Support radius h: W(r) = 0 for r >= h.
+#include <cmath>
+#include <numbers>
+
+namespace hemo {
+
+/// Cubic B-spline kernel (Monaghan 1992) written with support h (smoothing length h/2),
+/// normalised in 3D: sigma = 8 / (pi h^3). Used with h = 4 r = 2 d (r particle radius, d spacing).
+class CubicSplineKernel {
+ public:
+  explicit CubicSplineKernel(float h)
+      : h_(h), inv_h_(1.0f / h), k_(8.0f / (std::numbers::pi_v<float> * h * h * h)) {}
+
+  float support() const { return h_; }
+
+  /// W(r) (unit: 1/m^3).
+  float value(float r) const {
+    const float q = r * inv_h_;
+    if (q >= 1.0f) return 0.0f;
+    if (q <= 0.5f) return k_ * (6.0f * q * q * (q - 1.0f) + 1.0f);
+    const float a = 1.0f - q;
+    return 2.0f * k_ * a * a * a;
+  }
+  float value_at_zero() const { return k_; }
+
+  /// Scalar g(r) with grad W(x_i - x_j) = g * (x_i - x_j) (unit: 1/m^5). Finite at r = 0.
+  float gradient_factor(float r) const {
+    const float q = r * inv_h_;
+    if (q >= 1.0f) return 0.0f;
+    if (q <= 0.5f) return k_ * inv_h_ * inv_h_ * (18.0f * q - 12.0f);
+    const float a = 1.0f - q;
+    return -6.0f * k_ * inv_h_ * a * a / r;
+  }
+
+ private:
+  float h_, inv_h_, k_;
+};
+
+}  // namespace hemo

@@ -1,0 +1,107 @@
+#pragma once
+/// Weakly compressible SPH (Becker & Teschner 2007) for blood.
+///
+/// One step: NNPS grid over the particles (the particle set is reordered into cell order, so
+/// sorted index == particle index for the rest of the step and for the collision detector that
+/// reuses the grid), neighbour lists, density by summation, Tait pressure, pressure + viscosity +
+/// gravity accelerations, symplectic Euler, then the optional box domain.
+/// Results do not depend on the thread count: every sum runs over neighbours in grid order.
+#include <cstddef>
+
+#include "hemo/grid.hpp"
+#include "hemo/kernels.hpp"
+#include "hemo/neighbors.hpp"
+#include "hemo/particles.hpp"
+#include "hemo/status.hpp"
+#include "hemo/types.hpp"
+
+namespace hemo {
+
+/// An axis-aligned container. Particles are kept at least one particle radius inside it.
+struct BoxDomain {
+  bool enabled = false;
+  Aabb box;                 ///< inner walls (m)
+  float restitution = 0.0f; ///< normal velocity kept after hitting a wall, 0..1
+  float friction = 0.0f;    ///< Coulomb coefficient on the tangential velocity, >= 0
+};
+
+struct FluidSettings {
+  float particle_radius = 0.001f;     ///< r (m); spacing d = 2r
+  float support_factor = 4.0f;        ///< kernel support h = support_factor * r
+  float rest_density = 1060.0f;       ///< kg/m^3 (blood)
+  float dynamic_viscosity = 3.5e-3f;  ///< Pa s (blood at high shear), Morris et al. 1997 Laplacian
+  float artificial_viscosity = 0.02f; ///< Monaghan alpha, numerical stabiliser of WCSPH
+  float xsph = 0.0f;                  ///< XSPH velocity smoothing epsilon, 0..1
+  float speed_of_sound = 0.0f;        ///< m/s; 0 = 10 sqrt(2 |g| H), H = domain or fluid height
+  float tait_exponent = 7.0f;
+  Vec3f gravity{0.0f, 0.0f, -9.81f};  ///< m/s^2
+  float cfl = 0.4f;                   ///< dt <= cfl * d / (c + v_max)
+  float max_time_step = 0.002f;       ///< s
+  BoxDomain domain;
+  /// Particles leaving this box are removed (a sink); empty box = no removal.
+  Aabb kill_box;
+  int threads = 0;                    ///< OpenMP threads, 0 = default
+
+  float spacing() const { return 2.0f * particle_radius; }
+  float support() const { return support_factor * particle_radius; }
+  float particle_mass() const { return rest_density * spacing() * spacing() * spacing(); }
+  /// Checks ranges and finiteness; the message names the offending setting.
+  Status validate() const;
+};
+
+/// Timings (ms) and counters of one step; flags instead of silence when something went wrong.
+struct StepStats {
+  float dt = 0.0f;
+  float max_speed = 0.0f;                ///< m/s after the step
+  std::size_t removed_out_of_domain = 0; ///< left the kill box
+  std::size_t removed_non_finite = 0;    ///< NaN/inf positions or velocities (should be 0)
+  double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, integrate_ms = 0;
+  double total_ms() const { return grid_ms + neighbor_ms + density_ms + force_ms + integrate_ms; }
+};
+
+class WcsphSolver {
+ public:
+  /// settings must have passed validate().
+  explicit WcsphSolver(const FluidSettings& settings);
+
+  const FluidSettings& settings() const { return settings_; }
+  const CubicSplineKernel& kernel() const { return kernel_; }
+
+  /// Grid, neighbours, density, pressure and accelerations at the current positions.
+  /// Reorders the particle set into grid order. Returns false with a message if the grid cannot
+  /// be built (non-finite or far-out-of-range positions).
+  Status compute_forces(ParticleSet& particles, StepStats& stats);
+  /// Largest stable time step for the state left by compute_forces (CFL, force and viscous limits).
+  float stable_time_step(const ParticleSet& particles) const;
+  /// Symplectic Euler with the accelerations of compute_forces, then the box domain and sinks.
+  /// Stores the start-of-step positions in the Prev fields (for continuous collision).
+  void integrate(ParticleSet& particles, float dt, StepStats& stats);
+
+  /// Drops the particles that integrate flagged (non-finite, outside the kill box). Indices of
+  /// the grid are stale afterwards; call it after anything that reads the grid (collision).
+  std::size_t remove_flagged_particles(ParticleSet& particles);
+
+  /// compute_forces + integrate + remove_flagged_particles with dt = min(stable, max_dt). Returns the stats of the step.
+  Status step(ParticleSet& particles, float max_dt, StepStats& stats);
+
+  /// The NNPS grid of the last compute_forces (bins the start-of-step positions).
+  const UniformGrid& grid() const { return grid_; }
+  const NeighborList& neighbors() const { return neighbors_; }
+  float speed_of_sound() const { return sound_speed_; }
+  /// Fixes the automatic speed of sound from the fluid's current extent (called by the first step).
+  void initialize(const ParticleSet& particles);
+
+ private:
+  FluidSettings settings_;
+  CubicSplineKernel kernel_;
+  UniformGrid grid_;
+  NeighborList neighbors_;
+  float sound_speed_ = 0.0f;
+  float max_accel_ = 0.0f;
+  float max_speed_ = 0.0f;
+  std::vector<float> xsph_dv_;
+  std::vector<std::uint8_t> remove_flags_;
+  std::size_t pending_removals_ = 0;
+};
+
+}  // namespace hemo

@@ -1,0 +1,78 @@
+#include "hemo/particles.hpp"
+
+#include <algorithm>
+#include <cassert>
+
+namespace hemo {
+
+std::string_view field_name(Field f) {
+  static constexpr std::array<std::string_view, kFieldCount> names = {
+      "x", "y", "z", "vx", "vy", "vz", "x_prev", "y_prev", "z_prev",
+      "ax", "ay", "az", "density", "pressure", "mass"};
+  return names[static_cast<std::size_t>(f)];
+}
+
+std::size_t ParticleSet::add(const Vec3f& position, const Vec3f& velocity, float mass) {
+  for (auto& f : fields_) f.push_back(0.0f);
+  ids_.push_back(next_id_++);
+  const std::size_t i = size_++;
+  set_position(i, position);
+  set3(Field::PrevX, i, position);
+  set_velocity(i, velocity);
+  fields_[static_cast<std::size_t>(Field::Mass)][i] = mass;
+  return i;
+}
+
+void ParticleSet::reserve(std::size_t n) {
+  for (auto& f : fields_) f.reserve(n);
+  ids_.reserve(n);
+}
+
+void ParticleSet::clear() {
+  for (auto& f : fields_) f.clear();
+  ids_.clear();
+  size_ = 0;
+}
+
+void ParticleSet::permute(std::span<const std::uint32_t> order) {
+  assert(order.size() == size_);
+  scratch_.resize(size_);
+  for (auto& f : fields_) {
+    const float* src = f.data();
+    float* dst = scratch_.data();
+    const std::int64_t n = static_cast<std::int64_t>(size_);
+#pragma omp parallel for schedule(static) if (n > 50000)
+    for (std::int64_t k = 0; k < n; ++k) dst[k] = src[order[k]];
+    f.swap(scratch_);
+    scratch_.resize(size_);
+  }
+  scratch_ids_.resize(size_);
+  for (std::size_t k = 0; k < size_; ++k) scratch_ids_[k] = ids_[order[k]];
+  ids_.swap(scratch_ids_);
+}
+
+std::size_t ParticleSet::remove_flagged(std::span<const std::uint8_t> flags) {
+  assert(flags.size() == size_);
+  std::size_t w = 0;
+  for (std::size_t r = 0; r < size_; ++r) {
+    if (flags[r]) continue;
+    if (w != r) {
+      for (auto& f : fields_) f[w] = f[r];
+      ids_[w] = ids_[r];
+    }
+    ++w;
+  }
+  const std::size_t removed = size_ - w;
+  for (auto& f : fields_) f.resize(w);
+  ids_.resize(w);
+  size_ = w;
+  return removed;
+}
+
+void ParticleSet::store_previous_positions() {
+  std::copy_n(data(Field::X), size_, data(Field::PrevX));
+  std::copy_n(data(Field::Y), size_, data(Field::PrevY));
+  std::copy_n(data(Field::Z), size_, data(Field::PrevZ));
+}
+
+}  // namespace hemo

@@ -1,0 +1,225 @@
+#include "hemo/grid.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "hemo/parallel.hpp"
+
+namespace hemo {
+namespace {
+
+constexpr std::size_t kParallelBuildThreshold = 50000;
+
+std::uint64_t mix(std::int64_t key) {
+  std::uint64_t h = static_cast<std::uint64_t>(key);
+  h ^= h >> 33;
+  h *= 0xff51afd7ed558ccdULL;
+  h ^= h >> 33;
+  return h;
+}
+
+}  // namespace
+
+Vec3i UniformGrid::cell_of(const Vec3f& p) const {
+  Vec3i c;
+  for (int a = 0; a < 3; ++a) {
+    // Same arithmetic as the build, so a point gets exactly the cell its particle was binned in.
+    float t = std::floor((p[a] - origin_[a]) * inv_cell_);
+    t = std::clamp(t, -2.0f, static_cast<float>(kMaxCellsPerAxis) + 2.0f);  // NaN-safe below
+    c[a] = (t == t) ? static_cast<int>(t) : -2;
+  }
+  return c;
+}
+
+ParticleRange UniformGrid::particles_of(const Vec3i& c) const {
+  if (!inside(c) || occupied_.empty()) return {};
+  if (dense_) {
+    const std::int64_t l = linear(c);
+    return {cell_start_[l], cell_start_[l + 1]};
+  }
+  const std::int64_t slot = find_sparse(linear(c));
+  return slot >= 0 ? occupied_[slot].particles : ParticleRange{};
+}
+
+std::int64_t UniformGrid::find_sparse(std::int64_t key) const {
+  const std::size_t mask = hash_keys_.size() - 1;
+  for (std::size_t h = mix(key) & mask;; h = (h + 1) & mask) {
+    if (hash_keys_[h] == key) return hash_slots_[h];
+    if (hash_keys_[h] < 0) return -1;
+  }
+}
+
+void UniformGrid::relabel_identity() {
+  for (std::size_t s = 0; s < order_.size(); ++s) order_[s] = static_cast<std::uint32_t>(s);
+}
+
+Status UniformGrid::build(const float* x, const float* y, const float* z, std::size_t n,
+                          const GridSettings& settings) {
+  occupied_.clear();
+  order_.clear();
+  sx_.clear();
+  sy_.clear();
+  sz_.clear();
+  dims_ = Vec3i::Zero();
+  bounds_ = Aabb{};
+  if (!(settings.cell_size > 0.0f) || !std::isfinite(settings.cell_size))
+    return Status::error("grid cell size must be a positive finite length, got " +
+                         std::to_string(settings.cell_size));
+  if (n >= std::numeric_limits<std::uint32_t>::max())
+    return Status::error("too many particles for one grid (" + std::to_string(n) + ")");
+  cell_ = settings.cell_size;
+  inv_cell_ = 1.0f / cell_;
+  if (n == 0) {
+    origin_ = Vec3f::Zero();
+    return {};
+  }
+  const int threads = n < kParallelBuildThreshold ? 1 : resolve_threads(settings.threads);
+
+  // Bounds (and a NaN check: a NaN position would make every comparison false).
+  float lo[3] = {x[0], y[0], z[0]}, hi[3] = {x[0], y[0], z[0]};
+  bool finite = true;
+  const float* c3[3] = {x, y, z};
+  for (int a = 0; a < 3; ++a) {
+    float l = lo[a], h = hi[a];
+    bool ok = true;
+    const float* v = c3[a];
+    const std::int64_t nn = static_cast<std::int64_t>(n);
+#pragma omp parallel for num_threads(threads) reduction(min : l) reduction(max : h) reduction(&& : ok)
+    for (std::int64_t i = 0; i < nn; ++i) {
+      l = std::min(l, v[i]);
+      h = std::max(h, v[i]);
+      ok = ok && std::isfinite(v[i]);
+    }
+    lo[a] = l;
+    hi[a] = h;
+    finite = finite && ok;
+  }
+  if (!finite) return Status::error("grid build: a particle position is NaN or infinite");
+  origin_ = Vec3f(lo[0], lo[1], lo[2]);
+  bounds_.lo = origin_;
+  bounds_.hi = Vec3f(hi[0], hi[1], hi[2]);
+  std::uint64_t ncells = 1;
+  for (int a = 0; a < 3; ++a) {
+    const double span = (static_cast<double>(hi[a]) - lo[a]) * inv_cell_;
+    if (span >= static_cast<double>(kMaxCellsPerAxis)) {
+      std::ostringstream msg;
+      msg << "grid build: particles spread over " << span << " cells along axis " << "xyz"[a]
+          << " (from " << lo[a] << " to " << hi[a] << " m, cell " << cell_
+          << " m); the limit is " << kMaxCellsPerAxis << ": particles far out of range";
+      origin_ = Vec3f::Zero();
+      return Status::error(msg.str());
+    }
+    // +1: the cell of the maximum itself. Computed through cell_of's arithmetic.
+    dims_[a] = static_cast<int>(std::floor((hi[a] - lo[a]) * inv_cell_)) + 1;
+    ncells *= static_cast<std::uint64_t>(dims_[a]);
+  }
+  const std::uint64_t cap = settings.max_dense_cells
+                                ? settings.max_dense_cells
+                                : std::max<std::uint64_t>(std::uint64_t{1} << 20, 16 * n);
+  dense_ = ncells <= cap && ncells < std::numeric_limits<std::uint32_t>::max();
+  order_.resize(n);
+  if (dense_)
+    build_dense(x, y, z, n, threads);
+  else
+    build_sparse(x, y, z, n);
+
+  sx_.resize(n);
+  sy_.resize(n);
+  sz_.resize(n);
+  const std::int64_t nn = static_cast<std::int64_t>(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t s = 0; s < nn; ++s) {
+    const std::uint32_t i = order_[s];
+    sx_[s] = x[i];
+    sy_[s] = y[i];
+    sz_[s] = z[i];
+  }
+  return {};
+}
+
+void UniformGrid::build_dense(const float* x, const float* y, const float* z, std::size_t n,
+                              int threads) {
+  const std::uint32_t nx = dims_.x(), ny = dims_.y();
+  const std::size_t ncells = static_cast<std::size_t>(nx) * ny * dims_.z();
+  cell_id_.resize(n);
+  const std::int64_t nn = static_cast<std::int64_t>(n);
+  const float ox = origin_.x(), oy = origin_.y(), oz = origin_.z(), inv = inv_cell_;
+  // Counting sort, stable: each thread counts a contiguous block of particles in its own
+  // histogram, so the scatter order (and thus the result) does not depend on the thread count.
+  thread_hist_.assign(ncells * threads, 0);
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    const std::int64_t b = nn * t / threads, e = nn * (t + 1) / threads;
+    std::uint32_t* hist = thread_hist_.data() + ncells * t;
+    for (std::int64_t i = b; i < e; ++i) {
+      const auto cx = static_cast<std::uint32_t>(std::floor((x[i] - ox) * inv));
+      const auto cy = static_cast<std::uint32_t>(std::floor((y[i] - oy) * inv));
+      const auto cz = static_cast<std::uint32_t>(std::floor((z[i] - oz) * inv));
+      const std::uint32_t c = cx + nx * (cy + ny * cz);
+      cell_id_[i] = c;
+      ++hist[c];
+    }
+#pragma omp barrier
+#pragma omp single
+    {
+      cell_start_.resize(ncells + 1);
+      std::uint32_t sum = 0;
+      for (std::size_t c = 0; c < ncells; ++c) {
+        cell_start_[c] = sum;
+        for (int u = 0; u < threads; ++u) {
+          std::uint32_t& h = thread_hist_[ncells * u + c];
+          const std::uint32_t cnt = h;
+          h = sum;  // becomes this thread's write cursor for cell c
+          sum += cnt;
+        }
+      }
+      cell_start_[ncells] = sum;
+    }
+    for (std::int64_t i = b; i < e; ++i) order_[hist[cell_id_[i]]++] = static_cast<std::uint32_t>(i);
+  }
+  occupied_.clear();
+  for (std::uint32_t k = 0, c = 0; k < static_cast<std::uint32_t>(dims_.z()); ++k)
+    for (std::uint32_t j = 0; j < ny; ++j)
+      for (std::uint32_t i = 0; i < nx; ++i, ++c)
+        if (cell_start_[c] != cell_start_[c + 1])
+          occupied_.push_back({Vec3i(i, j, k), {cell_start_[c], cell_start_[c + 1]}});
+}
+
+void UniformGrid::build_sparse(const float* x, const float* y, const float* z, std::size_t n) {
+  sparse_keys_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3i c = cell_of(Vec3f(x[i], y[i], z[i]));
+    sparse_keys_[i] = {linear(c), static_cast<std::uint32_t>(i)};
+  }
+  std::sort(sparse_keys_.begin(), sparse_keys_.end());  // by key, then by index: stable
+  occupied_.clear();
+  std::vector<std::int64_t> keys;
+  for (std::size_t s = 0; s < n; ++s) {
+    order_[s] = sparse_keys_[s].second;
+    if (s == 0 || sparse_keys_[s].first != sparse_keys_[s - 1].first) {
+      const std::int64_t key = sparse_keys_[s].first;
+      const std::int64_t nx = dims_.x(), nxy = nx * dims_.y();
+      const Vec3i c(static_cast<int>(key % nx), static_cast<int>((key / nx) % dims_.y()),
+                    static_cast<int>(key / nxy));
+      occupied_.push_back({c, {static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(s)}});
+      keys.push_back(key);
+    }
+    occupied_.back().particles.end = static_cast<std::uint32_t>(s + 1);
+  }
+  std::size_t cap = 16;
+  while (cap < 2 * keys.size()) cap *= 2;
+  hash_keys_.assign(cap, -1);
+  hash_slots_.assign(cap, 0);
+  for (std::size_t o = 0; o < keys.size(); ++o) {
+    std::size_t h = mix(keys[o]) & (cap - 1);
+    while (hash_keys_[h] >= 0) h = (h + 1) & (cap - 1);
+    hash_keys_[h] = keys[o];
+    hash_slots_[h] = static_cast<std::uint32_t>(o);
+  }
+}
+
+}  // namespace hemo

@@ -1,0 +1,15 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(HEMO_TEST_SOURCES
+  core/test_particles.cpp
+  grid/test_grid.cpp
+  sph/test_kernels.cpp
+  sph/test_wcsph.cpp
+  io/test_io.cpp
+)
+add_executable(hemo_tests ${HEMO_TEST_SOURCES})
+target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)
+target_compile_options(hemo_tests PRIVATE -Wall -Wextra)
+# Long physical runs get a generous timeout: CI machines are 2 shared cores.
+gtest_discover_tests(hemo_tests PROPERTIES TIMEOUT 600 DISCOVERY_TIMEOUT 60)

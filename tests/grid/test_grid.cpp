@@ -1,0 +1,204 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "hemo/neighbors.hpp"
+#include "workloads.hpp"
+
+using namespace hemo;
+
+namespace {
+
+struct Cloud {
+  std::vector<float> x, y, z;
+  void add(float a, float b, float c) {
+    x.push_back(a);
+    y.push_back(b);
+    z.push_back(c);
+  }
+  std::size_t size() const { return x.size(); }
+};
+
+Cloud random_cloud(std::size_t n, float extent, std::uint32_t seed) {
+  Cloud c;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, extent);
+  for (std::size_t i = 0; i < n; ++i) c.add(u(rng), u(rng), u(rng));
+  return c;
+}
+
+/// Neighbour sets from the grid, mapped back to the caller's indices and sorted.
+std::vector<std::vector<std::uint32_t>> grid_neighbors(const Cloud& c, float cell, float radius,
+                                                       std::uint64_t max_dense = 0, int threads = 0,
+                                                       bool* dense = nullptr) {
+  UniformGrid g;
+  GridSettings s;
+  s.cell_size = cell;
+  s.max_dense_cells = max_dense;
+  s.threads = threads;
+  EXPECT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+  if (dense) *dense = g.dense();
+  NeighborList nl;
+  nl.build(g, radius, threads);
+  std::vector<std::vector<std::uint32_t>> out(c.size());
+  for (std::uint32_t s2 = 0; s2 < c.size(); ++s2)
+    for (std::uint32_t t : nl.of(s2)) out[g.order()[s2]].push_back(g.order()[t]);
+  for (auto& v : out) std::sort(v.begin(), v.end());
+  return out;
+}
+
+void expect_matches_brute_force(const Cloud& c, float cell, float radius, std::uint64_t max_dense = 0) {
+  std::vector<std::vector<std::uint32_t>> brute;
+  brute_force_neighbors(c.x.data(), c.y.data(), c.z.data(), c.size(), radius, brute);
+  const auto grid = grid_neighbors(c, cell, radius, max_dense);
+  ASSERT_EQ(grid.size(), brute.size());
+  for (std::size_t i = 0; i < c.size(); ++i) ASSERT_EQ(grid[i], brute[i]) << "particle " << i;
+}
+
+}  // namespace
+
+TEST(Grid, NeighboursEqualBruteForceOnRandomSets) {
+  for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    const Cloud c = random_cloud(1500, 0.05f, seed);
+    expect_matches_brute_force(c, 0.004f, 0.004f);
+  }
+}
+
+TEST(Grid, NeighboursEqualBruteForceOnJitteredLatticeInRandomOrder) {
+  const auto p = apps::jittered_lattice(3000, 0.002f, 0.1f, 3, true);
+  Cloud c{p.x, p.y, p.z};
+  expect_matches_brute_force(c, 0.004f, 0.004f);
+}
+
+TEST(Grid, ParticlesExactlyOnCellFaces) {
+  // Lattice spacing = cell size / 2: every other plane of particles lies exactly on cell faces,
+  // and pairs at exactly the radius must be excluded the same way as by the oracle.
+  Cloud c;
+  const float h = 0.25f;  // exact in binary
+  for (int i = 0; i < 12; ++i)
+    for (int j = 0; j < 12; ++j)
+      for (int k = 0; k < 6; ++k) c.add(0.125f * i, 0.125f * j, 0.125f * k);
+  expect_matches_brute_force(c, h, h);
+  // At least one pair lies at exactly the radius: make sure the test means something.
+  UniformGrid g;
+  ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {h}).ok());
+  EXPECT_EQ(g.cell_of(Vec3f(0.25f, 0.0f, 0.0f)).x(), 1);
+}
+
+TEST(Grid, EmptyAndSingleParticle) {
+  Cloud empty;
+  UniformGrid g;
+  ASSERT_TRUE(g.build(nullptr, nullptr, nullptr, 0, {0.01f}).ok());
+  EXPECT_EQ(g.particle_count(), 0u);
+  EXPECT_TRUE(g.occupied_cells().empty());
+  NeighborList nl;
+  nl.build(g, 0.01f);
+  EXPECT_EQ(nl.particle_count(), 0u);
+  int visited = 0;
+  g.for_each_cell_in_box(Vec3f::Constant(-1), Vec3f::Constant(1), [&](const OccupiedCell&) { ++visited; });
+  EXPECT_EQ(visited, 0);
+
+  Cloud one;
+  one.add(0.3f, -0.2f, 5.0f);
+  expect_matches_brute_force(one, 0.01f, 0.01f);
+  ASSERT_TRUE(g.build(one.x.data(), one.y.data(), one.z.data(), 1, {0.01f}).ok());
+  EXPECT_EQ(g.dims(), Vec3i(1, 1, 1));
+  EXPECT_EQ(g.particles_of(Vec3i(0, 0, 0)).size(), 1u);
+}
+
+TEST(Grid, FarOutlierSwitchesToSparseModeWithSameAnswers) {
+  Cloud c = random_cloud(2000, 0.05f, 11);
+  c.add(1000.0f, -500.0f, 300.0f);  // a particle flung a kilometre away
+  c.add(1000.001f, -500.0f, 300.0f); // ... with a neighbour of its own
+  bool dense = true;
+  grid_neighbors(c, 0.004f, 0.004f, 0, 0, &dense);
+  EXPECT_FALSE(dense) << "a dense grid over 1 km at 4 mm cells would hold 1e16 cells";
+  expect_matches_brute_force(c, 0.004f, 0.004f);
+}
+
+TEST(Grid, SparseAndDenseModesAgree) {
+  const Cloud c = random_cloud(2000, 0.03f, 5);
+  bool dense = false;
+  const auto a = grid_neighbors(c, 0.003f, 0.003f, 0, 0, &dense);
+  EXPECT_TRUE(dense);
+  const auto b = grid_neighbors(c, 0.003f, 0.003f, /*max_dense=*/10, 0, &dense);
+  EXPECT_FALSE(dense);
+  EXPECT_EQ(a, b);
+}
+
+TEST(Grid, RadiusLargerThanCellScansMoreCells) {
+  const Cloud c = random_cloud(1200, 0.05f, 9);
+  expect_matches_brute_force(c, 0.004f, 0.0095f);         // reach 3, dense
+  expect_matches_brute_force(c, 0.004f, 0.0095f, 10);     // reach 3, sparse
+}
+
+TEST(Grid, ResultDoesNotDependOnThreadCount) {
+  const auto p = apps::jittered_lattice(60000, 0.002f, 0.1f, 4, true);
+  Cloud c{p.x, p.y, p.z};
+  UniformGrid g1, g2;
+  NeighborList n1, n2;
+  GridSettings s{0.004f, 0, 1};
+  ASSERT_TRUE(g1.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+  s.threads = 2;
+  ASSERT_TRUE(g2.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+  n1.build(g1, 0.004f, 1);
+  n2.build(g2, 0.004f, 2);
+  ASSERT_TRUE(std::equal(g1.order().begin(), g1.order().end(), g2.order().begin(), g2.order().end()));
+  ASSERT_TRUE(std::equal(n1.offsets().begin(), n1.offsets().end(), n2.offsets().begin(), n2.offsets().end()));
+  ASSERT_TRUE(std::equal(n1.indices().begin(), n1.indices().end(), n2.indices().begin(), n2.indices().end()));
+}
+
+TEST(Grid, RejectsNonFiniteAndAbsurdInput) {
+  Cloud c = random_cloud(10, 1.0f, 1);
+  c.x[3] = std::numeric_limits<float>::quiet_NaN();
+  UniformGrid g;
+  Status s = g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {0.1f});
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("NaN"), std::string::npos) << s.message();
+  c.x[3] = 3e30f;
+  s = g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {0.1f});
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("out of range"), std::string::npos) << s.message();
+  c.x[3] = 0.5f;
+  EXPECT_FALSE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {0.0f}).ok());
+  EXPECT_FALSE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {-1.0f}).ok());
+  EXPECT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {0.1f}).ok());
+}
+
+TEST(Grid, CellQueriesMatchTheDefinition) {
+  const Cloud c = random_cloud(3000, 0.04f, 21);
+  for (std::uint64_t max_dense : {std::uint64_t{0}, std::uint64_t{10}}) {
+    UniformGrid g;
+    GridSettings s{0.004f, max_dense, 0};
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+    // Every particle is in the cell floor((x - origin) / h), and each cell's run holds exactly those.
+    std::size_t covered = 0;
+    for (const OccupiedCell& cell : g.occupied_cells()) {
+      for (std::uint32_t k = cell.particles.begin; k < cell.particles.end; ++k) {
+        const std::uint32_t i = g.order()[k];
+        const Vec3f p(c.x[i], c.y[i], c.z[i]);
+        EXPECT_EQ(g.cell_of(p), cell.coords);
+        const Vec3f expect = ((p - g.origin()) * (1.0f / g.cell_size())).array().floor();
+        EXPECT_EQ(expect.cast<int>(), cell.coords);
+        EXPECT_EQ(g.sorted_x()[k], c.x[i]);
+      }
+      EXPECT_EQ(g.particles_of(cell.coords).begin, cell.particles.begin);
+      covered += cell.particles.size();
+    }
+    EXPECT_EQ(covered, c.size());
+    // Box query: exactly the occupied cells whose coordinates fall in the box's cell range.
+    const Vec3f lo(0.011f, 0.0f, 0.02f), hi(0.027f, 0.015f, 0.05f);
+    std::vector<Vec3i> got;
+    g.for_each_cell_in_box(lo, hi, [&](const OccupiedCell& oc) { got.push_back(oc.coords); });
+    const Vec3i a = g.cell_of(lo), b = g.cell_of(hi);
+    std::size_t expected = 0;
+    for (const OccupiedCell& oc : g.occupied_cells())
+      expected += (oc.coords.array() >= a.array()).all() && (oc.coords.array() <= b.array()).all();
+    EXPECT_EQ(got.size(), expected);
+    EXPECT_GT(expected, 10u);
+    for (const Vec3i& v : got) EXPECT_TRUE((v.array() >= a.array()).all() && (v.array() <= b.array()).all());
+  }
+}
