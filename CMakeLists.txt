@@ -50,6 +50,14 @@ add_library(hemo
   src/grid/uniform_grid.cpp
   src/grid/neighbor_list.cpp
   src/sph/wcsph.cpp
+  src/geometry/closest_point.cpp
+  src/geometry/ccd.cpp
+  src/tissue/surface.cpp
+  src/tissue/mesh_io.cpp
+  src/collision/narrow_phase.cpp
+  src/collision/detectors.cpp
+  src/collision/response.cpp
+  src/collision/inside.cpp
   src/io/vtk_writer.cpp
 )
 add_library(hemo::hemo ALIAS hemo)
@@ -64,7 +72,7 @@ target_compile_features(hemo PUBLIC cxx_std_20)
 if(HEMO_BUILD_CLI OR HEMO_BUILD_BENCHMARKS OR HEMO_BUILD_TESTS)
   # Shared by the CLI, the benchmarks and the tests: scenes and workloads defined once.
   add_library(hemo_apps STATIC apps/common/workloads.cpp apps/common/bench_nnps.cpp
-    apps/common/demo.cpp)
+    apps/common/demo.cpp apps/common/contact_query.cpp)
   target_include_directories(hemo_apps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/apps/common)
   target_link_libraries(hemo_apps PUBLIC hemo::hemo PRIVATE nlohmann_json::nlohmann_json)
   target_compile_options(hemo_apps PRIVATE -Wall -Wextra ${HEMO_ARCH_FLAG})

@@ -7,6 +7,9 @@ set(HEMO_TEST_SOURCES
   sph/test_kernels.cpp
   sph/test_wcsph.cpp
   io/test_io.cpp
+  geometry/test_geometry.cpp
+  collision/test_detectors.cpp
+  tissue/test_mesh_io.cpp
 )
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})
 target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)

@@ -2,6 +2,7 @@
 /// Basic value types shared by every Hemo module. Units are SI (m, s, kg) unless a function says
 /// otherwise; meshes may come in millimetres and are scaled on load (see MeshLoadOptions).
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <limits>
 

@@ -1,0 +1,72 @@
+#pragma once
+/// Soft-tissue surfaces: triangle meshes whose vertex positions the host updates every step,
+/// from whatever model it runs (mass-spring, FEM, PBD, or just positions). Topology may change
+/// between any two steps (cutting): nothing derived from it is kept across steps.
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <vector>
+
+#include "hemo/status.hpp"
+#include "hemo/types.hpp"
+
+namespace hemo {
+
+using Triangle = std::array<std::uint32_t, 3>;
+
+/// Plain mesh data: #V vertices (m) and #F triangles (0-based vertex indices).
+struct SurfaceMesh {
+  std::vector<Vec3f> vertices;
+  std::vector<Triangle> triangles;
+};
+
+struct MeshLoadOptions {
+  float scale = 1.0f;  ///< multiplies coordinates, e.g. 0.001 for a mesh in millimetres
+  bool weld = true;    ///< merge bit-identical vertices (STL stores each corner separately)
+};
+
+/// Reads OBJ, STL (binary or ASCII) or PLY (ASCII or binary little-endian), chosen by extension.
+/// Fails with a message naming the file and the problem for unreadable, malformed or empty
+/// files, non-finite coordinates and out-of-range indices.
+Status load_mesh(const std::filesystem::path& path, SurfaceMesh& out, const MeshLoadOptions& options = {});
+/// Writes binary STL (for tests and tools).
+Status save_stl(const std::filesystem::path& path, const SurfaceMesh& mesh);
+
+/// Checks indices and coordinates; the message names the first problem.
+Status validate_mesh(const SurfaceMesh& mesh);
+
+class TissueSurface {
+ public:
+  /// New topology and positions; previous positions = current (no motion in the next step),
+  /// unless `previous` (same length as mesh.vertices) is given: use that after a cut so the
+  /// motion over the step is still known.
+  Status set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous = {});
+  /// Next step's positions, same vertex count: current becomes previous.
+  Status set_positions(std::span<const Vec3f> current);
+
+  std::span<const Vec3f> vertices() const { return current_; }
+  std::span<const Vec3f> previous_vertices() const { return previous_; }
+  std::span<const Triangle> triangles() const { return triangles_; }
+  std::size_t triangle_count() const { return triangles_.size(); }
+
+  /// Triangles with repeated vertices or zero area at both ends of the step; detectors skip them.
+  std::size_t degenerate_count() const { return degenerate_count_; }
+  bool degenerate(std::size_t t) const { return degenerate_[t] != 0; }
+
+  /// Two-way coupling: impulses (N s) that blood contacts applied to the vertices in the last
+  /// response, barycentric-weighted. The host may feed them to its soft-body model.
+  std::span<const Vec3f> vertex_impulses() const { return impulses_; }
+  std::span<Vec3f> vertex_impulses() { return impulses_; }
+  void clear_impulses();
+
+ private:
+  void classify();
+  std::vector<Vec3f> current_, previous_;
+  std::vector<Triangle> triangles_;
+  std::vector<std::uint8_t> degenerate_;
+  std::size_t degenerate_count_ = 0;
+  std::vector<Vec3f> impulses_;
+};
+
+}  // namespace hemo

@@ -1,0 +1,352 @@
+// The four detectors. All run detail::may_touch then detail::exact_test on their candidates.
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+
+#include "hemo/parallel.hpp"
+#include "narrow_phase.hpp"
+
+namespace hemo {
+namespace {
+
+using detail::CallContext;
+using detail::PreparedTriangle;
+
+/// Thread-local contact buffers, merged and sorted at the end.
+struct Collector {
+  std::vector<std::vector<Contact>> per_thread;
+  std::vector<std::size_t> candidates, capped;
+  void reset(int threads) {
+    per_thread.resize(threads);
+    for (auto& v : per_thread) v.clear();
+    candidates.assign(threads, 0);
+    capped.assign(threads, 0);
+  }
+  void finish(std::vector<Contact>& out, DetectStats& st) {
+    const double t0 = omp_get_wtime();
+    out.clear();
+    for (auto& v : per_thread) out.insert(out.end(), v.begin(), v.end());
+    std::sort(out.begin(), out.end(), [](const Contact& a, const Contact& b) {
+      return a.particle != b.particle ? a.particle < b.particle : a.triangle < b.triangle;
+    });
+    for (std::size_t c : candidates) st.candidates += c;
+    for (std::size_t c : capped) st.capped += c;
+    st.contacts = out.size();
+    st.sort_ms += 1e3 * (omp_get_wtime() - t0);
+  }
+};
+
+/// Tests sorted particles [b, e) against triangle t: cheap reject in blocks (branch-free, so the
+/// compiler vectorises it), then the exact test on the survivors.
+inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
+                     std::span<const std::uint32_t> order, std::uint32_t tri, std::uint32_t b,
+                     std::uint32_t e, std::vector<Contact>& out, std::size_t& candidates,
+                     std::size_t& capped) {
+  const PreparedTriangle& t = ctx.tris[tri];
+  constexpr std::uint32_t kBlock = 64;
+  std::uint8_t keep[kBlock];
+  for (std::uint32_t s0 = b; s0 < e; s0 += kBlock) {
+    const std::uint32_t len = std::min(kBlock, e - s0);
+    const float* x = paths.x1 + s0;
+    const float* y = paths.y1 + s0;
+    const float* z = paths.z1 + s0;
+    for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch(t, x[k], y[k], z[k]);
+    for (std::uint32_t k = 0; k < len; ++k) {
+      if (!keep[k]) continue;
+      ++candidates;
+      Contact c;
+      bool cap = false;
+      if (detail::exact_test(surface, paths, ctx, s0 + k, tri, c, cap)) {
+        c.particle = order[s0 + k];
+        out.push_back(c);
+      }
+      capped += cap;
+    }
+  }
+}
+
+bool box_overlaps(const Vec3f& lo, const Vec3f& hi, const Aabb& b) {
+  return (lo.array() <= b.hi.array()).all() && (hi.array() >= b.lo.array()).all();
+}
+
+Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s) {
+  if (paths.count != grid.particle_count())
+    return Status::error("collision: " + std::to_string(paths.count) + " particle paths for a grid of " +
+                         std::to_string(grid.particle_count()) + " particles");
+  if (!(s.radius >= 0.0f) || !std::isfinite(s.radius))
+    return Status::error("collision: particle radius must be finite and >= 0");
+  if (!std::isfinite(s.max_displacement))
+    return Status::error("collision: max_displacement must be finite");
+  return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+class ReusedDetector final : public CollisionDetector {
+ public:
+  DetectorKind kind() const override { return DetectorKind::Reused; }
+  Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
+                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+    if (Status e = check_inputs(grid, paths, s); !e) return e;
+    const int threads = resolve_threads(s.threads);
+    const double t0 = omp_get_wtime();
+    detail::prepare(surface, paths, s, threads, ctx_);
+    st.skipped_degenerate = ctx_.skipped_degenerate;
+    const double t1 = omp_get_wtime();
+    st.prepare_ms += 1e3 * (t1 - t0);
+    col_.reset(threads);
+    contacts.clear();
+    if (grid.particle_count() == 0 || surface.triangle_count() == 0) {
+      col_.finish(contacts, st);
+      return {};
+    }
+    // Particles can only be touched by triangles whose grown box meets the grid's bounds.
+    Aabb reach = grid.particle_bounds();
+    const auto order = grid.order();
+    const auto& tris = ctx_.tris;
+    const std::int64_t m = static_cast<std::int64_t>(tris.size());
+    constexpr std::int64_t kChunk = 32;
+    const std::int64_t chunks = (m + kChunk - 1) / kChunk;
+#pragma omp parallel num_threads(threads)
+    {
+      const int tid = omp_get_thread_num();
+      std::vector<Contact>& out = col_.per_thread[tid];
+      std::size_t cand = 0, cap = 0;
+#pragma omp for schedule(dynamic, 4)
+      for (std::int64_t ch = 0; ch < chunks; ++ch) {
+        const std::int64_t e = std::min(m, (ch + 1) * kChunk);
+        for (std::int64_t t = ch * kChunk; t < e; ++t) {
+          const PreparedTriangle& p = tris[t];
+          if (!p.active || !box_overlaps(p.lo, p.hi, reach)) continue;
+          grid.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& cell) {
+            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), cell.particles.begin,
+                     cell.particles.end, out, cand, cap);
+          });
+        }
+      }
+      col_.candidates[tid] = cand;
+      col_.capped[tid] = cap;
+    }
+    st.search_ms += 1e3 * (omp_get_wtime() - t1);
+    col_.finish(contacts, st);
+    return {};
+  }
+
+ private:
+  CallContext ctx_;
+  Collector col_;
+};
+
+// ---------------------------------------------------------------------------------------------
+class PaperDetector final : public CollisionDetector {
+ public:
+  DetectorKind kind() const override { return DetectorKind::Paper; }
+  Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
+                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+    if (Status e = check_inputs(grid, paths, s); !e) return e;
+    const int threads = resolve_threads(s.threads);
+    const double t0 = omp_get_wtime();
+    detail::prepare(surface, paths, s, threads, ctx_);
+    st.skipped_degenerate = ctx_.skipped_degenerate;
+    const double t1 = omp_get_wtime();
+    st.prepare_ms += 1e3 * (t1 - t0);
+    col_.reset(threads);
+    const auto order = grid.order();
+    const auto V = surface.vertices();
+    const auto F = surface.triangles();
+    const std::int64_t m = static_cast<std::int64_t>(F.size());
+#pragma omp parallel num_threads(threads)
+    {
+      const int tid = omp_get_thread_num();
+      std::size_t cand = 0, cap = 0;
+#pragma omp for schedule(dynamic, 64)
+      for (std::int64_t t = 0; t < m; ++t) {
+        if (!ctx_.tris[t].active || grid.particle_count() == 0) continue;
+        // The paper: a triangle belongs to the cells of its vertices; a vertex outside the
+        // fluid's grid is excluded.
+        std::array<Vec3i, 3> cells;
+        int nc = 0;
+        for (int k = 0; k < 3; ++k) {
+          const Vec3i c = grid.cell_of(V[F[t][k]]);
+          if (!grid.inside(c)) continue;
+          if (std::find(cells.begin(), cells.begin() + nc, c) == cells.begin() + nc) cells[nc++] = c;
+        }
+        for (int k = 0; k < nc; ++k) {
+          const ParticleRange r = grid.particles_of(cells[k]);
+          if (!r.empty())
+            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), r.begin, r.end,
+                     col_.per_thread[tid], cand, cap);
+        }
+      }
+      col_.candidates[tid] = cand;
+      col_.capped[tid] = cap;
+    }
+    st.search_ms += 1e3 * (omp_get_wtime() - t1);
+    col_.finish(contacts, st);
+    return {};
+  }
+
+ private:
+  CallContext ctx_;
+  Collector col_;
+};
+
+// ---------------------------------------------------------------------------------------------
+class StandaloneDetector final : public CollisionDetector {
+ public:
+  DetectorKind kind() const override { return DetectorKind::Standalone; }
+  Status detect(const UniformGrid& nnps, const ParticlePaths& paths, const TissueSurface& surface,
+                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+    if (Status e = check_inputs(nnps, paths, s); !e) return e;
+    const int threads = resolve_threads(s.threads);
+    const double t0 = omp_get_wtime();
+    detail::prepare(surface, paths, s, threads, ctx_);
+    st.skipped_degenerate = ctx_.skipped_degenerate;
+    const double t1 = omp_get_wtime();
+    st.prepare_ms += 1e3 * (t1 - t0);
+    col_.reset(threads);
+    contacts.clear();
+    if (paths.count == 0 || surface.triangle_count() == 0) {
+      col_.finish(contacts, st);
+      return {};
+    }
+    // A conventional spatial partition: its own grid (cell = the NNPS cell size) over the
+    // particles' end positions, and every triangle binned into the cells its grown box overlaps.
+    GridSettings gs;
+    gs.cell_size = nnps.cell_size();
+    gs.threads = s.threads;
+    if (Status e = own_.build(paths.x1, paths.y1, paths.z1, paths.count, gs); !e) return e;
+    // The boxes are grown by r + the displacement bound, so they hold every end position that
+    // can touch the triangle.
+    pairs_.clear();
+    const std::int64_t m = static_cast<std::int64_t>(ctx_.tris.size());
+    for (std::int64_t t = 0; t < m; ++t) {
+      const PreparedTriangle& p = ctx_.tris[t];
+      if (!p.active) continue;
+      own_.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& c) {
+        pairs_.push_back({c.particles.begin, c.particles.end, static_cast<std::uint32_t>(t)});
+      });
+    }
+    std::sort(pairs_.begin(), pairs_.end(), [](const CellTriangle& a, const CellTriangle& b) {
+      return a.begin != b.begin ? a.begin < b.begin : a.triangle < b.triangle;
+    });
+    // own_.order() maps its sorted index to the paths index; map on to the caller's index.
+    composed_.resize(paths.count);
+    for (std::size_t k = 0; k < paths.count; ++k) composed_[k] = nnps.order()[own_.order()[k]];
+    sorted_.resize(6 * paths.count);
+    const float* src[6] = {paths.x0, paths.y0, paths.z0, paths.x1, paths.y1, paths.z1};
+    for (int f = 0; f < 6; ++f)
+      for (std::size_t k = 0; k < paths.count; ++k) sorted_[f * paths.count + k] = src[f][own_.order()[k]];
+    ParticlePaths own_paths{sorted_.data(), sorted_.data() + paths.count, sorted_.data() + 2 * paths.count,
+                            sorted_.data() + 3 * paths.count, sorted_.data() + 4 * paths.count,
+                            sorted_.data() + 5 * paths.count, paths.count};
+    const std::int64_t np = static_cast<std::int64_t>(pairs_.size());
+#pragma omp parallel num_threads(threads)
+    {
+      const int tid = omp_get_thread_num();
+      std::size_t cand = 0, cap = 0;
+#pragma omp for schedule(dynamic, 256)
+      for (std::int64_t k = 0; k < np; ++k) {
+        test_run(surface, own_paths, ctx_, composed_, pairs_[k].triangle, pairs_[k].begin,
+                 pairs_[k].end, col_.per_thread[tid], cand, cap);
+      }
+      col_.candidates[tid] = cand;
+      col_.capped[tid] = cap;
+    }
+    st.search_ms += 1e3 * (omp_get_wtime() - t1);
+    col_.finish(contacts, st);
+    return {};
+  }
+
+ private:
+  CallContext ctx_;
+  Collector col_;
+  UniformGrid own_;
+  struct CellTriangle {
+    std::uint32_t begin, end, triangle;  // a cell's particle run and one triangle binned in it
+  };
+  std::vector<CellTriangle> pairs_;
+  std::vector<std::uint32_t> composed_;
+  std::vector<float> sorted_;
+};
+
+// ---------------------------------------------------------------------------------------------
+class BruteDetector final : public CollisionDetector {
+ public:
+  DetectorKind kind() const override { return DetectorKind::Brute; }
+  Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
+                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+    if (Status e = check_inputs(grid, paths, s); !e) return e;
+    const int threads = resolve_threads(s.threads);
+    const double t0 = omp_get_wtime();
+    detail::prepare(surface, paths, s, threads, ctx_);
+    st.skipped_degenerate = ctx_.skipped_degenerate;
+    const double t1 = omp_get_wtime();
+    st.prepare_ms += 1e3 * (t1 - t0);
+    col_.reset(threads);
+    const auto order = grid.order();
+    const std::int64_t m = static_cast<std::int64_t>(ctx_.tris.size());
+#pragma omp parallel num_threads(threads)
+    {
+      const int tid = omp_get_thread_num();
+      std::size_t cand = 0, cap = 0;
+#pragma omp for schedule(dynamic, 16)
+      for (std::int64_t t = 0; t < m; ++t)
+        if (ctx_.tris[t].active)
+          test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), 0,
+                   static_cast<std::uint32_t>(paths.count), col_.per_thread[tid], cand, cap);
+      col_.candidates[tid] = cand;
+      col_.capped[tid] = cap;
+    }
+    st.search_ms += 1e3 * (omp_get_wtime() - t1);
+    col_.finish(contacts, st);
+    return {};
+  }
+
+ private:
+  CallContext ctx_;
+  Collector col_;
+};
+
+}  // namespace
+
+std::string_view detector_name(DetectorKind k) {
+  switch (k) {
+    case DetectorKind::Reused: return "reused";
+    case DetectorKind::Paper: return "paper";
+    case DetectorKind::Standalone: return "standalone";
+    case DetectorKind::Brute: return "brute";
+  }
+  return "?";
+}
+
+std::optional<DetectorKind> parse_detector(std::string_view name) {
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute})
+    if (detector_name(k) == name) return k;
+  return std::nullopt;
+}
+
+std::unique_ptr<CollisionDetector> make_detector(DetectorKind kind) {
+  switch (kind) {
+    case DetectorKind::Reused: return std::make_unique<ReusedDetector>();
+    case DetectorKind::Paper: return std::make_unique<PaperDetector>();
+    case DetectorKind::Standalone: return std::make_unique<StandaloneDetector>();
+    case DetectorKind::Brute: return std::make_unique<BruteDetector>();
+  }
+  return nullptr;
+}
+
+float paper_cell_size(float support, const TissueSurface& surface) {
+  const auto V = surface.vertices();
+  const auto F = surface.triangles();
+  if (F.empty()) return support;
+  double sum = 0.0;
+  for (const Triangle& f : F) {
+    const Vec3f lo = V[f[0]].cwiseMin(V[f[1]]).cwiseMin(V[f[2]]);
+    const Vec3f hi = V[f[0]].cwiseMax(V[f[1]]).cwiseMax(V[f[2]]);
+    sum += (hi - lo).sum() / 3.0;
+  }
+  return static_cast<float>(0.5 * (support + sum / static_cast<double>(F.size())));
+}
+
+}  // namespace hemo

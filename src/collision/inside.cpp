@@ -1,0 +1,102 @@
+// Inside test for closed surfaces by ray parity, independent of the collision detectors.
+// Three axis-aligned rays (+x, +y, +z) per point; the majority vote makes a ray that grazes an
+// edge or vertex (counted twice or not at all) harmless unless two of the three do.
+#include <algorithm>
+#include <cmath>
+
+#include "hemo/collision.hpp"
+
+namespace hemo {
+namespace {
+
+struct Grid2D {
+  int u, v;          // the two axes of the plane the ray crosses
+  double lo_u, lo_v, cell;
+  int nu, nv;
+  std::vector<std::uint32_t> start, items;
+};
+
+Grid2D build(const TissueSurface& s, int axis) {
+  Grid2D g;
+  g.u = (axis + 1) % 3;
+  g.v = (axis + 2) % 3;
+  const auto V = s.vertices();
+  const auto F = s.triangles();
+  double lo[2] = {1e300, 1e300}, hi[2] = {-1e300, -1e300};
+  for (const Vec3f& p : V) {
+    lo[0] = std::min(lo[0], double(p[g.u])); hi[0] = std::max(hi[0], double(p[g.u]));
+    lo[1] = std::min(lo[1], double(p[g.v])); hi[1] = std::max(hi[1], double(p[g.v]));
+  }
+  const int side = std::max(1, static_cast<int>(std::sqrt(static_cast<double>(F.size()))));
+  g.cell = std::max((hi[0] - lo[0]), (hi[1] - lo[1])) / side + 1e-12;
+  g.lo_u = lo[0];
+  g.lo_v = lo[1];
+  g.nu = static_cast<int>((hi[0] - lo[0]) / g.cell) + 1;
+  g.nv = static_cast<int>((hi[1] - lo[1]) / g.cell) + 1;
+  std::vector<std::vector<std::uint32_t>> bins(static_cast<std::size_t>(g.nu) * g.nv);
+  for (std::uint32_t t = 0; t < F.size(); ++t) {
+    double a0 = 1e300, a1 = -1e300, b0 = 1e300, b1 = -1e300;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3f& p = V[F[t][k]];
+      a0 = std::min(a0, double(p[g.u])); a1 = std::max(a1, double(p[g.u]));
+      b0 = std::min(b0, double(p[g.v])); b1 = std::max(b1, double(p[g.v]));
+    }
+    const int i0 = static_cast<int>((a0 - g.lo_u) / g.cell), i1 = static_cast<int>((a1 - g.lo_u) / g.cell);
+    const int j0 = static_cast<int>((b0 - g.lo_v) / g.cell), j1 = static_cast<int>((b1 - g.lo_v) / g.cell);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) bins[static_cast<std::size_t>(j) * g.nu + i].push_back(t);
+  }
+  g.start.assign(bins.size() + 1, 0);
+  for (std::size_t b = 0; b < bins.size(); ++b) g.start[b + 1] = g.start[b] + static_cast<std::uint32_t>(bins[b].size());
+  g.items.reserve(g.start.back());
+  for (auto& b : bins) g.items.insert(g.items.end(), b.begin(), b.end());
+  return g;
+}
+
+/// Parity of the crossings of the ray from p along +axis.
+bool odd_crossings(const TissueSurface& s, const Grid2D& g, int axis, const Vec3d& p) {
+  const int i = static_cast<int>(std::floor((p[g.u] - g.lo_u) / g.cell));
+  const int j = static_cast<int>(std::floor((p[g.v] - g.lo_v) / g.cell));
+  if (i < 0 || j < 0 || i >= g.nu || j >= g.nv) return false;
+  const auto V = s.vertices();
+  const auto F = s.triangles();
+  const std::size_t b = static_cast<std::size_t>(j) * g.nu + i;
+  int count = 0;
+  for (std::uint32_t k = g.start[b]; k < g.start[b + 1]; ++k) {
+    const Triangle& f = F[g.items[k]];
+    const Vec3d A = V[f[0]].cast<double>(), B = V[f[1]].cast<double>(), C = V[f[2]].cast<double>();
+    // 2D barycentric coordinates of (p_u, p_v) in the projected triangle.
+    const double ax = A[g.u] - p[g.u], ay = A[g.v] - p[g.v];
+    const double bx = B[g.u] - p[g.u], by = B[g.v] - p[g.v];
+    const double cx = C[g.u] - p[g.u], cy = C[g.v] - p[g.v];
+    const double w0 = bx * cy - by * cx, w1 = cx * ay - cy * ax, w2 = ax * by - ay * bx;
+    const bool in = (w0 >= 0 && w1 >= 0 && w2 >= 0) || (w0 <= 0 && w1 <= 0 && w2 <= 0);
+    const double sum = w0 + w1 + w2;
+    if (!in || sum == 0.0) continue;
+    const double h = (w0 * A[axis] + w1 * B[axis] + w2 * C[axis]) / sum;  // crossing coordinate
+    count += h > p[axis];
+  }
+  return count & 1;
+}
+
+}  // namespace
+
+std::size_t count_inside(const TissueSurface& surface, const float* x, const float* y, const float* z,
+                         std::size_t n, std::vector<std::uint8_t>* inside) {
+  if (inside) inside->assign(n, 0);
+  if (surface.triangle_count() == 0 || n == 0) return 0;
+  const Grid2D g[3] = {build(surface, 0), build(surface, 1), build(surface, 2)};
+  std::size_t total = 0;
+#pragma omp parallel for reduction(+ : total) schedule(static)
+  for (std::int64_t i = 0; i < static_cast<std::int64_t>(n); ++i) {
+    const Vec3d p(x[i], y[i], z[i]);
+    const int votes = odd_crossings(surface, g[0], 0, p) + odd_crossings(surface, g[1], 1, p) +
+                      odd_crossings(surface, g[2], 2, p);
+    const bool in = votes >= 2;
+    if (inside) (*inside)[i] = in;
+    total += in;
+  }
+  return total;
+}
+
+}  // namespace hemo

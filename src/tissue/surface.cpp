@@ -1,0 +1,76 @@
+#include <algorithm>
+#include <string>
+
+#include "hemo/surface.hpp"
+
+namespace hemo {
+
+Status validate_mesh(const SurfaceMesh& mesh) {
+  if (mesh.vertices.size() >= std::numeric_limits<std::uint32_t>::max())
+    return Status::error("mesh has too many vertices (" + std::to_string(mesh.vertices.size()) + ")");
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (!mesh.vertices[v].allFinite())
+      return Status::error("mesh vertex " + std::to_string(v) + " has a NaN or infinite coordinate");
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+    for (std::uint32_t i : mesh.triangles[t])
+      if (i >= mesh.vertices.size())
+        return Status::error("mesh triangle " + std::to_string(t) + " refers to vertex " +
+                             std::to_string(i) + " but there are only " +
+                             std::to_string(mesh.vertices.size()) + " vertices");
+  return {};
+}
+
+Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous) {
+  if (Status s = validate_mesh(mesh); !s) return s;
+  if (!previous.empty() && previous.size() != mesh.vertices.size())
+    return Status::error("previous positions: " + std::to_string(previous.size()) +
+                         " given for " + std::to_string(mesh.vertices.size()) + " vertices");
+  for (std::size_t v = 0; v < previous.size(); ++v)
+    if (!previous[v].allFinite())
+      return Status::error("previous position of vertex " + std::to_string(v) + " is not finite");
+  current_ = std::move(mesh.vertices);
+  triangles_ = std::move(mesh.triangles);
+  if (previous.empty())
+    previous_ = current_;
+  else
+    previous_.assign(previous.begin(), previous.end());
+  impulses_.assign(current_.size(), Vec3f::Zero());
+  classify();
+  return {};
+}
+
+Status TissueSurface::set_positions(std::span<const Vec3f> current) {
+  if (current.size() != current_.size())
+    return Status::error("set_positions: " + std::to_string(current.size()) + " positions for " +
+                         std::to_string(current_.size()) + " vertices (use set_mesh after a cut)");
+  for (std::size_t v = 0; v < current.size(); ++v)
+    if (!current[v].allFinite())
+      return Status::error("set_positions: vertex " + std::to_string(v) + " is NaN or infinite");
+  previous_.swap(current_);
+  current_.assign(current.begin(), current.end());
+  classify();
+  return {};
+}
+
+void TissueSurface::clear_impulses() { std::fill(impulses_.begin(), impulses_.end(), Vec3f::Zero()); }
+
+void TissueSurface::classify() {
+  degenerate_.assign(triangles_.size(), 0);
+  degenerate_count_ = 0;
+  auto flat = [](const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+    const Vec3d ab = (b - a).cast<double>(), ac = (c - a).cast<double>();
+    const double scale = std::max({ab.squaredNorm(), ac.squaredNorm(), (ac - ab).squaredNorm()});
+    return !(ab.cross(ac).squaredNorm() > 1e-24 * scale * scale);
+  };
+  for (std::size_t t = 0; t < triangles_.size(); ++t) {
+    const Triangle& f = triangles_[t];
+    const bool repeated = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
+    if (repeated || (flat(current_[f[0]], current_[f[1]], current_[f[2]]) &&
+                     flat(previous_[f[0]], previous_[f[1]], previous_[f[2]]))) {
+      degenerate_[t] = 1;
+      ++degenerate_count_;
+    }
+  }
+}
+
+}  // namespace hemo

@@ -1,0 +1,181 @@
+#include <gtest/gtest.h>
+
+#include <random>
+#include <set>
+
+#include "contact_query.hpp"
+#include "hemo/collision.hpp"
+
+using namespace hemo;
+using apps::ContactQuery;
+using apps::ParticleArrays;
+
+namespace {
+
+using PairSet = std::set<std::pair<std::uint32_t, std::uint32_t>>;
+
+struct Result {
+  PairSet pairs;
+  std::vector<Contact> contacts;
+  DetectStats stats;
+};
+
+Result run(DetectorKind kind, const ParticleArrays& p, const TissueSurface& s, float r, float h) {
+  ContactQuery q;
+  Result res;
+  EXPECT_TRUE(q.build_grid(p, s, h, kind).ok());
+  DetectSettings ds;
+  ds.radius = r;
+  EXPECT_TRUE(q.detect(kind, s, ds, res.contacts, res.stats).ok());
+  for (const Contact& c : res.contacts) res.pairs.insert({c.particle, c.triangle});
+  EXPECT_EQ(res.pairs.size(), res.contacts.size()) << "duplicate contact records from " << detector_name(kind);
+  for (std::size_t k = 1; k < res.contacts.size(); ++k) {
+    const Contact& a = res.contacts[k - 1];
+    const Contact& b = res.contacts[k];
+    EXPECT_TRUE(a.particle < b.particle || (a.particle == b.particle && a.triangle < b.triangle));
+  }
+  return res;
+}
+
+/// reused, standalone and brute must agree exactly; returns the count paper misses.
+std::size_t expect_identical(const ParticleArrays& p, const TissueSurface& s, float r, float h,
+                             std::size_t min_contacts = 1) {
+  const Result brute = run(DetectorKind::Brute, p, s, r, h);
+  const Result reused = run(DetectorKind::Reused, p, s, r, h);
+  const Result standalone = run(DetectorKind::Standalone, p, s, r, h);
+  const Result paper = run(DetectorKind::Paper, p, s, r, h);
+  EXPECT_GE(brute.pairs.size(), min_contacts) << "the case should produce contacts";
+  EXPECT_EQ(reused.pairs, brute.pairs);
+  EXPECT_EQ(standalone.pairs, brute.pairs);
+  if (reused.contacts.size() == brute.contacts.size())
+    for (std::size_t k = 0; k < brute.contacts.size(); ++k)
+      EXPECT_EQ(reused.contacts[k].distance, brute.contacts[k].distance);
+  std::size_t missed = 0, extra = 0;
+  for (const auto& pr : brute.pairs) missed += !paper.pairs.count(pr);
+  for (const auto& pr : paper.pairs) extra += !brute.pairs.count(pr);
+  EXPECT_EQ(extra, 0u) << "paper reported a pair the oracle does not have";
+  return missed;
+}
+
+void add(ParticleArrays& p, const Vec3f& end, const Vec3f& start) {
+  p.x.push_back(end.x()); p.y.push_back(end.y()); p.z.push_back(end.z());
+  p.px.push_back(start.x()); p.py.push_back(start.y()); p.pz.push_back(start.z());
+}
+
+TissueSurface surface_of(const SurfaceMesh& m, const std::vector<Vec3f>* prev = nullptr) {
+  TissueSurface s;
+  EXPECT_TRUE(s.set_mesh(m, prev ? std::span<const Vec3f>(*prev) : std::span<const Vec3f>()).ok());
+  return s;
+}
+
+}  // namespace
+
+TEST(Detectors, RandomMovingSceneAllConservativeDetectorsAgree) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 0.05f), du(-0.002f, 0.002f);
+    SurfaceMesh m;
+    std::vector<Vec3f> prev;
+    for (int t = 0; t < 300; ++t) {
+      const Vec3f c(u(rng), u(rng), u(rng));
+      for (int k = 0; k < 3; ++k) {
+        const Vec3f v = c + Vec3f(du(rng), du(rng), du(rng)) * 3.0f;
+        m.vertices.push_back(v);
+        prev.push_back(v + Vec3f(du(rng), du(rng), du(rng)));  // tissue moved up to 2 mm
+      }
+      m.triangles.push_back({3u * t, 3u * t + 1, 3u * t + 2});
+    }
+    ParticleArrays p;
+    for (int i = 0; i < 3000; ++i) {
+      const Vec3f e(u(rng), u(rng), u(rng));
+      add(p, e, e + Vec3f(du(rng), du(rng), du(rng)));
+    }
+    const TissueSurface s = surface_of(m, &prev);
+    const std::size_t missed = expect_identical(p, s, 0.001f, 0.004f, 50);
+    std::cout << "[ paper ] random seed " << seed << ": missed " << missed << " contacts\n";
+  }
+}
+
+TEST(Detectors, AdversarialCases) {
+  const float r = 0.001f, h = 0.004f;
+  SurfaceMesh m;
+  auto tri = [&](Vec3f a, Vec3f b, Vec3f c) {
+    const auto i = static_cast<std::uint32_t>(m.vertices.size());
+    m.vertices.insert(m.vertices.end(), {a, b, c});
+    m.triangles.push_back({i, i + 1, i + 2});
+  };
+  // 0: a huge triangle spanning hundreds of cells, with every vertex far outside the fluid.
+  tri(Vec3f(-1, -1, 0.01f), Vec3f(2, -1, 0.01f), Vec3f(-1, 2, 0.01f));
+  // 1: a sliver 20 cm long and 1 micrometre wide.
+  tri(Vec3f(-0.05f, 0.02f, 0.02f), Vec3f(0.15f, 0.02f, 0.02f), Vec3f(0.05f, 0.020001f, 0.02f));
+  // 2, 3: degenerate (zero area, repeated vertex): skipped, counted, never NaN.
+  tri(Vec3f(0, 0, 0), Vec3f(0.01f, 0, 0), Vec3f(0.02f, 0, 0));
+  m.vertices.push_back(Vec3f(0.03f, 0.03f, 0.03f));
+  m.triangles.push_back({static_cast<std::uint32_t>(m.vertices.size() - 1), static_cast<std::uint32_t>(m.vertices.size() - 1), 0});
+  // 4: a small triangle for the fast particle to cross.
+  tri(Vec3f(0.030f, 0.030f, 0.035f), Vec3f(0.034f, 0.030f, 0.035f), Vec3f(0.030f, 0.034f, 0.035f));
+  ParticleArrays p;
+  // A lattice at cell-face coordinates (multiples of h from the origin particle at 0).
+  for (int i = 0; i <= 10; ++i)
+    for (int j = 0; j <= 10; ++j)
+      for (int k = 0; k <= 10; ++k) {
+        const Vec3f e(h * i, h * j, h * k);
+        add(p, e, e);
+      }
+  // Exactly at distance r above the huge triangle (z = 0.01 + r is representable closely; the
+  // detectors must agree whatever the rounding).
+  for (int i = 0; i < 20; ++i) {
+    const Vec3f e(0.0013f * i, 0.021f, 0.01f + r);
+    add(p, e, e);
+  }
+  // Fast particles crossing triangle 4 in one step (3 cm per step).
+  for (int i = 0; i < 5; ++i) {
+    const Vec3f e(0.0305f + 0.0005f * i, 0.0305f, 0.02f), s(0.0305f + 0.0005f * i, 0.0305f, 0.05f);
+    add(p, e, s);
+  }
+  // Particles crossing the sliver's line.
+  for (int i = 0; i < 10; ++i) add(p, Vec3f(0.01f * i, 0.0205f, 0.019f), Vec3f(0.01f * i, 0.0195f, 0.021f));
+  const TissueSurface s = surface_of(m);
+  EXPECT_EQ(s.degenerate_count(), 2u);
+  const std::size_t missed = expect_identical(p, s, r, h, 40);
+  const Result brute = run(DetectorKind::Brute, p, s, r, h);
+  EXPECT_EQ(brute.stats.skipped_degenerate, 2u);
+  std::size_t fast = 0, huge = 0, sliver = 0;
+  const std::uint32_t first_fast = 11 * 11 * 11 + 20;
+  for (const Contact& c : brute.contacts) {
+    EXPECT_TRUE(std::isfinite(c.distance));
+    fast += c.triangle == 4 && c.particle >= first_fast && c.particle < first_fast + 5;
+    huge += c.triangle == 0;
+    sliver += c.triangle == 1;
+  }
+  EXPECT_EQ(fast, 5u) << "every fast particle must be caught by the continuous test";
+  EXPECT_GE(huge, 20u);  // the layer at distance r
+  EXPECT_GE(sliver, 10u);
+  // The paper's localisation cannot see the huge triangle (no vertex in the fluid's grid).
+  EXPECT_GE(missed, huge);
+  std::cout << "[ paper ] adversarial: missed " << missed << " of " << brute.contacts.size() << " contacts\n";
+}
+
+TEST(Detectors, EmptyInputs) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  const TissueSurface s = surface_of(m);
+  ParticleArrays none;
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute})
+    EXPECT_TRUE(run(k, none, s, 0.001f, 0.004f).contacts.empty());
+  ParticleArrays one;
+  add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
+  const TissueSurface empty;
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
+    EXPECT_TRUE(run(k, one, empty, 0.001f, 0.004f).contacts.empty());
+    // paper: the triangle's vertices all lie outside the one-particle grid, so it is not located.
+    EXPECT_EQ(run(k, one, s, 0.001f, 0.004f).contacts.size(), k == DetectorKind::Paper ? 0u : 1u);
+  }
+}
+
+TEST(Detectors, ParseNames) {
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute})
+    EXPECT_EQ(parse_detector(detector_name(k)), k);
+  EXPECT_FALSE(parse_detector("bvh").has_value());
+}

@@ -1,0 +1,197 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <cstring>
+#include <iomanip>
+#include <map>
+#include <unistd.h>
+
+#include "hemo/surface.hpp"
+
+using namespace hemo;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path data(const std::string& name) { return fs::path(HEMO_DATA_DIR) / "meshes" / name; }
+
+fs::path temp(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("hemo_mesh_" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d / name;
+}
+
+void write(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+
+/// Closed 2-manifold: every undirected edge used by exactly two triangles, in opposite directions.
+bool closed_manifold(const SurfaceMesh& m) {
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
+  for (const Triangle& t : m.triangles)
+    for (int k = 0; k < 3; ++k) ++directed[{t[k], t[(k + 1) % 3]}];
+  for (const auto& [e, n] : directed)
+    if (n != 1 || !directed.count({e.second, e.first})) return false;
+  return true;
+}
+
+double volume(const SurfaceMesh& m) {
+  double v = 0;
+  for (const Triangle& t : m.triangles)
+    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+  return v;
+}
+
+}  // namespace
+
+TEST(MeshIo, RealOrganMeshesLoadClosedAndOutwardWound) {
+  struct Expect {
+    const char* file;
+    std::size_t triangles, vertices;
+  };
+  for (const Expect& e : {Expect{"liver_openhelp.stl", 30726, 15365}, Expect{"liver_openhelp_2052.stl", 2052, 1028},
+                          Expect{"liver_openhelp_4410.stl", 4410, 2207}, Expect{"liver_openhelp_13070.stl", 13070, 6537},
+                          Expect{"kidney_left_openhelp.stl", 6570, 3287}, Expect{"gallbladder_lapgym.stl", 14700, 7352},
+                          Expect{"liver_sofa_smooth.obj", 4384, 2194}}) {
+    SurfaceMesh m;
+    const Status s = load_mesh(data(e.file), m, {0.001f, true});
+    ASSERT_TRUE(s.ok()) << s.message();
+    EXPECT_EQ(m.triangles.size(), e.triangles) << e.file;
+    EXPECT_EQ(m.vertices.size(), e.vertices) << e.file;
+    EXPECT_TRUE(closed_manifold(m)) << e.file;
+    EXPECT_GT(volume(m), 0.0) << e.file << " should be wound counter-clockwise seen from outside";
+    TissueSurface t;
+    ASSERT_TRUE(t.set_mesh(m).ok());
+    EXPECT_EQ(t.degenerate_count(), 0u) << e.file;
+  }
+  SurfaceMesh liver;
+  ASSERT_TRUE(load_mesh(data("liver_openhelp_13070.stl"), liver, {0.001f, true}).ok());
+  EXPECT_NEAR(volume(liver), 1.82e6 * 1e-9, 0.02e6 * 1e-9);  // SOURCES.md: about 1.82e6 mm^3
+}
+
+TEST(MeshIo, StlAsciiAndPlyRoundTrips) {
+  SurfaceMesh ref;
+  ASSERT_TRUE(load_mesh(data("liver_openhelp_2052.stl"), ref).ok());
+  // ASCII STL.
+  {
+    std::ofstream f(temp("a.stl"));
+    f << "solid test\n";
+    for (const Triangle& t : ref.triangles) {
+      f << " facet normal 0 0 0\n  outer loop\n";
+      for (std::uint32_t i : t) f << "   vertex " << std::setprecision(9) << ref.vertices[i].x() << ' ' << ref.vertices[i].y() << ' ' << ref.vertices[i].z() << "\n";
+      f << "  endloop\n endfacet\n";
+    }
+    f << "endsolid test\n";
+  }
+  SurfaceMesh a;
+  ASSERT_TRUE(load_mesh(temp("a.stl"), a).ok());
+  EXPECT_EQ(a.triangles.size(), ref.triangles.size());
+  EXPECT_EQ(a.vertices.size(), ref.vertices.size());
+  // ASCII PLY and binary little-endian PLY.
+  {
+    std::ofstream f(temp("a.ply"));
+    f << "ply\nformat ascii 1.0\ncomment x\nelement vertex " << ref.vertices.size()
+      << "\nproperty float x\nproperty float y\nproperty float z\nelement face " << ref.triangles.size()
+      << "\nproperty list uchar int vertex_indices\nend_header\n" << std::setprecision(9);
+    for (const Vec3f& v : ref.vertices) f << v.x() << ' ' << v.y() << ' ' << v.z() << "\n";
+    for (const Triangle& t : ref.triangles) f << "3 " << t[0] << ' ' << t[1] << ' ' << t[2] << "\n";
+  }
+  {
+    std::ofstream f(temp("b.ply"), std::ios::binary);
+    f << "ply\nformat binary_little_endian 1.0\nelement vertex " << ref.vertices.size()
+      << "\nproperty double x\nproperty double y\nproperty double z\nproperty uchar red\nelement face "
+      << ref.triangles.size() << "\nproperty list uchar uint vertex_indices\nend_header\n";
+    for (const Vec3f& v : ref.vertices) {
+      for (int k = 0; k < 3; ++k) { const double d = v[k]; f.write(reinterpret_cast<const char*>(&d), 8); }
+      f.put(7);
+    }
+    for (const Triangle& t : ref.triangles) {
+      f.put(3);
+      f.write(reinterpret_cast<const char*>(t.data()), 12);
+    }
+  }
+  for (const char* name : {"a.ply", "b.ply"}) {
+    SurfaceMesh p;
+    const Status s = load_mesh(temp(name), p);
+    ASSERT_TRUE(s.ok()) << s.message();
+    EXPECT_EQ(p.triangles, ref.triangles) << name;
+    ASSERT_EQ(p.vertices.size(), ref.vertices.size());
+    for (std::size_t i = 0; i < p.vertices.size(); ++i) EXPECT_EQ(p.vertices[i], ref.vertices[i]) << name;
+  }
+  // Binary STL writer round trip.
+  ASSERT_TRUE(save_stl(temp("c.stl"), ref).ok());
+  SurfaceMesh c;
+  ASSERT_TRUE(load_mesh(temp("c.stl"), c).ok());
+  EXPECT_EQ(c.triangles, ref.triangles);
+}
+
+TEST(MeshIo, MalformedFilesGiveClearErrors) {
+  struct Case {
+    const char* name;
+    std::string content;
+    const char* expect;  // part of the message
+  };
+  std::string truncated(84 + 50 * 2, '\0');
+  truncated[80] = 5;  // claims 5 triangles, holds 2
+  std::string nan_stl(84 + 50, '\0');
+  nan_stl[80] = 1;
+  const float nanv = std::nanf("");
+  std::memcpy(&nan_stl[84 + 12], &nanv, 4);
+  const Case cases[] = {
+      {"empty.stl", "", "empty"},
+      {"trunc.stl", truncated, "does not match"},
+      {"nan.stl", nan_stl, "NaN"},
+      {"garbage.stl", std::string(200, 'x'), "nor an ASCII STL"},
+      {"bad_ascii.stl", "solid a\nfacet normal 0 0 0\nouter loop\nvertex 1 2 oops\n", "unreadable"},
+      {"index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "vertex"},
+      {"noface.obj", "v 0 0 0\n", "no faces"},
+      {"range.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+       "refers to vertex 7"},
+      {"short.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0\n",
+       "ends early"},
+      {"huge.ply", "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nend_header\n", "absurdly large"},
+      {"big_endian.ply", "ply\nformat binary_big_endian 1.0\nend_header\n", "not supported"},
+      {"mesh.xyz", "1 2 3\n", "unknown mesh format"},
+  };
+  for (const Case& c : cases) {
+    write(temp(c.name), c.content);
+    SurfaceMesh m;
+    const Status s = load_mesh(temp(c.name), m);
+    EXPECT_FALSE(s.ok()) << c.name;
+    EXPECT_NE(s.message().find(c.expect), std::string::npos) << c.name << ": " << s.message();
+    EXPECT_NE(s.message().find(c.name), std::string::npos) << "message should name the file: " << s.message();
+    EXPECT_TRUE(m.vertices.empty() && m.triangles.empty());
+  }
+  SurfaceMesh m;
+  EXPECT_NE(load_mesh(temp("does_not_exist.stl"), m).message().find("no such file"), std::string::npos);
+}
+
+TEST(TissueSurface, PositionUpdatesAndTopologyChanges) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0), Vec3f(1, 1, 0)};
+  m.triangles = {{0, 1, 2}, {1, 3, 2}};
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  std::vector<Vec3f> moved = m.vertices;
+  for (Vec3f& v : moved) v.z() += 0.5f;
+  ASSERT_TRUE(s.set_positions(moved).ok());
+  EXPECT_EQ(s.previous_vertices()[0].z(), 0.0f);
+  EXPECT_EQ(s.vertices()[0].z(), 0.5f);
+  moved.pop_back();
+  EXPECT_FALSE(s.set_positions(moved).ok());  // wrong count: a cut needs set_mesh
+  moved.push_back(Vec3f(std::nanf(""), 0, 0));
+  EXPECT_NE(s.set_positions(moved).message().find("NaN"), std::string::npos);
+  // Cut: a new triangle list, with previous positions for the new vertex list.
+  SurfaceMesh cut;
+  cut.vertices = {Vec3f(0, 0, 1), Vec3f(1, 0, 1), Vec3f(0, 1, 1), Vec3f(0.5f, 0.5f, 1), Vec3f(0.5f, 0.5f, 1)};
+  cut.triangles = {{0, 1, 3}, {0, 4, 2}, {3, 3, 1}};
+  std::vector<Vec3f> prev = cut.vertices;
+  for (Vec3f& v : prev) v.z() -= 0.1f;
+  ASSERT_TRUE(s.set_mesh(cut, prev).ok());
+  EXPECT_EQ(s.triangle_count(), 3u);
+  EXPECT_EQ(s.degenerate_count(), 1u);
+  EXPECT_EQ(s.previous_vertices()[4].z(), 0.9f);
+  cut.triangles.push_back({0, 1, 5});
+  EXPECT_NE(s.set_mesh(cut).message().find("refers to vertex 5"), std::string::npos);
+}
