@@ -59,6 +59,7 @@ add_library(hemo
   src/collision/response.cpp
   src/collision/inside.cpp
   src/io/vtk_writer.cpp
+  src/scene/simulation.cpp
 )
 add_library(hemo::hemo ALIAS hemo)
 target_include_directories(hemo
@@ -72,7 +73,8 @@ target_compile_features(hemo PUBLIC cxx_std_20)
 if(HEMO_BUILD_CLI OR HEMO_BUILD_BENCHMARKS OR HEMO_BUILD_TESTS)
   # Shared by the CLI, the benchmarks and the tests: scenes and workloads defined once.
   add_library(hemo_apps STATIC apps/common/workloads.cpp apps/common/bench_nnps.cpp
-    apps/common/demo.cpp apps/common/contact_query.cpp)
+    apps/common/demo.cpp apps/common/contact_query.cpp
+    apps/common/bench_collision.cpp apps/common/detect_cmd.cpp)
   target_include_directories(hemo_apps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/apps/common)
   target_link_libraries(hemo_apps PUBLIC hemo::hemo PRIVATE nlohmann_json::nlohmann_json)
   target_compile_options(hemo_apps PRIVATE -Wall -Wextra ${HEMO_ARCH_FLAG})

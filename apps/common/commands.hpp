@@ -19,12 +19,35 @@ struct NnpsBenchOptions {
 int bench_nnps(const NnpsBenchOptions& o, std::ostream& out, std::ostream& err);
 
 struct DemoOptions {
+  std::string scene = "liver";  ///< liver (pour onto the deforming liver) or column (dam break)
   std::string out_dir = "out/demo";
   bool overwrite = false;
-  double seconds = 1.5;   ///< simulated time
+  double seconds = 2.0;   ///< simulated time
   double fps = 30.0;      ///< frames written per simulated second
   int threads = 0;
 };
 int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err);
+int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err);
+
+}  // namespace hemo::apps
+
+namespace hemo::apps {
+
+struct CollisionBenchOptions {
+  bool json = false;
+  bool scaling = true;        ///< add the 100k / 1M particle rows against the full and subdivided liver
+  double min_seconds = 0.3;   ///< per measurement, at least 5 calls
+  int threads = 0;
+};
+int bench_collision(const CollisionBenchOptions& o, std::ostream& out, std::ostream& err);
+
+struct DetectOptions {
+  std::string mesh, mesh_prev, particles, out;
+  double radius = 0.0;
+  double support = 0.0;  ///< 0 = 4 R
+  std::string detector = "reused";
+  int threads = 0;
+};
+int detect_command(const DetectOptions& o, std::ostream& out, std::ostream& err);
 
 }  // namespace hemo::apps

@@ -81,3 +81,90 @@ int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
 }
 
 }  // namespace hemo::apps
+
+#include "hemo/simulation.hpp"
+
+namespace hemo::apps {
+
+int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
+  if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) {
+    err << "hemo demo: " << s.message() << "\n";
+    return 2;
+  }
+  LiverPour scene;
+  if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.002f, 0.01f, 8000, scene); !s) {
+    err << "hemo demo: " << s.message() << "\n";
+    return 2;
+  }
+  scene.settings.fluid.threads = o.threads;
+  Simulation sim(scene.settings);
+  if (Status s = sim.tissue().set_mesh(scene.rest); !s) {
+    err << "hemo demo: " << s.message() << "\n";
+    return 2;
+  }
+  const std::filesystem::path dir(o.out_dir);
+  PvdSeries blood, liver;
+  const int frames = static_cast<int>(std::lround(o.seconds * o.fps));
+  SimulationStepStats total;
+  std::vector<Vec3f> target;
+  std::size_t max_inside = 0, inside_checks = 0;
+  float max_vertex_speed = 0.0f;
+  const double wall0 = omp_get_wtime();
+  double sim_wall = 0.0;
+  for (int f = 0; f <= frames; ++f) {
+    if (f > 0) {
+      scene.deformed(f / o.fps, target);
+      for (std::size_t v = 0; v < target.size(); ++v)
+        max_vertex_speed = std::max(max_vertex_speed, (target[v] - sim.tissue().vertices()[v]).norm() * static_cast<float>(o.fps));
+      const double a = omp_get_wtime();
+      if (Status s = sim.advance(1.0 / o.fps, target, total); !s) {
+        err << "hemo demo: frame " << f << ": " << s.message() << "\n";
+        return 1;
+      }
+      sim_wall += omp_get_wtime() - a;
+    }
+    // Independent check (ray parity), once per frame: no blood inside the liver.
+    const ParticleSet& ps = sim.particles();
+    max_inside = std::max(max_inside, count_inside(sim.tissue(), ps.data(Field::X), ps.data(Field::Y),
+                                                   ps.data(Field::Z), ps.size()));
+    ++inside_checks;
+    char name[64];
+    std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
+    if (Status s = write_particles_vtp(dir / name, ps); !s) {
+      err << "hemo demo: " << s.message() << "\n";
+      return 1;
+    }
+    blood.add(sim.time(), name);
+    std::snprintf(name, sizeof name, "liver_%04d.vtp", f);
+    if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s) {
+      err << "hemo demo: " << s.message() << "\n";
+      return 1;
+    }
+    liver.add(sim.time(), name);
+  }
+  const double wall = omp_get_wtime() - wall0;
+  (void)blood.write(dir / "blood.pvd");
+  (void)liver.write(dir / "liver.pvd");
+  const double steps = std::max(1, total.steps);
+  out << "Hemo demo: blood poured onto a deforming liver (" << sim.tissue().triangle_count()
+      << " triangles, OpenHELP CT liver), WCSPH + reused-grid collision detection\n"
+      << "  particles        " << sim.particles().size() << " (emitted " << total.emitted << ", removed "
+      << total.fluid.removed_non_finite + total.fluid.removed_out_of_domain << ")\n"
+      << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
+      << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
+      << sim.time() / sim_wall << "x real time; " << wall << " s with output)\n"
+      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
+      << ", neighbours " << total.fluid.neighbor_ms / steps << ", density " << total.fluid.density_ms / steps
+      << ", forces " << total.fluid.force_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
+      << ", collision " << total.detect_ms / steps << ", response " << total.response_ms / steps << "\n"
+      << "  contacts         " << static_cast<double>(total.contacts) / steps << " per step on average\n"
+      << "  liver            squash " << scene.amplitude * 100 << "% at " << scene.frequency
+      << " Hz, vertex speed up to " << max_vertex_speed << " m/s\n"
+      << "  inside the liver " << max_inside << " particles at most over " << inside_checks
+      << " frame checks (ray parity, independent of the detector)\n"
+      << "  frames           " << frames + 1 << " in " << o.out_dir
+      << "/ (open blood.pvd and liver.pvd in ParaView)\n";
+  return max_inside == 0 && total.fluid.removed_non_finite == 0 ? 0 : 1;
+}
+
+}  // namespace hemo::apps

@@ -27,3 +27,46 @@ FluidSettings collapsing_column(ParticleSet& ps, float particle_radius, float wi
                                 float height, float box_length);
 
 }  // namespace hemo::apps
+
+#include "contact_query.hpp"
+#include "hemo/surface.hpp"
+
+namespace hemo::apps {
+
+/// Loads one of the project's meshes from data/meshes (millimetres), scaled to metres.
+Status load_data_mesh(const std::string& file, SurfaceMesh& mesh);
+
+/// Midpoint subdivision (each triangle into 4), welded: 30,726 -> 122,904 triangles.
+SurfaceMesh subdivide(const SurfaceMesh& mesh);
+
+/// The benchmark's blood layout (Shi et al. 2020 setting): n particles of spacing d = 2r on and
+/// above the upper surface of an organ: a film of `layers` lattice layers over the top surface
+/// (a puddle spreading from the highest point; more layers when n needs them) plus a stream
+/// (15%) falling onto the highest point. Start positions are 0.2 mm above the end positions
+/// (blood moving down). The organ is found by vertical ray casting.
+ParticleArrays blood_on_organ(const SurfaceMesh& organ, std::size_t n, float r, int layers = 2);
+
+}  // namespace hemo::apps
+
+#include "hemo/simulation.hpp"
+
+namespace hemo::apps {
+
+/// The main demo's scene, defined once (demo, tests, benchmarks): blood poured from a nozzle
+/// onto the real liver surface while the liver is squashed (scripted deformation standing in for
+/// a soft-body model), in a box whose floor lies under the liver.
+struct LiverPour {
+  SimulationSettings settings;
+  SurfaceMesh rest;        ///< liver at rest (m)
+  Vec3f center;            ///< centre of the squash
+  float amplitude = 0.12f; ///< relative vertical compression at the peak of the squash
+  float frequency = 3.0f;  ///< Hz (vertex speeds up to about 0.4 m/s)
+  /// Liver vertex positions at time t (s): height scaled by 1 - A sin(2 pi f t)^2, width
+  /// by 1 + A/2 sin(2 pi f t)^2 (roughly volume-preserving).
+  void deformed(double t, std::vector<Vec3f>& out) const;
+};
+/// mesh_file from data/meshes; particle radius r (m); emitter radius (m); max particles.
+Status make_liver_pour(const std::string& mesh_file, float r, float nozzle_radius, std::size_t max_particles,
+                       LiverPour& scene);
+
+}  // namespace hemo::apps

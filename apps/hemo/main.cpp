@@ -10,6 +10,8 @@ int main(int argc, char** argv) {
 
   hemo::apps::DemoOptions demo;
   auto* demo_cmd = app.add_subcommand("demo", "Run the main demo and write ParaView frames");
+  demo_cmd->add_option("--scene", demo.scene, "liver (blood poured on the deforming liver) or column")
+      ->check(CLI::IsMember({"liver", "column"}))->capture_default_str();
   demo_cmd->add_option("--out", demo.out_dir, "Output folder")->capture_default_str();
   demo_cmd->add_flag("--overwrite", demo.overwrite, "Replace files in a non-empty output folder");
   demo_cmd->add_option("--seconds", demo.seconds, "Simulated time (s)")
@@ -29,8 +31,34 @@ int main(int argc, char** argv) {
   nnps_cmd->add_option("--min-seconds", nnps.min_seconds, "Minimum time per measurement")
       ->check(CLI::Range(0.0, 60.0));
 
+  hemo::apps::CollisionBenchOptions col;
+  auto* col_cmd = bench->add_subcommand("collision", "The paper's collision tables, every detector side by side");
+  col_cmd->add_flag("--json", col.json, "Print a JSON array instead of a markdown table");
+  col_cmd->add_option("--min-seconds", col.min_seconds, "Minimum time per measurement")
+      ->check(CLI::Range(0.0, 60.0));
+  col_cmd->add_option("--threads", col.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
+  bool no_scaling = false;
+  col_cmd->add_flag("--no-scaling", no_scaling, "Skip the 100k / 1M particle rows");
+
+  hemo::apps::DetectOptions det;
+  auto* det_cmd = app.add_subcommand("detect", "Contacts between particles and a triangle mesh, as CSV");
+  det_cmd->add_option("--mesh", det.mesh, "Triangle mesh (OBJ, STL or PLY) at the end of the step")->required();
+  det_cmd->add_option("--particles", det.particles,
+                      "CSV with header x,y,z or x,y,z,x_prev,y_prev,z_prev")->required();
+  det_cmd->add_option("--radius", det.radius, "Particle radius R (mesh units)")->required();
+  det_cmd->add_option("--mesh-prev", det.mesh_prev, "Same triangles at the previous vertex positions");
+  det_cmd->add_option("--support", det.support, "SPH kernel support h sizing the grid (default 4R)");
+  det_cmd->add_option("--detector", det.detector, "reused, paper, standalone or brute")->capture_default_str();
+  det_cmd->add_option("--out", det.out, "Output CSV (default: standard output)");
+  det_cmd->add_option("--threads", det.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
+
   CLI11_PARSE(app, argc, argv);
-  if (demo_cmd->parsed()) return hemo::apps::demo_column(demo, std::cout, std::cerr);
+  if (det_cmd->parsed()) return hemo::apps::detect_command(det, std::cout, std::cerr);
+  col.scaling = !no_scaling;
+  if (col_cmd->parsed()) return hemo::apps::bench_collision(col, std::cout, std::cerr);
+  if (demo_cmd->parsed())
+    return demo.scene == "column" ? hemo::apps::demo_column(demo, std::cout, std::cerr)
+                                  : hemo::apps::demo_liver(demo, std::cout, std::cerr);
   if (nnps_cmd->parsed()) return hemo::apps::bench_nnps(nnps, std::cout, std::cerr);
   return 2;
 }

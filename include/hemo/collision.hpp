@@ -25,9 +25,12 @@ struct Contact {
   std::uint32_t particle = 0;  ///< the caller's particle index (grid.order() applied)
   std::uint32_t triangle = 0;
   float distance = 0.0f;       ///< from the particle's end position to the triangle at the end (m)
-  float time = 0.0f;           ///< earliest time of contact, fraction of the step in [0, 1]
-  Vec3f bary{1, 0, 0};         ///< triangle point touched at `time`, barycentric
-  Vec3f direction{0, 0, 0};    ///< unit, from that point towards the particle at `time`; 0 if touching
+  /// Fraction of the step in [0, 1]: 0 = already within r at the start; 1 = came from farther
+  /// than r and ends within r (then `direction` is taken at the start of the step); otherwise the
+  /// earliest time of contact found by the continuous search (crossing, swept by the tissue).
+  float time = 0.0f;
+  Vec3f bary{1, 0, 0};         ///< triangle point touched (at `time`; at the end when time = 1)
+  Vec3f direction{0, 0, 0};    ///< unit, from the triangle towards the side the particle came from; 0 if touching
 };
 
 enum class DetectorKind {

@@ -7,12 +7,16 @@ namespace hemo {
 /// Closest point on triangle (a, b, c) to p, with its barycentric coordinates (wa, wb, wc).
 /// Robust for degenerate triangles (zero area, repeated vertices): then the closest point on
 /// the three edges. Ericson, Real-Time Collision Detection (2005), sec. 5.1.5.
-struct ClosestPoint {
-  Vec3d point;
-  Vec3d bary;
-  double distance;
+template <class S>
+struct ClosestPointT {
+  Eigen::Matrix<S, 3, 1> point;
+  Eigen::Matrix<S, 3, 1> bary;
+  S distance;
 };
-ClosestPoint closest_point_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
+using ClosestPoint = ClosestPointT<double>;
+ClosestPointT<double> closest_point_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
+/// Single-precision version, for fast decisions away from the contact threshold.
+ClosestPointT<float> closest_point_on_triangle_f(const Vec3f& p, const Vec3f& a, const Vec3f& b, const Vec3f& c);
 
 /// A point moving linearly from p0 to p1 and a triangle whose vertices move linearly from
 /// (a0, b0, c0) to (a1, b1, c1) during t in [0, 1]. Contact when their distance falls to r or

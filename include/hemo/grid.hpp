@@ -10,6 +10,7 @@
 /// If the dense cell array would exceed `max_dense_cells` (a few particles flying far away), the
 /// grid switches to a sparse mode: only occupied cells are stored, found through a hash table.
 /// Queries give identical answers in both modes; only speed differs.
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -82,6 +83,11 @@ class UniformGrid {
   template <class F>
   void for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const;
 
+  /// Calls f(ParticleRange) for the particles of cells (i0..i1, j, k), clamped to the grid: one
+  /// contiguous run in dense mode, one per occupied cell in sparse mode.
+  template <class F>
+  void for_each_run_in_row(int i0, int i1, int j, int k, F&& f) const;
+
   /// Calls f(ParticleRange) for contiguous particle runs covering every cell within `reach`
   /// cells of c (reach 1: the cell and its 26 neighbours). In dense mode one run per row of cells.
   template <class F>
@@ -153,6 +159,23 @@ void UniformGrid::for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) 
         }
       }
     }
+}
+
+template <class F>
+void UniformGrid::for_each_run_in_row(int i0, int i1, int j, int k, F&& f) const {
+  i0 = std::max(i0, 0);
+  i1 = std::min(i1, dims_.x() - 1);
+  if (i0 > i1 || j < 0 || k < 0 || j >= dims_.y() || k >= dims_.z() || occupied_.empty()) return;
+  if (dense_) {
+    const std::int64_t row = linear(Vec3i(0, j, k));
+    const std::uint32_t s = cell_start_[row + i0], e = cell_start_[row + i1 + 1];
+    if (s != e) f(ParticleRange{s, e});
+    return;
+  }
+  for (int i = i0; i <= i1; ++i) {
+    const std::int64_t slot = find_sparse(linear(Vec3i(i, j, k)));
+    if (slot >= 0) f(occupied_[slot].particles);
+  }
 }
 
 template <class F>

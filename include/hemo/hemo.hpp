@@ -8,3 +8,7 @@
 #include "hemo/sph.hpp"
 #include "hemo/status.hpp"
 #include "hemo/types.hpp"
+#include "hemo/simulation.hpp"
+#include "hemo/collision.hpp"
+#include "hemo/surface.hpp"
+#include "hemo/geometry.hpp"

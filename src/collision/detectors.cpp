@@ -23,13 +23,31 @@ struct Collector {
     candidates.assign(threads, 0);
     capped.assign(threads, 0);
   }
-  void finish(std::vector<Contact>& out, DetectStats& st) {
+  std::vector<std::uint32_t> start;
+  /// Merges the thread buffers sorted by particle (counting sort over particle indices), then by
+  /// triangle within each particle (short lists).
+  void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles) {
     const double t0 = omp_get_wtime();
-    out.clear();
-    for (auto& v : per_thread) out.insert(out.end(), v.begin(), v.end());
-    std::sort(out.begin(), out.end(), [](const Contact& a, const Contact& b) {
-      return a.particle != b.particle ? a.particle < b.particle : a.triangle < b.triangle;
-    });
+    std::size_t total = 0;
+    for (auto& v : per_thread) total += v.size();
+    out.resize(total);
+    if (total > 0) {
+      start.assign(particles + 1, 0);
+      for (auto& v : per_thread)
+        for (const Contact& c : v) ++start[c.particle + 1];
+      for (std::size_t i = 0; i < particles; ++i) start[i + 1] += start[i];
+      for (auto& v : per_thread)
+        for (const Contact& c : v) out[start[c.particle]++] = c;
+      std::size_t b = 0;
+      while (b < total) {
+        std::size_t e = b + 1;
+        while (e < total && out[e].particle == out[b].particle) ++e;
+        if (e - b > 1)
+          std::sort(out.begin() + b, out.begin() + e,
+                    [](const Contact& x, const Contact& y) { return x.triangle < y.triangle; });
+        b = e;
+      }
+    }
     for (std::size_t c : candidates) st.candidates += c;
     for (std::size_t c : capped) st.capped += c;
     st.contacts = out.size();
@@ -39,11 +57,13 @@ struct Collector {
 
 /// Tests sorted particles [b, e) against triangle t: cheap reject in blocks (branch-free, so the
 /// compiler vectorises it), then the exact test on the survivors.
-inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
+inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, CallContext& ctx,
                      std::span<const std::uint32_t> order, std::uint32_t tri, std::uint32_t b,
                      std::uint32_t e, std::vector<Contact>& out, std::size_t& candidates,
                      std::size_t& capped) {
-  const PreparedTriangle& t = ctx.tris[tri];
+  detail::compute_planes(surface, ctx, tri);
+  const detail::Planes t(ctx.tris[tri]);
+  const bool moving = ctx.tris[tri].moving;
   constexpr std::uint32_t kBlock = 64;
   std::uint8_t keep[kBlock];
   for (std::uint32_t s0 = b; s0 < e; s0 += kBlock) {
@@ -51,7 +71,15 @@ inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, c
     const float* x = paths.x1 + s0;
     const float* y = paths.y1 + s0;
     const float* z = paths.z1 + s0;
-    for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch(t, x[k], y[k], z[k]);
+    if (moving) {
+      for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
+    } else {
+      const float* x0 = paths.x0 + s0;
+      const float* y0 = paths.y0 + s0;
+      const float* z0 = paths.z0 + s0;
+      for (std::uint32_t k = 0; k < len; ++k)
+        keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
+    }
     for (std::uint32_t k = 0; k < len; ++k) {
       if (!keep[k]) continue;
       ++candidates;
@@ -64,6 +92,41 @@ inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, c
       capped += cap;
     }
   }
+}
+
+/// The particle runs of the cells that triangle p can reach: its grown box, and in each row of
+/// cells only the x-interval where the triangle's slab (plane +- reach) passes, so large tilted
+/// triangles do not scan the many cells of their box that lie far from their plane.
+/// p's planes must be computed. `binned_slack`: how far the positions the grid binned may lie
+/// from the positions the slab tests refer to (the displacement bound).
+template <class F>
+void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, float binned_slack, F&& f) {
+  const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
+  const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
+  if ((a.array() > b.array()).any()) return;
+  const float h = grid.cell_size();
+  const Vec3f o = grid.origin();
+  const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f;
+  for (int k = a.z(); k <= b.z(); ++k)
+    for (int j = a.y(); j <= b.y(); ++j) {
+      int i0 = a.x(), i1 = b.x();
+      if (narrow) {
+        // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
+        const float y0 = o.y() + j * h, z0 = o.z() + k * h;
+        const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
+        const float zlo = std::min(p.nz * z0, p.nz * (z0 + h)), zhi = std::max(p.nz * z0, p.nz * (z0 + h));
+        const float slack = 1e-3f * h;
+        // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
+        const float R = p.reach + binned_slack;
+        const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
+        float xa = lo_v / p.nx, xb = hi_v / p.nx;
+        if (xa > xb) std::swap(xa, xb);
+        i0 = std::max(i0, static_cast<int>(std::floor((xa - o.x()) / h)) - 1);
+        i1 = std::min(i1, static_cast<int>(std::floor((xb - o.x()) / h)) + 1);
+        if (i0 > i1) continue;
+      }
+      grid.for_each_run_in_row(i0, i1, j, k, f);
+    }
 }
 
 bool box_overlaps(const Vec3f& lo, const Vec3f& hi, const Aabb& b) {
@@ -90,14 +153,14 @@ class ReusedDetector final : public CollisionDetector {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, s, threads, ctx_);
+    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
     st.skipped_degenerate = ctx_.skipped_degenerate;
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
     col_.reset(threads);
     contacts.clear();
     if (grid.particle_count() == 0 || surface.triangle_count() == 0) {
-      col_.finish(contacts, st);
+      col_.finish(contacts, st, paths.count);
       return {};
     }
     // Particles can only be touched by triangles whose grown box meets the grid's bounds.
@@ -118,9 +181,9 @@ class ReusedDetector final : public CollisionDetector {
         for (std::int64_t t = ch * kChunk; t < e; ++t) {
           const PreparedTriangle& p = tris[t];
           if (!p.active || !box_overlaps(p.lo, p.hi, reach)) continue;
-          grid.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& cell) {
-            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), cell.particles.begin,
-                     cell.particles.end, out, cand, cap);
+          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
+          visit_triangle(grid, p, ctx_.max_disp, [&](ParticleRange run) {
+            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), run.begin, run.end, out, cand, cap);
           });
         }
       }
@@ -128,7 +191,7 @@ class ReusedDetector final : public CollisionDetector {
       col_.capped[tid] = cap;
     }
     st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st);
+    col_.finish(contacts, st, paths.count);
     return {};
   }
 
@@ -146,7 +209,7 @@ class PaperDetector final : public CollisionDetector {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, s, threads, ctx_);
+    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
     st.skipped_degenerate = ctx_.skipped_degenerate;
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
@@ -182,7 +245,7 @@ class PaperDetector final : public CollisionDetector {
       col_.capped[tid] = cap;
     }
     st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st);
+    col_.finish(contacts, st, paths.count);
     return {};
   }
 
@@ -200,14 +263,14 @@ class StandaloneDetector final : public CollisionDetector {
     if (Status e = check_inputs(nnps, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, s, threads, ctx_);
+    detail::prepare(surface, paths, nnps.particle_bounds(), s, threads, ctx_);
     st.skipped_degenerate = ctx_.skipped_degenerate;
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
     col_.reset(threads);
     contacts.clear();
     if (paths.count == 0 || surface.triangle_count() == 0) {
-      col_.finish(contacts, st);
+      col_.finish(contacts, st, paths.count);
       return {};
     }
     // A conventional spatial partition: its own grid (cell = the NNPS cell size) over the
@@ -223,9 +286,12 @@ class StandaloneDetector final : public CollisionDetector {
     for (std::int64_t t = 0; t < m; ++t) {
       const PreparedTriangle& p = ctx_.tris[t];
       if (!p.active) continue;
+      const std::size_t before = pairs_.size();
       own_.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& c) {
         pairs_.push_back({c.particles.begin, c.particles.end, static_cast<std::uint32_t>(t)});
       });
+      // Planes now: the parallel pass below visits one triangle from several threads.
+      if (pairs_.size() > before) detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
     }
     std::sort(pairs_.begin(), pairs_.end(), [](const CellTriangle& a, const CellTriangle& b) {
       return a.begin != b.begin ? a.begin < b.begin : a.triangle < b.triangle;
@@ -254,7 +320,7 @@ class StandaloneDetector final : public CollisionDetector {
       col_.capped[tid] = cap;
     }
     st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st);
+    col_.finish(contacts, st, paths.count);
     return {};
   }
 
@@ -279,7 +345,7 @@ class BruteDetector final : public CollisionDetector {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, s, threads, ctx_);
+    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
     st.skipped_degenerate = ctx_.skipped_degenerate;
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
@@ -299,7 +365,7 @@ class BruteDetector final : public CollisionDetector {
       col_.capped[tid] = cap;
     }
     st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st);
+    col_.finish(contacts, st, paths.count);
     return {};
   }
 

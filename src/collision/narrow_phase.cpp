@@ -3,13 +3,14 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <limits>
 
 #include "hemo/parallel.hpp"
 
 namespace hemo::detail {
 
-void prepare(const TissueSurface& surface, const ParticlePaths& paths, const DetectSettings& s,
-             int threads, CallContext& ctx) {
+void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
+             const DetectSettings& s, int threads, CallContext& ctx) {
   ctx.radius = s.radius;
   ctx.tolerance = s.tolerance > 0.0 ? s.tolerance : 1e-4 * s.radius;
   float disp = s.max_displacement;
@@ -28,60 +29,75 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Det
   const auto V0 = surface.previous_vertices();
   const auto F = surface.triangles();
   ctx.tris.resize(F.size());
-  // Float rounding margin of the cheap reject and the box tests: relative to coordinate size.
-  float extent = 0.0f;
-  for (const Vec3f& v : V1) extent = std::max(extent, v.cwiseAbs().maxCoeff());
-  const float margin = 1e-5f * (extent + s.radius) + 1e-4f * (s.radius + disp) +
-                       2.0f * static_cast<float>(ctx.tolerance);
+  // Every particle position of the step lies in the grid's bounds grown by the displacement bound.
+  Aabb pb = particle_bounds;
+  pb.lo -= Vec3f::Constant(disp);
+  pb.hi += Vec3f::Constant(disp);
+  const float extent = paths.count ? std::max(pb.lo.cwiseAbs().maxCoeff(), pb.hi.cwiseAbs().maxCoeff()) : 1.0f;
+  // Float rounding margin of the reject tests, relative to the size of the coordinates.
+  ctx.margin = 1e-5f * (extent + s.radius) + 1e-4f * (s.radius + disp) + 2.0f * static_cast<float>(ctx.tolerance);
+  ctx.float_margin = 64.0f * std::numeric_limits<float>::epsilon() * (extent + s.radius + disp);
+  const float r = static_cast<float>(s.radius);
   const std::int64_t m = static_cast<std::int64_t>(F.size());
   std::size_t skipped = 0;
-#pragma omp parallel for num_threads(threads) reduction(+ : skipped) if (m > 4000)
+#pragma omp parallel for num_threads(threads) reduction(+ : skipped) if (m > 20000)
   for (std::int64_t t = 0; t < m; ++t) {
     PreparedTriangle& p = ctx.tris[t];
+    p.planes_ready = false;
     if (surface.degenerate(t)) {
       p.active = false;
       ++skipped;
       continue;
     }
-    p.active = true;
     const Vec3f& a = V1[F[t][0]];
     const Vec3f& b = V1[F[t][1]];
     const Vec3f& c = V1[F[t][2]];
     const Vec3f& a0 = V0[F[t][0]];
     const Vec3f& b0 = V0[F[t][1]];
     const Vec3f& c0 = V0[F[t][2]];
-    const float tri_disp = std::max({(a - a0).norm(), (b - b0).norm(), (c - c0).norm()});
-    p.reach = static_cast<float>(s.radius) + disp + tri_disp + margin;
-    const float grow = static_cast<float>(s.radius) + disp + margin;
+    const float tri_disp = std::max({(a - a0).squaredNorm(), (b - b0).squaredNorm(), (c - c0).squaredNorm()});
+    p.moving = tri_disp > 0.0f;
+    p.reach = p.moving ? r + disp + std::sqrt(tri_disp) + ctx.margin : r + ctx.margin;
+    const float grow = r + disp + ctx.margin;
     p.lo = a.cwiseMin(b).cwiseMin(c).cwiseMin(a0).cwiseMin(b0).cwiseMin(c0) - Vec3f::Constant(grow);
     p.hi = a.cwiseMax(b).cwiseMax(c).cwiseMax(a0).cwiseMax(b0).cwiseMax(c0) + Vec3f::Constant(grow);
-    Vec3d n = (b - a).cast<double>().cross((c - a).cast<double>());
-    const double len = n.norm();
-    const double scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
-    p.always_test = !(len * len > 1e-20 * scale * scale);
-    if (p.always_test) {
-      p.nx = p.ny = p.nz = p.nd = 0.0f;
-      for (int k = 0; k < 3; ++k) p.ex[k] = p.ey[k] = p.ez[k] = p.ed[k] = 0.0f;
-      continue;
-    }
-    n /= len;
-    p.nx = static_cast<float>(n.x());
-    p.ny = static_cast<float>(n.y());
-    p.nz = static_cast<float>(n.z());
-    p.nd = static_cast<float>(n.dot(a.cast<double>()));
-    const Vec3d v[3] = {a.cast<double>(), b.cast<double>(), c.cast<double>()};
-    for (int k = 0; k < 3; ++k) {
-      const Vec3d& e0 = v[k];
-      const Vec3d& e1 = v[(k + 1) % 3];
-      Vec3d in = n.cross(e1 - e0);  // points into the triangle for counter-clockwise winding
-      in.normalize();
-      p.ex[k] = static_cast<float>(in.x());
-      p.ey[k] = static_cast<float>(in.y());
-      p.ez[k] = static_cast<float>(in.z());
-      p.ed[k] = static_cast<float>(in.dot(e0));
-    }
+    // Out of reach of every particle position of the step: no contact possible.
+    p.active = !((p.lo.array() > pb.hi.array()).any() || (p.hi.array() < pb.lo.array()).any());
   }
   ctx.skipped_degenerate = skipped;
+}
+
+void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
+  PreparedTriangle& p = ctx.tris[t];
+  if (p.planes_ready) return;
+  p.planes_ready = true;
+  const Triangle& f = surface.triangles()[t];
+  const auto V1 = surface.vertices();
+  // Double precision: for thin triangles a float cross product loses the normal's direction.
+  const Vec3d a = V1[f[0]].cast<double>(), b = V1[f[1]].cast<double>(), c = V1[f[2]].cast<double>();
+  Vec3d n = (b - a).cross(c - a);
+  const double len = n.norm();
+  const double scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
+  p.always_test = !(len * len > 1e-20 * scale * scale);
+  if (p.always_test) {
+    p.nx = p.ny = p.nz = p.nd = 0.0f;
+    for (int k = 0; k < 3; ++k) p.ex[k] = p.ey[k] = p.ez[k] = p.ed[k] = 0.0f;
+    return;
+  }
+  n /= len;
+  p.nx = static_cast<float>(n.x());
+  p.ny = static_cast<float>(n.y());
+  p.nz = static_cast<float>(n.z());
+  p.nd = static_cast<float>(n.dot(a));
+  const Vec3d v[3] = {a, b, c};
+  for (int k = 0; k < 3; ++k) {
+    Vec3d in = n.cross(v[(k + 1) % 3] - v[k]);  // points into the triangle
+    in.normalize();
+    p.ex[k] = static_cast<float>(in.x());
+    p.ey[k] = static_cast<float>(in.y());
+    p.ez[k] = static_cast<float>(in.z());
+    p.ed[k] = static_cast<float>(in.dot(v[k]));
+  }
 }
 
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
@@ -89,16 +105,77 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   const auto V1 = surface.vertices();
   const auto V0 = surface.previous_vertices();
   const Triangle& f = surface.triangles()[tri];
-  const Vec3d p0(paths.x0[s], paths.y0[s], paths.z0[s]);
-  const Vec3d p1(paths.x1[s], paths.y1[s], paths.z1[s]);
+  const Vec3f p0(paths.x0[s], paths.y0[s], paths.z0[s]);
+  const Vec3f p1(paths.x1[s], paths.y1[s], paths.z1[s]);
+  capped = false;
+  c.triangle = tri;
+  // Single precision decides whenever it is farther than float_margin from the threshold
+  // (its rounding error is far below that); the double-precision continuous test does the rest.
+  const float r = static_cast<float>(ctx.radius), delta = ctx.float_margin;
+  const auto end = closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
+  const bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
+  auto set_from = [&](const ClosestPointT<float>& cp, const Vec3f& p) {
+    c.bary = cp.bary;
+    const Vec3f d = p - cp.point;
+    const float n = d.norm();
+    c.direction = n > 0.0f ? Vec3f(d / n) : Vec3f::Zero();
+  };
+  const PreparedTriangle& pt = ctx.tris[tri];
+  if (end_hit && !pt.moving && !pt.always_test) {
+    // Static triangle, end within r: a contact. If the path did not cross the triangle's plane,
+    // the particle came from the side it ends on, and the end state gives the direction.
+    const float sd0 = pt.nx * p0.x() + pt.ny * p0.y() + pt.nz * p0.z() - pt.nd;
+    const float sd1 = pt.nx * p1.x() + pt.ny * p1.y() + pt.nz * p1.z() - pt.nd;
+    if ((sd0 > delta && sd1 > delta) || (sd0 < -delta && sd1 < -delta)) {
+      c.distance = end.distance;
+      c.time = p0 == p1 ? 0.0f : 1.0f;
+      set_from(end, p1);
+      return true;
+    }
+  }
+  if (end_clear || end_hit) {
+    const bool still = p0 == p1 && !pt.moving;
+    if (still) {  // the distance is the same all through the step
+      if (!end_hit) return false;
+      c.distance = end.distance;
+      c.time = 0.0f;
+      set_from(end, p1);
+      return true;
+    }
+    const auto start = closest_point_on_triangle_f(p0, V0[f[0]], V0[f[1]], V0[f[2]]);
+    if (start.distance < r - delta) {
+      c.distance = end.distance;
+      c.time = 0.0f;
+      set_from(start, p0);
+      return true;
+    }
+    if (end_hit && start.distance > r + delta) {
+      // Came from outside r and ends inside: a contact. The side it came from is the direction
+      // at the start; the exact first-contact time is not needed by the response.
+      c.distance = end.distance;
+      c.time = 1.0f;
+      c.bary = end.bary;
+      const Vec3f d = p0 - start.point;
+      c.direction = d / d.norm();
+      return true;
+    }
+    if (end_clear && start.distance > r + delta) {
+      const Vec3f dp = p1 - p0;
+      const float L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
+                                (dp - (V1[f[2]] - V0[f[2]])).norm()});
+      if (0.5f * (start.distance + end.distance - L) > r + delta + static_cast<float>(ctx.tolerance)) return false;
+    }
+  }
   const MovingContact mc = moving_point_triangle(
-      p0, p1, V0[f[0]].cast<double>(), V0[f[1]].cast<double>(), V0[f[2]].cast<double>(),
-      V1[f[0]].cast<double>(), V1[f[1]].cast<double>(), V1[f[2]].cast<double>(), ctx.radius, ctx.tolerance);
+      p0.cast<double>(), p1.cast<double>(), V0[f[0]].cast<double>(), V0[f[1]].cast<double>(),
+      V0[f[2]].cast<double>(), V1[f[0]].cast<double>(), V1[f[1]].cast<double>(), V1[f[2]].cast<double>(),
+      ctx.radius, ctx.tolerance);
   capped = mc.capped;
   if (!mc.hit) return false;
-  c.triangle = tri;
-  c.distance = static_cast<float>(closest_point_on_triangle(p1, V1[f[0]].cast<double>(), V1[f[1]].cast<double>(),
-                                                            V1[f[2]].cast<double>()).distance);
+  c.distance = end_clear || end_hit
+                   ? end.distance
+                   : static_cast<float>(closest_point_on_triangle(p1.cast<double>(), V1[f[0]].cast<double>(),
+                                                                  V1[f[1]].cast<double>(), V1[f[2]].cast<double>()).distance);
   c.time = static_cast<float>(mc.time);
   c.bary = mc.bary.cast<float>();
   c.direction = mc.direction.cast<float>();

@@ -8,37 +8,69 @@
 
 namespace hemo::detail {
 
-/// Per-triangle data for one call. The cheap reject (slab and three edge planes of the end-state
-/// triangle, grown by `reach`) is conservative: a particle whose end position passes none of them
-/// is farther than r + its displacement + the triangle's displacement from the end triangle, so
-/// it cannot touch the triangle at any time of the step.
+/// Per-triangle data for one call. The cheap reject is conservative:
+///  - static triangle: the particle's path segment cannot come within r of the triangle if both
+///    of its ends lie beyond the same one of the five planes bounding the r-neighbourhood of the
+///    triangle (its two slab faces, its three edge planes), each pushed out by r;
+///  - moving triangle: the end position must lie within r + particle displacement + triangle
+///    displacement of the end-state triangle's slab and edge planes.
+/// Planes are computed lazily (compute_planes) only for triangles that have particles nearby.
 struct PreparedTriangle {
-  float nx, ny, nz, nd;        ///< unit normal and offset of the end-state plane
+  float nx, ny, nz, nd;              ///< unit normal and offset of the end-state plane
   float ex[3], ey[3], ez[3], ed[3];  ///< inward edge-plane normals and offsets
-  float reach;                 ///< r + particle displacement bound + triangle displacement + margin
-  Vec3f lo, hi;                ///< swept box grown by r + particle displacement bound + margin
-  bool active;                 ///< false: degenerate, skipped
-  bool always_test;            ///< end state degenerate: no cheap reject, exact test only
+  float reach;                       ///< moving: r + displacements + margin; static: r + margin
+  Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
+  bool active;                       ///< false: degenerate, or cannot reach any particle this call
+  bool moving;                       ///< some vertex moved during the step
+  bool planes_ready;
+  bool always_test;                  ///< end state (near-)degenerate: no cheap reject
 };
 
 struct CallContext {
   double radius, tolerance;
   float max_disp;
+  float margin;                ///< float rounding margin of the reject tests (m)
+  float float_margin;          ///< single-precision decisions are trusted only this far (m) from r
   std::vector<PreparedTriangle> tris;
   std::size_t skipped_degenerate = 0;
 };
 
-/// Fills ctx for this call (parallel over triangles).
-void prepare(const TissueSurface& surface, const ParticlePaths& paths, const DetectSettings& s,
-             int threads, CallContext& ctx);
+/// Fills ctx for this call: boxes and flags of every triangle (parallel over triangles).
+/// particle_bounds: bounds of the positions the grid was built on.
+void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
+             const DetectSettings& s, int threads, CallContext& ctx);
+/// Planes of triangle t (idempotent; call from the one thread that owns t, or before a parallel loop).
+void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t);
 
-/// Cheap reject for end position (x, y, z); true = candidate for the exact test.
-inline bool may_touch(const PreparedTriangle& t, float x, float y, float z) {
-  const float R = t.reach;
+/// Plane coefficients copied out of a PreparedTriangle, so the reject loops keep them in
+/// registers (writes to a byte mask may alias any memory, which forbids hoisting loads).
+struct Planes {
+  float nx, ny, nz, nd, ex0, ey0, ez0, ed0, ex1, ey1, ez1, ed1, ex2, ey2, ez2, ed2, R;
+  bool always;
+  explicit Planes(const PreparedTriangle& t)
+      : nx(t.nx), ny(t.ny), nz(t.nz), nd(t.nd), ex0(t.ex[0]), ey0(t.ey[0]), ez0(t.ez[0]), ed0(t.ed[0]),
+        ex1(t.ex[1]), ey1(t.ey[1]), ez1(t.ez[1]), ed1(t.ed[1]), ex2(t.ex[2]), ey2(t.ey[2]), ez2(t.ez[2]),
+        ed2(t.ed[2]), R(t.reach), always(t.always_test) {}
+};
+
+/// Cheap reject; true = candidate for the exact test.
+inline bool may_touch_moving(const Planes& t, float x, float y, float z) {
   const float d = t.nx * x + t.ny * y + t.nz * z - t.nd;
-  bool ok = std::fabs(d) <= R;
-  for (int k = 0; k < 3; ++k) ok &= (t.ex[k] * x + t.ey[k] * y + t.ez[k] * z - t.ed[k]) >= -R;
-  return ok | t.always_test;
+  const bool ok = (std::fabs(d) <= t.R) & ((t.ex0 * x + t.ey0 * y + t.ez0 * z - t.ed0) >= -t.R) &
+                  ((t.ex1 * x + t.ey1 * y + t.ez1 * z - t.ed1) >= -t.R) &
+                  ((t.ex2 * x + t.ey2 * y + t.ez2 * z - t.ed2) >= -t.R);
+  return ok | t.always;
+}
+inline bool may_touch_static(const Planes& t, float x0, float y0, float z0, float x1, float y1, float z1) {
+  const float R = t.R;
+  const float d0 = t.nx * x0 + t.ny * y0 + t.nz * z0 - t.nd;
+  const float d1 = t.nx * x1 + t.ny * y1 + t.nz * z1 - t.nd;
+  const float a0 = t.ex0 * x0 + t.ey0 * y0 + t.ez0 * z0 - t.ed0, a1 = t.ex0 * x1 + t.ey0 * y1 + t.ez0 * z1 - t.ed0;
+  const float b0 = t.ex1 * x0 + t.ey1 * y0 + t.ez1 * z0 - t.ed1, b1 = t.ex1 * x1 + t.ey1 * y1 + t.ez1 * z1 - t.ed1;
+  const float c0 = t.ex2 * x0 + t.ey2 * y0 + t.ez2 * z0 - t.ed2, c1 = t.ex2 * x1 + t.ey2 * y1 + t.ez2 * z1 - t.ed2;
+  const bool out = ((d0 > R) & (d1 > R)) | ((d0 < -R) & (d1 < -R)) | ((a0 < -R) & (a1 < -R)) |
+                   ((b0 < -R) & (b1 < -R)) | ((c0 < -R) & (c1 < -R));
+  return !out | t.always;
 }
 
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c

@@ -5,6 +5,7 @@
 
 #include "contact_query.hpp"
 #include "hemo/collision.hpp"
+#include "workloads.hpp"
 
 using namespace hemo;
 using apps::ContactQuery;
@@ -178,4 +179,55 @@ TEST(Detectors, ParseNames) {
   for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute})
     EXPECT_EQ(parse_detector(detector_name(k)), k);
   EXPECT_FALSE(parse_detector("bvh").has_value());
+}
+
+TEST(Detectors, RepeatedCallsOnAMovingSurfaceAgreeWithBruteForce) {
+  // One detector object reused over steps while the surface moves (nothing may go stale), on a
+  // real organ with a film of blood at rest.
+  SurfaceMesh liver;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
+  const ParticleArrays p = apps::blood_on_organ(liver, 3000, 0.002f);
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(liver).ok());
+  auto reused = make_detector(DetectorKind::Reused);
+  auto brute = make_detector(DetectorKind::Brute);
+  ContactQuery q;
+  ASSERT_TRUE(q.build_grid(p, s, 0.008f, DetectorKind::Reused).ok());
+  ParticlePaths paths;
+  std::vector<float> buf(6 * p.size());
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const std::uint32_t i = q.grid().order()[k];
+    const float v[6] = {p.px[i], p.py[i], p.pz[i], p.x[i], p.y[i], p.z[i]};
+    for (int f = 0; f < 6; ++f) buf[f * p.size() + k] = v[f];
+  }
+  const std::size_t n = p.size();
+  paths = {buf.data(), buf.data() + n, buf.data() + 2 * n, buf.data() + 3 * n, buf.data() + 4 * n, buf.data() + 5 * n, n};
+  DetectSettings ds;
+  ds.radius = 0.002f;
+  std::vector<Vec3f> pos = liver.vertices;
+  for (int step = 0; step < 6; ++step) {
+    // Alternately rotated about a vertical axis through its first vertex, and at rest.
+    const float a = step % 2 ? 0.0f : 0.3f;
+    for (std::size_t v = 0; v < pos.size(); ++v) {
+      const Vec3f d = liver.vertices[v] - liver.vertices[0];
+      pos[v] = liver.vertices[0] + Vec3f(std::cos(a) * d.x() - std::sin(a) * d.y(), std::sin(a) * d.x() + std::cos(a) * d.y(),
+                                         d.z() + (step % 2 ? 0.0f : 0.01f));
+    }
+    // Even steps: the surface moved within the step; odd steps: a new still surface (set_mesh),
+    // whose planes differ from those of the previous call.
+    if (step % 2)
+      ASSERT_TRUE(s.set_mesh(SurfaceMesh{pos, liver.triangles}).ok());
+    else
+      ASSERT_TRUE(s.set_positions(pos).ok());
+    std::vector<Contact> cr, cb;
+    DetectStats sr, sb;
+    ASSERT_TRUE(reused->detect(q.grid(), paths, s, ds, cr, sr).ok());
+    ASSERT_TRUE(brute->detect(q.grid(), paths, s, ds, cb, sb).ok());
+    ASSERT_GT(cb.size(), 100u);
+    ASSERT_EQ(cr.size(), cb.size()) << "step " << step;
+    for (std::size_t k = 0; k < cb.size(); ++k) {
+      ASSERT_EQ(cr[k].particle, cb[k].particle);
+      ASSERT_EQ(cr[k].triangle, cb[k].triangle);
+    }
+  }
 }

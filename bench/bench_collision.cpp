@@ -1,0 +1,43 @@
+// Google Benchmark: one detection call per iteration, every detector, the paper's largest case
+// (8,100 particles on the 13,070-triangle liver) and the smallest. `hemo bench collision` prints
+// the full tables with the paper's figures.
+#include <benchmark/benchmark.h>
+
+#include "contact_query.hpp"
+#include "workloads.hpp"
+
+namespace {
+
+void BM_Detect(benchmark::State& state) {
+  const auto kind = static_cast<hemo::DetectorKind>(state.range(0));
+  const auto n = static_cast<std::size_t>(state.range(1));
+  const char* mesh_file = state.range(2) == 13070 ? "liver_openhelp_13070.stl" : "liver_openhelp_2052.stl";
+  hemo::SurfaceMesh mesh;
+  if (!hemo::apps::load_data_mesh(mesh_file, mesh)) {
+    state.SkipWithError("mesh not found");
+    return;
+  }
+  hemo::TissueSurface surface;
+  (void)surface.set_mesh(mesh);
+  const auto p = hemo::apps::blood_on_organ(mesh, n, 0.001f);
+  hemo::apps::ContactQuery q;
+  (void)q.build_grid(p, surface, 0.004f, kind);
+  hemo::DetectSettings ds;
+  ds.radius = 0.001f;
+  ds.max_displacement = 0.0002f;
+  std::vector<hemo::Contact> contacts;
+  for (auto _ : state) {
+    hemo::DetectStats st;
+    (void)q.detect(kind, surface, ds, contacts, st);
+    benchmark::DoNotOptimize(contacts.data());
+  }
+  state.counters["contacts"] = static_cast<double>(contacts.size());
+}
+
+}  // namespace
+
+BENCHMARK(BM_Detect)
+    ->ArgsProduct({{0, 1, 2}, {2200, 8100}, {2052, 13070}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_MAIN();

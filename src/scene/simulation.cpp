@@ -1,0 +1,168 @@
+#include "hemo/simulation.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace hemo {
+
+Status SimulationSettings::validate() const {
+  if (Status s = fluid.validate(); !s) return s;
+  if (!(friction >= 0.0f && friction < 100.0f)) return Status::error("simulation setting 'friction' must be in 0..100");
+  if (!(restitution >= 0.0f && restitution <= 1.0f))
+    return Status::error("simulation setting 'restitution' must be in 0..1");
+  if (!(max_tissue_motion > 0.0f && max_tissue_motion <= 100.0f))
+    return Status::error("simulation setting 'max_tissue_motion' must be in (0, 100] particle radii");
+  for (std::size_t k = 0; k < emitters.size(); ++k) {
+    const Emitter& e = emitters[k];
+    if (!e.center.allFinite() || !e.velocity.allFinite() || !(e.velocity.norm() > 1e-4f) || e.velocity.norm() > 1e3f)
+      return Status::error("emitter " + std::to_string(k) + ": center must be finite and speed in 1e-4..1e3 m/s");
+    if (!(e.radius >= 0.5f * fluid.spacing() && e.radius < 10.0f))
+      return Status::error("emitter " + std::to_string(k) + ": radius must be at least half a particle spacing and below 10 m");
+  }
+  return {};
+}
+
+Simulation::Simulation(const SimulationSettings& settings)
+    : settings_(settings), solver_(settings.fluid), detector_(make_detector(settings.detector)),
+      emit_clock_(settings.emitters.size(), 0.0) {}
+
+void SimulationStepStats::accumulate(const SimulationStepStats& o) {
+  fluid.dt = o.fluid.dt;
+  fluid.max_speed = std::max(fluid.max_speed, o.fluid.max_speed);
+  fluid.removed_out_of_domain += o.fluid.removed_out_of_domain;
+  fluid.removed_non_finite += o.fluid.removed_non_finite;
+  fluid.grid_ms += o.fluid.grid_ms;
+  fluid.neighbor_ms += o.fluid.neighbor_ms;
+  fluid.density_ms += o.fluid.density_ms;
+  fluid.force_ms += o.fluid.force_ms;
+  fluid.integrate_ms += o.fluid.integrate_ms;
+  detect.prepare_ms += o.detect.prepare_ms;
+  detect.search_ms += o.detect.search_ms;
+  detect.sort_ms += o.detect.sort_ms;
+  detect.candidates += o.detect.candidates;
+  detect.contacts += o.detect.contacts;
+  detect.capped += o.detect.capped;
+  detect.skipped_degenerate = o.detect.skipped_degenerate;
+  response.particles_moved += o.response.particles_moved;
+  response.unresolved += o.response.unresolved;
+  contacts += o.contacts;
+  emitted += o.emitted;
+  emit_ms += o.emit_ms;
+  detect_ms += o.detect_ms;
+  response_ms += o.response_ms;
+  steps += o.steps;
+}
+
+void Simulation::emit(SimulationStepStats& stats) {
+  const double t0 = omp_get_wtime();
+  const float d = settings_.fluid.spacing();
+  for (std::size_t k = 0; k < settings_.emitters.size(); ++k) {
+    const Emitter& e = settings_.emitters[k];
+    if (time_ < e.start || time_ > e.stop) continue;
+    const double period = d / e.velocity.norm();
+    if (emit_clock_[k] < period) continue;
+    emit_clock_[k] -= period;
+    // A disc of particles on a square lattice in the plane perpendicular to the velocity.
+    const Vec3f w = e.velocity.normalized();
+    const Vec3f u = (std::abs(w.x()) < 0.9f ? Vec3f::UnitX() : Vec3f::UnitY()).cross(w).normalized();
+    const Vec3f v = w.cross(u);
+    const int n = static_cast<int>(e.radius / d);
+    for (int j = -n; j <= n; ++j)
+      for (int i = -n; i <= n; ++i) {
+        if (particles_.size() >= e.max_particles) break;
+        if (float(i * i + j * j) * d * d > e.radius * e.radius) continue;
+        particles_.add(e.center + d * (i * u + j * v), e.velocity, settings_.fluid.particle_mass());
+        ++stats.emitted;
+      }
+  }
+  stats.emit_ms += 1e3 * (omp_get_wtime() - t0);
+}
+
+Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt) {
+  emit(stats);
+  if (Status s = solver_.compute_forces(particles_, stats.fluid); !s) return s;
+  stable_dt = solver_.stable_time_step(particles_);
+  return {};
+}
+
+Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
+  solver_.integrate(particles_, dt, stats.fluid);
+  const double t0 = omp_get_wtime();
+  contacts_.clear();
+  if (tissue_.triangle_count() > 0 && !particles_.empty()) {
+    const ParticleSet& ps = particles_;
+    const ParticlePaths paths{ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ),
+                              ps.data(Field::X),     ps.data(Field::Y),     ps.data(Field::Z), ps.size()};
+    DetectSettings ds;
+    ds.radius = settings_.fluid.particle_radius;
+    ds.threads = settings_.fluid.threads;
+    // The grid of compute_forces binned the start positions of exactly these particles, in order.
+    if (Status s = detector_->detect(solver_.grid(), paths, tissue_, ds, contacts_, stats.detect); !s) return s;
+  }
+  const double t1 = omp_get_wtime();
+  if (!contacts_.empty()) {
+    ResponseSettings rs;
+    rs.radius = settings_.fluid.particle_radius;
+    rs.friction = settings_.friction;
+    rs.restitution = settings_.restitution;
+    rs.dt = dt;
+    rs.accumulate_impulses = settings_.two_way_coupling;
+    const ResponseStats r = resolve_contacts(particles_, tissue_, contacts_, rs);
+    stats.response.particles_moved += r.particles_moved;
+    stats.response.unresolved += r.unresolved;
+  }
+  stats.contacts += contacts_.size();
+  stats.detect_ms += 1e3 * (t1 - t0);
+  stats.response_ms += 1e3 * (omp_get_wtime() - t1);
+  solver_.remove_flagged_particles(particles_);
+  stats.fluid.dt = dt;
+  stats.steps += 1;
+  time_ += dt;
+  for (double& c : emit_clock_) c += dt;
+  return {};
+}
+
+Status Simulation::step(float max_dt, SimulationStepStats& stats) {
+  float stable = 0.0f;
+  if (Status s = begin_step(stats, stable); !s) return s;
+  return finish_step(std::min(max_dt, stable), stats);
+}
+
+Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, SimulationStepStats& total) {
+  if (!(frame_dt > 0.0) || !std::isfinite(frame_dt)) return Status::error("advance: frame_dt must be positive and finite");
+  const bool moving = !target.empty();
+  if (moving && target.size() != tissue_.vertices().size())
+    return Status::error("advance: " + std::to_string(target.size()) + " target positions for " +
+                         std::to_string(tissue_.vertices().size()) + " tissue vertices");
+  frame_start_.assign(tissue_.vertices().begin(), tissue_.vertices().end());
+  float max_motion = 0.0f;
+  for (std::size_t v = 0; moving && v < target.size(); ++v) {
+    if (!target[v].allFinite()) return Status::error("advance: target position " + std::to_string(v) + " is not finite");
+    max_motion = std::max(max_motion, (target[v] - frame_start_[v]).norm());
+  }
+  const float limit = settings_.max_tissue_motion * settings_.fluid.particle_radius;
+  const double tissue_dt = max_motion > 0.0f ? frame_dt * limit / max_motion : frame_dt;
+  if (tissue_.triangle_count() > 0) (void)tissue_.set_positions(frame_start_);  // previous = current
+  double t = 0.0;
+  while (t < frame_dt * (1.0 - 1e-9)) {
+    SimulationStepStats st;
+    float stable = 0.0f;
+    if (Status s = begin_step(st, stable); !s) return s;
+    const double dt = std::min({frame_dt - t, tissue_dt, static_cast<double>(stable)});
+    if (moving) {
+      // The tissue moves linearly from its position at t to its position at t + dt.
+      const float a = static_cast<float>(std::min(1.0, (t + dt) / frame_dt));
+      substep_.resize(target.size());
+      for (std::size_t v = 0; v < target.size(); ++v) substep_[v] = frame_start_[v] + a * (target[v] - frame_start_[v]);
+      if (Status s = tissue_.set_positions(substep_); !s) return s;
+    }
+    if (Status s = finish_step(static_cast<float>(dt), st); !s) return s;
+    total.accumulate(st);
+    t += dt;
+  }
+  return {};
+}
+
+}  // namespace hemo
