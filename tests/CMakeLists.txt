@@ -10,6 +10,7 @@ set(HEMO_TEST_SOURCES
   geometry/test_geometry.cpp
   collision/test_detectors.cpp
   tissue/test_mesh_io.cpp
+  collision/test_response.cpp
 )
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})
 target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)

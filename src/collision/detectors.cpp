@@ -129,6 +129,36 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, float bi
     }
 }
 
+/// One bit per block of 4 x 4 x 4 grid cells: does the block hold any particle? Lets the
+/// detector skip, before any per-triangle work, triangles whose box lies in empty space.
+struct CoarseOccupancy {
+  static constexpr int kShift = 2;
+  Vec3i dims{0, 0, 0};
+  std::vector<std::uint8_t> bits;
+  bool enabled = false;  // dense grids only: a sparse grid's dims can be huge
+  void build(const UniformGrid& g) {
+    enabled = g.dense() && g.particle_count() > 0;
+    if (!enabled) return;
+    dims = (g.dims().array() + ((1 << kShift) - 1)) / (1 << kShift);
+    bits.assign(static_cast<std::size_t>(dims.x()) * dims.y() * dims.z(), 0);
+    for (const OccupiedCell& c : g.occupied_cells())
+      bits[index(c.coords.x() >> kShift, c.coords.y() >> kShift, c.coords.z() >> kShift)] = 1;
+  }
+  std::size_t index(int i, int j, int k) const {
+    return static_cast<std::size_t>(i) + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
+  }
+  bool any(const UniformGrid& g, const Vec3f& lo, const Vec3f& hi) const {
+    if (!enabled) return true;
+    const Vec3i a = g.cell_of(lo).cwiseMax(Vec3i::Zero()), b = g.cell_of(hi).cwiseMin(g.dims() - Vec3i::Ones());
+    if ((a.array() > b.array()).any()) return false;
+    for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
+      for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j)
+        for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
+          if (bits[index(i, j, k)]) return true;
+    return false;
+  }
+};
+
 bool box_overlaps(const Vec3f& lo, const Vec3f& hi, const Aabb& b) {
   return (lo.array() <= b.hi.array()).all() && (hi.array() >= b.lo.array()).all();
 }
@@ -163,8 +193,10 @@ class ReusedDetector final : public CollisionDetector {
       col_.finish(contacts, st, paths.count);
       return {};
     }
-    // Particles can only be touched by triangles whose grown box meets the grid's bounds.
+    // Particles can only be touched by triangles whose grown box meets the grid's bounds, and
+    // (coarse occupancy, blocks of 4^3 cells) holds an occupied cell.
     Aabb reach = grid.particle_bounds();
+    occupancy_.build(grid);
     const auto order = grid.order();
     const auto& tris = ctx_.tris;
     const std::int64_t m = static_cast<std::int64_t>(tris.size());
@@ -180,7 +212,7 @@ class ReusedDetector final : public CollisionDetector {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
         for (std::int64_t t = ch * kChunk; t < e; ++t) {
           const PreparedTriangle& p = tris[t];
-          if (!p.active || !box_overlaps(p.lo, p.hi, reach)) continue;
+          if (!p.active || !box_overlaps(p.lo, p.hi, reach) || !occupancy_.any(grid, p.lo, p.hi)) continue;
           detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
           visit_triangle(grid, p, ctx_.max_disp, [&](ParticleRange run) {
             test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), run.begin, run.end, out, cand, cap);
@@ -198,6 +230,7 @@ class ReusedDetector final : public CollisionDetector {
  private:
   CallContext ctx_;
   Collector col_;
+  CoarseOccupancy occupancy_;
 };
 
 // ---------------------------------------------------------------------------------------------

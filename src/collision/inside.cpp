@@ -33,23 +33,33 @@ Grid2D build(const TissueSurface& s, int axis) {
   g.lo_v = lo[1];
   g.nu = static_cast<int>((hi[0] - lo[0]) / g.cell) + 1;
   g.nv = static_cast<int>((hi[1] - lo[1]) / g.cell) + 1;
-  std::vector<std::vector<std::uint32_t>> bins(static_cast<std::size_t>(g.nu) * g.nv);
-  for (std::uint32_t t = 0; t < F.size(); ++t) {
+  // Two-pass counting sort of (cell, triangle) entries: no per-cell allocations.
+  auto cell_range = [&](std::uint32_t t, int& i0, int& i1, int& j0, int& j1) {
     double a0 = 1e300, a1 = -1e300, b0 = 1e300, b1 = -1e300;
     for (int k = 0; k < 3; ++k) {
       const Vec3f& p = V[F[t][k]];
       a0 = std::min(a0, double(p[g.u])); a1 = std::max(a1, double(p[g.u]));
       b0 = std::min(b0, double(p[g.v])); b1 = std::max(b1, double(p[g.v]));
     }
-    const int i0 = static_cast<int>((a0 - g.lo_u) / g.cell), i1 = static_cast<int>((a1 - g.lo_u) / g.cell);
-    const int j0 = static_cast<int>((b0 - g.lo_v) / g.cell), j1 = static_cast<int>((b1 - g.lo_v) / g.cell);
+    i0 = static_cast<int>((a0 - g.lo_u) / g.cell); i1 = static_cast<int>((a1 - g.lo_u) / g.cell);
+    j0 = static_cast<int>((b0 - g.lo_v) / g.cell); j1 = static_cast<int>((b1 - g.lo_v) / g.cell);
+  };
+  g.start.assign(static_cast<std::size_t>(g.nu) * g.nv + 1, 0);
+  for (std::uint32_t t = 0; t < F.size(); ++t) {
+    int i0, i1, j0, j1;
+    cell_range(t, i0, i1, j0, j1);
     for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) bins[static_cast<std::size_t>(j) * g.nu + i].push_back(t);
+      for (int i = i0; i <= i1; ++i) ++g.start[static_cast<std::size_t>(j) * g.nu + i + 1];
   }
-  g.start.assign(bins.size() + 1, 0);
-  for (std::size_t b = 0; b < bins.size(); ++b) g.start[b + 1] = g.start[b] + static_cast<std::uint32_t>(bins[b].size());
-  g.items.reserve(g.start.back());
-  for (auto& b : bins) g.items.insert(g.items.end(), b.begin(), b.end());
+  for (std::size_t c = 1; c < g.start.size(); ++c) g.start[c] += g.start[c - 1];
+  g.items.resize(g.start.back());
+  std::vector<std::uint32_t> cursor(g.start.begin(), g.start.end() - 1);
+  for (std::uint32_t t = 0; t < F.size(); ++t) {
+    int i0, i1, j0, j1;
+    cell_range(t, i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) g.items[cursor[static_cast<std::size_t>(j) * g.nu + i]++] = t;
+  }
   return g;
 }
 

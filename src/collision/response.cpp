@@ -50,67 +50,68 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
     const std::uint32_t i = contacts[c0].particle;
     const Vec3d p_start = ps.previous_position(i).cast<double>();
     Vec3d p = ps.position(i).cast<double>();
-    const Vec3d p_in = p;
     Vec3d v = ps.velocity(i).cast<double>();
     const Vec3d v_in = v;
-    // Side each contact came from: +1 = along the triangle's normal (outside of a closed organ
-    // wound counter-clockwise), from the direction at the time of contact.
+    // Each contact is a plane constraint (p - q)·u >= r, anchored at the touched point q of the
+    // end-state triangle: u is the triangle's normal turned to the side the particle came from
+    // (face contacts), or the direction from the touched edge or vertex (edge contacts). The
+    // constraints of one particle are satisfied together by Gauss-Seidel projection, so resolving
+    // one cannot push the particle through another (crease, concave fold); a particle that
+    // tunnelled through in the step is brought back to the side it came from.
     constexpr int kMaxLocal = 32;
-    double side[kMaxLocal];
+    Vec3d anchor[kMaxLocal], normal[kMaxLocal];
     const std::size_t nc = std::min<std::size_t>(c1 - c0, kMaxLocal);
     for (std::size_t k = 0; k < nc; ++k) {
       const Contact& c = contacts[c0 + k];
       const TriangleState ts = end_state(surface, c.triangle);
-      double sgn = c.direction.cast<double>().dot(ts.n);
-      if (std::abs(sgn) < 1e-6) {
+      const Vec3d dir = c.direction.cast<double>();
+      double side = dir.dot(ts.n);
+      if (std::abs(side) < 1e-12) {
         // Touching with no direction: the side of the start position relative to the start plane.
         const Triangle& f = F[c.triangle];
         const Vec3d a0 = V0[f[0]].cast<double>();
         const Vec3d n0 = (V0[f[1]].cast<double>() - a0).cross(V0[f[2]].cast<double>() - a0);
-        sgn = n0.dot(p_start - a0);
+        side = n0.dot(p_start - a0);
       }
-      side[k] = sgn < 0 ? -1.0 : 1.0;
+      const Vec3d front = (side < 0 ? -1.0 : 1.0) * ts.n;
+      const bool face = (c.bary.array() > 1e-4f).all();
+      normal[k] = face || dir.squaredNorm() < 0.5 ? front : dir;
+      anchor[k] = c.bary.x() * ts.a + c.bary.y() * ts.b + c.bary.z() * ts.c;
     }
     bool any = false;
     for (int it = 0; it < rs.iterations; ++it) {
       bool changed = false;
       for (std::size_t k = 0; k < nc; ++k) {
-        const Contact& c = contacts[c0 + k];
-        const TriangleState ts = end_state(surface, c.triangle);
-        const ClosestPoint cp = closest_point_on_triangle(p, ts.a, ts.b, ts.c);
-        const Vec3d front = side[k] * ts.n;
-        const Vec3d diff = p - cp.point;
-        const bool interior = (cp.bary.array() > 1e-9).all();
-        const bool behind = diff.dot(front) < 0.0;
-        Vec3d target = p;
-        if ((interior && behind) || (cp.distance < r && behind)) {
-          target = cp.point + r * front;  // crossed (or was swept over): back to the side it came from
-        } else if (cp.distance < r * (1.0 - 1e-9)) {
-          target = cp.distance > 1e-12 * r ? Vec3d(cp.point + diff * (r / cp.distance)) : Vec3d(cp.point + r * front);
-        } else {
-          continue;
-        }
-        p = target;
+        const double gap = (p - anchor[k]).dot(normal[k]) - r;
+        if (gap >= -1e-9 * r) continue;
+        if (gap < -2.0 * r && it == 0)
+          p = anchor[k] + r * normal[k];  // passed through: back to where it touched
+        else
+          p -= gap * normal[k];           // resting or shallow: along the constraint normal
         changed = any = true;
       }
       if (!changed) break;
-      if (it == rs.iterations - 1) ++unresolved;
+      if (it == rs.iterations - 1) {
+        for (std::size_t k = 0; k < nc; ++k)
+          if ((p - anchor[k]).dot(normal[k]) - r < -1e-6 * r) {
+            ++unresolved;
+            break;
+          }
+      }
     }
     if (!any) continue;
-    // Velocity relative to the surface, along the final separation of the closest contact.
+    // Velocity relative to the surface, along the normal of the most constraining contact.
     double best = 1e300;
     Vec3d nrm = Vec3d::Zero(), vs = Vec3d::Zero();
     for (std::size_t k = 0; k < nc; ++k) {
-      const Contact& c = contacts[c0 + k];
-      const TriangleState ts = end_state(surface, c.triangle);
-      const ClosestPoint cp = closest_point_on_triangle(p, ts.a, ts.b, ts.c);
-      if (cp.distance < best) {
-        best = cp.distance;
-        const Vec3d diff = p - cp.point;
-        nrm = cp.distance > 1e-12 ? Vec3d(diff / cp.distance) : Vec3d(side[k] * ts.n);
+      const double gap = (p - anchor[k]).dot(normal[k]);
+      if (gap < best) {
+        best = gap;
+        nrm = normal[k];
+        const Contact& c = contacts[c0 + k];
         const Triangle& f = F[c.triangle];
         vs = Vec3d::Zero();
-        for (int q = 0; q < 3; ++q) vs += cp.bary[q] * ((V1[f[q]] - V0[f[q]]).cast<double>() * inv_dt);
+        for (int q = 0; q < 3; ++q) vs += double(c.bary[q]) * ((V1[f[q]] - V0[f[q]]).cast<double>() * inv_dt);
       }
     }
     Vec3d vrel = v - vs;
@@ -126,7 +127,6 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
     ps.set_position(i, p.cast<float>());
     ps.set_velocity(i, v.cast<float>());
     if (rs.accumulate_impulses) dv[g] = (v - v_in).cast<float>();
-    (void)p_in;
     ++moved;
   }
   if (rs.accumulate_impulses) {

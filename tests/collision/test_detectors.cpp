@@ -231,3 +231,15 @@ TEST(Detectors, RepeatedCallsOnAMovingSurfaceAgreeWithBruteForce) {
     }
   }
 }
+
+TEST(Detectors, FarOutlierParticleSparseGridSameContacts) {
+  SurfaceMesh liver;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
+  ParticleArrays p = apps::blood_on_organ(liver, 2000, 0.002f);
+  add(p, Vec3f(500.0f, -300.0f, 80.0f), Vec3f(500.0f, -300.0f, 80.0f));  // flung half a kilometre away
+  const TissueSurface s = surface_of(liver);
+  ContactQuery q;
+  ASSERT_TRUE(q.build_grid(p, s, 0.008f, DetectorKind::Reused).ok());
+  EXPECT_FALSE(q.grid().dense());
+  expect_identical(p, s, 0.002f, 0.008f, 100);
+}

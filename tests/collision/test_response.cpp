@@ -1,0 +1,155 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "hemo/collision.hpp"
+#include "hemo/geometry.hpp"
+#include "hemo/particles.hpp"
+#include "hemo/simulation.hpp"
+#include "workloads.hpp"
+
+using namespace hemo;
+
+namespace {
+
+/// Runs detection (brute, the oracle) and response on particles whose Prev fields hold the start.
+std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float r, float dt, float friction = 0.0f,
+                                        bool impulses = false) {
+  UniformGrid g;
+  EXPECT_TRUE(g.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), {4 * r}).ok());
+  ps.permute(g.order());
+  g.relabel_identity();
+  ParticlePaths paths{ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ),
+                      ps.data(Field::X),     ps.data(Field::Y),     ps.data(Field::Z), ps.size()};
+  std::vector<Contact> contacts;
+  DetectStats st;
+  DetectSettings ds;
+  ds.radius = r;
+  EXPECT_TRUE(make_detector(DetectorKind::Brute)->detect(g, paths, s, ds, contacts, st).ok());
+  ResponseSettings rs;
+  rs.radius = r;
+  rs.dt = dt;
+  rs.friction = friction;
+  rs.accumulate_impulses = impulses;
+  resolve_contacts(ps, s, contacts, rs);
+  return contacts;
+}
+
+void add_moving(ParticleSet& ps, const Vec3f& start, const Vec3f& end, float dt) {
+  const std::size_t i = ps.add(end, (end - start) / dt, 1e-6f);
+  ps.data(Field::PrevX)[i] = start.x();
+  ps.data(Field::PrevY)[i] = start.y();
+  ps.data(Field::PrevZ)[i] = start.z();
+}
+
+}  // namespace
+
+TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  const float r = 0.01f, dt = 0.01f;
+  add_moving(ps, Vec3f(0.2f, 0.2f, 0.5f), Vec3f(0.25f, 0.2f, -0.5f), dt);  // 100 m/s through it
+  add_moving(ps, Vec3f(0.3f, 0.3f, -0.5f), Vec3f(0.3f, 0.3f, -0.004f), dt);  // from below, ends within r
+  detect_and_resolve(ps, s, r, dt);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p = ps.position(i), v = ps.velocity(i);
+    const bool from_above = ps.previous_position(i).z() > 0;
+    EXPECT_NEAR(p.z(), from_above ? r : -r, 1e-5f) << i;
+    EXPECT_GE(from_above ? v.z() : -v.z(), -1e-4f) << "normal velocity towards the surface must be removed";
+  }
+  EXPECT_NEAR(ps.velocity(0).x(), 5.0f, 1e-3f) << "no friction: the tangential velocity stays";
+}
+
+TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
+  // A V-shaped valley (two planes meeting at 90 degrees along the x axis), open upwards.
+  SurfaceMesh m;
+  m.vertices = {Vec3f(-1, 0, 0), Vec3f(1, 0, 0), Vec3f(1, -1, 1), Vec3f(-1, -1, 1), Vec3f(1, 1, 1), Vec3f(-1, 1, 1)};
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 0, 5}, {1, 5, 4}};  // normals point into the valley (up)
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  const float r = 0.02f, dt = 0.01f;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3f start(u(rng), 0.3f * u(rng), 0.4f + 0.2f * u(rng));
+    const Vec3f end(start.x(), 0.04f * u(rng), -0.3f + 0.2f * u(rng));  // plunging into the crease
+    add_moving(ps, start, end, dt);
+  }
+  const auto contacts = detect_and_resolve(ps, s, r, dt);
+  std::size_t multi = 0;
+  for (std::size_t k = 1; k < contacts.size(); ++k) multi += contacts[k].particle == contacts[k - 1].particle;
+  EXPECT_GT(multi, 50u) << "many particles should touch both faces";
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p = ps.position(i);
+    // Inside the valley, at least r from both planes: z >= |y| + r sqrt(2).
+    EXPECT_GE(p.z() - std::abs(p.y()), r * std::sqrt(2.0f) - 1e-4f) << "particle " << i << " at " << p.transpose();
+  }
+}
+
+TEST(Response, FrictionAndTwoWayImpulsesConserveMomentum) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(-1, -1, 0), Vec3f(2, -1, 0), Vec3f(-1, 2, 0)};
+  m.triangles = {{0, 1, 2}};
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  const float r = 0.01f, dt = 0.01f;
+  add_moving(ps, Vec3f(0.1f, 0.1f, 0.02f), Vec3f(0.11f, 0.1f, 0.0f), dt);  // v = (1, 0, -2)
+  const Vec3f v0 = ps.velocity(0);
+  detect_and_resolve(ps, s, r, dt, /*friction=*/0.25f, /*impulses=*/true);
+  const Vec3f v1 = ps.velocity(0);
+  EXPECT_NEAR(v1.z(), 0.0f, 1e-5f);
+  EXPECT_NEAR(v1.x(), 1.0f - 0.25f * 2.0f, 1e-4f);  // Coulomb: |dvt| = mu |dvn|
+  Vec3f J = Vec3f::Zero();
+  for (const Vec3f& j : s.vertex_impulses()) J += j;
+  EXPECT_LT((J + 1e-6f * (v1 - v0)).norm(), 1e-10f) << "tissue impulse must be equal and opposite";
+}
+
+TEST(Response, PouringOntoASquashedLiverForTwoSecondsNeverLeaksLosesOrBreaks) {
+  apps::LiverPour scene;
+  ASSERT_TRUE(apps::make_liver_pour("liver_openhelp_4410.stl", 0.0025f, 0.01f, 2500, scene).ok());
+  Simulation sim(scene.settings);
+  ASSERT_TRUE(sim.tissue().set_mesh(scene.rest).ok());
+  std::vector<Vec3f> pos, last = scene.rest.vertices;
+  std::size_t emitted = 0, max_contacts = 0, steps = 0, inside_total = 0;
+  float max_speed = 0.0f;
+  const float dt = 1e-4f;
+  while (sim.time() < 2.0) {
+    scene.deformed(sim.time() + dt, pos);
+    ASSERT_TRUE(sim.tissue().set_positions(pos).ok());
+    SimulationStepStats st;
+    ASSERT_TRUE(sim.step(dt, st).ok());
+    if (st.fluid.dt < dt) {  // the tissue was set for a full dt: put it where the step ended
+      scene.deformed(sim.time(), pos);
+      ASSERT_TRUE(sim.tissue().set_positions(pos).ok());
+    }
+    for (std::size_t v = 0; v < pos.size(); ++v) max_speed = std::max(max_speed, (pos[v] - last[v]).norm() / st.fluid.dt);
+    last = pos;
+    emitted += st.emitted;
+    max_contacts = std::max(max_contacts, st.contacts);
+    ASSERT_EQ(st.fluid.removed_non_finite, 0u);
+    ASSERT_EQ(st.fluid.removed_out_of_domain, 0u);
+    const ParticleSet& ps = sim.particles();
+    const std::size_t inside = count_inside(sim.tissue(), ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size());
+    inside_total += inside;
+    ASSERT_EQ(inside, 0u) << "step " << steps << " t = " << sim.time() << ": blood inside the liver";
+    ++steps;
+  }
+  const ParticleSet& ps = sim.particles();
+  EXPECT_EQ(ps.size(), emitted) << "no particle lost";
+  EXPECT_GE(emitted, 2000u);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    ASSERT_TRUE(ps.position(i).allFinite() && ps.velocity(i).allFinite());
+    ASSERT_TRUE(scene.settings.fluid.domain.box.contains(ps.position(i)));
+  }
+  EXPECT_GT(max_contacts, 100u) << "blood must actually be lying on the liver";
+  EXPECT_GT(max_speed, 0.3f);
+  EXPECT_LE(max_speed, 0.5f);
+  std::cout << "[ pour ] " << steps << " steps, " << emitted << " particles, max " << max_contacts
+            << " contacts per step, tissue vertex speed up to " << max_speed << " m/s\n";
+}
