@@ -17,3 +17,8 @@ target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)
 target_compile_options(hemo_tests PRIVATE -Wall -Wextra)
 # Long physical runs get a generous timeout: CI machines are 2 shared cores.
 gtest_discover_tests(hemo_tests PROPERTIES TIMEOUT 600 DISCOVERY_TIMEOUT 60)
+
+# The README's embedding example must build and run.
+add_executable(hemo_example_embed ${PROJECT_SOURCE_DIR}/examples/embed.cpp)
+target_link_libraries(hemo_example_embed PRIVATE hemo::hemo)
+add_test(NAME Example.Embed COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl)

@@ -55,44 +55,59 @@ struct Collector {
   }
 };
 
-/// Tests sorted particles [b, e) against triangle t: cheap reject in blocks (branch-free, so the
-/// compiler vectorises it), then the exact test on the survivors.
-inline void test_run(const TissueSurface& surface, const ParticlePaths& paths, CallContext& ctx,
-                     std::span<const std::uint32_t> order, std::uint32_t tri, std::uint32_t b,
-                     std::uint32_t e, std::vector<Contact>& out, std::size_t& candidates,
-                     std::size_t& capped) {
-  detail::compute_planes(surface, ctx, tri);
-  const detail::Planes t(ctx.tris[tri]);
-  const bool moving = ctx.tris[tri].moving;
-  constexpr std::uint32_t kBlock = 64;
-  std::uint8_t keep[kBlock];
-  for (std::uint32_t s0 = b; s0 < e; s0 += kBlock) {
-    const std::uint32_t len = std::min(kBlock, e - s0);
-    const float* x = paths.x1 + s0;
-    const float* y = paths.y1 + s0;
-    const float* z = paths.z1 + s0;
-    if (moving) {
-      for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
-    } else {
-      const float* x0 = paths.x0 + s0;
-      const float* y0 = paths.y0 + s0;
-      const float* z0 = paths.z0 + s0;
-      for (std::uint32_t k = 0; k < len; ++k)
-        keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
-    }
-    for (std::uint32_t k = 0; k < len; ++k) {
-      if (!keep[k]) continue;
-      ++candidates;
-      Contact c;
-      bool cap = false;
-      if (detail::exact_test(surface, paths, ctx, s0 + k, tri, c, cap)) {
-        c.particle = order[s0 + k];
-        out.push_back(c);
+/// Tests particle runs against one triangle: cheap reject in blocks (branch-free, vectorised),
+/// then the exact test on the survivors. Built once per triangle, so the per-run cost is small.
+struct TriangleTester {
+  const TissueSurface& surface;
+  const ParticlePaths& paths;
+  const CallContext& ctx;
+  std::span<const std::uint32_t> order;
+  std::uint32_t tri;
+  detail::Planes planes;
+  bool moving;
+  std::vector<Contact>& out;
+  std::size_t& candidates;
+  std::size_t& capped;
+
+  TriangleTester(const TissueSurface& s, const ParticlePaths& p, CallContext& c, std::span<const std::uint32_t> o,
+                 std::uint32_t t, std::vector<Contact>& out_, std::size_t& cand, std::size_t& cap)
+      : surface(s), paths(p), ctx(c), order(o), tri(t), planes((detail::compute_planes(s, c, t), c.tris[t])),
+        moving(c.tris[t].moving), out(out_), candidates(cand), capped(cap) {}
+
+  void operator()(ParticleRange run) const { test(run.begin, run.end); }
+
+  void test(std::uint32_t b, std::uint32_t e) const {
+    constexpr std::uint32_t kBlock = 64;
+    std::uint8_t keep[kBlock];
+    const detail::Planes t = planes;
+    for (std::uint32_t s0 = b; s0 < e; s0 += kBlock) {
+      const std::uint32_t len = std::min(kBlock, e - s0);
+      const float* x = paths.x1 + s0;
+      const float* y = paths.y1 + s0;
+      const float* z = paths.z1 + s0;
+      if (moving) {
+        for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
+      } else {
+        const float* x0 = paths.x0 + s0;
+        const float* y0 = paths.y0 + s0;
+        const float* z0 = paths.z0 + s0;
+        for (std::uint32_t k = 0; k < len; ++k)
+          keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
       }
-      capped += cap;
+      for (std::uint32_t k = 0; k < len; ++k) {
+        if (!keep[k]) continue;
+        ++candidates;
+        Contact c;
+        bool cap = false;
+        if (detail::exact_test(surface, paths, ctx, s0 + k, tri, c, cap)) {
+          c.particle = order[s0 + k];
+          out.push_back(c);
+        }
+        capped += cap;
+      }
     }
   }
-}
+};
 
 /// The particle runs of the cells that triangle p can reach: its grown box, and in each row of
 /// cells only the x-interval where the triangle's slab (plane +- reach) passes, so large tilted
@@ -213,10 +228,8 @@ class ReusedDetector final : public CollisionDetector {
         for (std::int64_t t = ch * kChunk; t < e; ++t) {
           const PreparedTriangle& p = tris[t];
           if (!p.active || !box_overlaps(p.lo, p.hi, reach) || !occupancy_.any(grid, p.lo, p.hi)) continue;
-          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-          visit_triangle(grid, p, ctx_.max_disp, [&](ParticleRange run) {
-            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), run.begin, run.end, out, cand, cap);
-          });
+          const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), out, cand, cap);
+          visit_triangle(grid, p, ctx_.max_disp, tester);
         }
       }
       col_.candidates[tid] = cand;
@@ -267,11 +280,11 @@ class PaperDetector final : public CollisionDetector {
           if (!grid.inside(c)) continue;
           if (std::find(cells.begin(), cells.begin() + nc, c) == cells.begin() + nc) cells[nc++] = c;
         }
+        if (nc == 0) continue;
+        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), col_.per_thread[tid], cand, cap);
         for (int k = 0; k < nc; ++k) {
           const ParticleRange r = grid.particles_of(cells[k]);
-          if (!r.empty())
-            test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), r.begin, r.end,
-                     col_.per_thread[tid], cand, cap);
+          if (!r.empty()) tester(r);
         }
       }
       col_.candidates[tid] = cand;
@@ -346,8 +359,8 @@ class StandaloneDetector final : public CollisionDetector {
       std::size_t cand = 0, cap = 0;
 #pragma omp for schedule(dynamic, 256)
       for (std::int64_t k = 0; k < np; ++k) {
-        test_run(surface, own_paths, ctx_, composed_, pairs_[k].triangle, pairs_[k].begin,
-                 pairs_[k].end, col_.per_thread[tid], cand, cap);
+        const TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle, col_.per_thread[tid], cand, cap);
+        tester.test(pairs_[k].begin, pairs_[k].end);
       }
       col_.candidates[tid] = cand;
       col_.capped[tid] = cap;
@@ -392,8 +405,8 @@ class BruteDetector final : public CollisionDetector {
 #pragma omp for schedule(dynamic, 16)
       for (std::int64_t t = 0; t < m; ++t)
         if (ctx_.tris[t].active)
-          test_run(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), 0,
-                   static_cast<std::uint32_t>(paths.count), col_.per_thread[tid], cand, cap);
+          TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), col_.per_thread[tid], cand, cap)
+              .test(0, static_cast<std::uint32_t>(paths.count));
       col_.candidates[tid] = cand;
       col_.capped[tid] = cap;
     }

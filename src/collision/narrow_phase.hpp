@@ -62,15 +62,21 @@ inline bool may_touch_moving(const Planes& t, float x, float y, float z) {
   return ok | t.always;
 }
 inline bool may_touch_static(const Planes& t, float x0, float y0, float z0, float x1, float y1, float z1) {
+  // Both ends beyond one of the five planes: the largest of the five "beyond" margins, taken as
+  // the smaller over the two ends, must be positive. Written with min/max so it vectorises.
   const float R = t.R;
   const float d0 = t.nx * x0 + t.ny * y0 + t.nz * z0 - t.nd;
   const float d1 = t.nx * x1 + t.ny * y1 + t.nz * z1 - t.nd;
   const float a0 = t.ex0 * x0 + t.ey0 * y0 + t.ez0 * z0 - t.ed0, a1 = t.ex0 * x1 + t.ey0 * y1 + t.ez0 * z1 - t.ed0;
   const float b0 = t.ex1 * x0 + t.ey1 * y0 + t.ez1 * z0 - t.ed1, b1 = t.ex1 * x1 + t.ey1 * y1 + t.ez1 * z1 - t.ed1;
   const float c0 = t.ex2 * x0 + t.ey2 * y0 + t.ez2 * z0 - t.ed2, c1 = t.ex2 * x1 + t.ey2 * y1 + t.ez2 * z1 - t.ed2;
-  const bool out = ((d0 > R) & (d1 > R)) | ((d0 < -R) & (d1 < -R)) | ((a0 < -R) & (a1 < -R)) |
-                   ((b0 < -R) & (b1 < -R)) | ((c0 < -R) & (c1 < -R));
-  return !out | t.always;
+  const float above = std::min(d0, d1) - R;      // > 0: both ends above the slab
+  const float below = -std::max(d0, d1) - R;     // > 0: both ends below it
+  const float out_a = -std::max(a0, a1) - R;     // > 0: both ends outside edge plane 0
+  const float out_b = -std::max(b0, b1) - R;
+  const float out_c = -std::max(c0, c1) - R;
+  const float beyond = std::max(std::max(above, below), std::max(out_a, std::max(out_b, out_c)));
+  return !(beyond > 0.0f) | t.always;
 }
 
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c
