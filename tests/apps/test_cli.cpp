@@ -1,0 +1,217 @@
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "commands.hpp"
+#include "contact_query.hpp"
+#include "workloads.hpp"
+
+using namespace hemo;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path tmp(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("hemo_cli_" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d / name;
+}
+
+void write(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+
+std::string mesh_path() { return (fs::path(HEMO_DATA_DIR) / "meshes" / "liver_openhelp_2052.stl").string(); }
+
+/// Particles around the liver (mm), some moving 3 mm per step.
+std::string particles_csv(bool with_prev) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> ux(-130, 51), uy(-22, 168), uz(39, 212);
+  std::ostringstream s;
+  s << (with_prev ? "x,y,z,x_prev,y_prev,z_prev\n" : "x,y,z\n");
+  for (int i = 0; i < 3000; ++i) {
+    const float x = ux(rng), y = uy(rng), z = uz(rng);
+    s << x << ',' << y << ',' << z;
+    if (with_prev) s << ',' << x << ',' << y << ',' << z + 3.0f;
+    s << '\n';
+  }
+  return s.str();
+}
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+CliRun detect(apps::DetectOptions o) {
+  std::ostringstream out, err;
+  const int code = apps::detect_command(o, out, err);
+  return {code, out.str(), err.str()};
+}
+
+}  // namespace
+
+TEST(DetectCli, OutputContractAndDetectorAgreement) {
+  write(tmp("p.csv"), particles_csv(true));
+  apps::DetectOptions o;
+  o.mesh = mesh_path();
+  o.particles = tmp("p.csv").string();
+  o.radius = 1.0;
+  std::string reference;
+  for (const char* d : {"brute", "reused", "standalone", "paper"}) {
+    o.detector = d;
+    const CliRun r = detect(o);
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::istringstream in(r.out);
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line, "particle,triangle,distance");
+    long last_p = -1, last_t = -1, rows = 0;
+    while (std::getline(in, line)) {
+      long p, t;
+      double dist;
+      char c1, c2;
+      std::istringstream ls(line);
+      ASSERT_TRUE(ls >> p >> c1 >> t >> c2 >> dist) << line;
+      EXPECT_TRUE(p > last_p || (p == last_p && t > last_t)) << "rows must be sorted by particle, then triangle";
+      EXPECT_GE(dist, 0.0);
+      EXPECT_LT(t, 2052);
+      EXPECT_LT(p, 3000);
+      last_p = p;
+      last_t = t;
+      ++rows;
+    }
+    EXPECT_NE(r.err.find("contacts"), std::string::npos) << "summary goes to stderr";
+    if (std::string(d) == "brute") {
+      reference = r.out;
+      EXPECT_GT(rows, 50);
+    } else if (std::string(d) != "paper") {
+      EXPECT_EQ(r.out, reference) << d << " must equal brute force";
+    }
+  }
+  // --out writes the same CSV to a file.
+  o.detector = "reused";
+  o.out = tmp("contacts.csv").string();
+  ASSERT_EQ(detect(o).code, 0);
+  std::ifstream f(o.out);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  EXPECT_EQ(ss.str(), reference);
+}
+
+TEST(DetectCli, WithoutPreviousColumnsPreviousEqualsCurrent) {
+  write(tmp("p3.csv"), particles_csv(false));
+  apps::DetectOptions o;
+  o.mesh = mesh_path();
+  o.particles = tmp("p3.csv").string();
+  o.radius = 2.0;
+  const CliRun a = detect(o);
+  ASSERT_EQ(a.code, 0) << a.err;
+  // The same particles written with x_prev = x must give the same contacts.
+  std::istringstream in(particles_csv(false));
+  std::ostringstream six;
+  std::string line;
+  std::getline(in, line);
+  six << "x,y,z,x_prev,y_prev,z_prev\n";
+  while (std::getline(in, line)) six << line << ',' << line << '\n';
+  write(tmp("p6.csv"), six.str());
+  o.particles = tmp("p6.csv").string();
+  const CliRun b = detect(o);
+  ASSERT_EQ(b.code, 0) << b.err;
+  EXPECT_EQ(a.out, b.out);
+}
+
+TEST(DetectCli, MovingMeshNeedsSameTrianglesAndCatchesSweptParticles) {
+  // A mesh moved by 5 mm along z: particles between the two positions are swept.
+  SurfaceMesh m;
+  ASSERT_TRUE(load_mesh(mesh_path(), m).ok());
+  SurfaceMesh lifted = m;
+  for (Vec3f& v : lifted.vertices) v.z() += 5.0f;
+  ASSERT_TRUE(save_stl(tmp("lifted.stl"), lifted).ok());
+  write(tmp("p.csv"), particles_csv(true));
+  apps::DetectOptions o;
+  o.mesh = tmp("lifted.stl").string();
+  o.particles = tmp("p.csv").string();
+  o.radius = 0.5;
+  const CliRun still = detect(o);
+  o.mesh_prev = mesh_path();
+  const CliRun moving = detect(o);
+  ASSERT_EQ(moving.code, 0) << moving.err;
+  EXPECT_GT(std::count(moving.out.begin(), moving.out.end(), '\n'), std::count(still.out.begin(), still.out.end(), '\n'));
+  // Previous mesh with other triangles: refused with a message.
+  SurfaceMesh fewer = m;
+  fewer.triangles.pop_back();
+  ASSERT_TRUE(save_stl(tmp("fewer.stl"), fewer).ok());
+  o.mesh_prev = tmp("fewer.stl").string();
+  const CliRun bad = detect(o);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("same triangles"), std::string::npos) << bad.err;
+}
+
+TEST(DetectCli, BadInputGivesAClearMessageAndNonZeroExit) {
+  write(tmp("ok.csv"), "x,y,z\n1,2,3\n");
+  struct Case {
+    std::string csv;
+    const char* expect;
+  };
+  const Case cases[] = {
+      {"", "empty"},
+      {"a,b,c\n1,2,3\n", "header"},
+      {"x,y,z\n1,2\n", "expected 3 values"},
+      {"x,y,z\n1,two,3\n", "not a number"},
+      {"x,y,z\n1,nan,3\n", "NaN"},
+      {"x,y,z\n1,1e300,3\n", "absurdly large"},
+      {"x,y,z,x_prev,y_prev,z_prev\n1,2,3,4,5\n", "expected 6 values"},
+  };
+  apps::DetectOptions o;
+  o.mesh = mesh_path();
+  o.radius = 1.0;
+  int k = 0;
+  for (const Case& c : cases) {
+    const fs::path p = tmp("bad" + std::to_string(k++) + ".csv");
+    write(p, c.csv);
+    o.particles = p.string();
+    const CliRun r = detect(o);
+    EXPECT_NE(r.code, 0) << c.csv;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.csv << " -> " << r.err;
+    EXPECT_TRUE(r.out.empty()) << "no partial output on error";
+  }
+  o.particles = tmp("ok.csv").string();
+  o.detector = "octree";
+  EXPECT_NE(detect(o).err.find("unknown detector"), std::string::npos);
+  o.detector = "reused";
+  o.radius = -1;
+  EXPECT_NE(detect(o).err.find("--radius"), std::string::npos);
+  o.radius = 1;
+  o.mesh = tmp("missing.stl").string();
+  EXPECT_NE(detect(o).err.find("no such file"), std::string::npos);
+  o.mesh = mesh_path();
+  o.out = tmp("ok.csv").string();  // would overwrite the input
+  const CliRun r = detect(o);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("refusing to overwrite"), std::string::npos);
+  std::ifstream f(tmp("ok.csv"));
+  std::string content((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(content, "x,y,z\n1,2,3\n") << "the input file must be untouched";
+  // Particles far out of range: a clear error, not a huge allocation.
+  write(tmp("far.csv"), "x,y,z\n0,0,0\n1e12,0,0\n");
+  o.out.clear();
+  o.particles = tmp("far.csv").string();
+  const CliRun far = detect(o);
+  EXPECT_NE(far.code, 0);
+  EXPECT_NE(far.err.find("out of range"), std::string::npos) << far.err;
+}
+
+TEST(BenchCli, NnpsJsonHasTheContractFields) {
+  apps::NnpsBenchOptions o;
+  o.sizes = {3000};
+  o.threads = {1};
+  o.min_seconds = 0.0;
+  o.json = true;
+  std::ostringstream out, err;
+  ASSERT_EQ(apps::bench_nnps(o, out, err), 0);
+  for (const char* key : {"\"particles\"", "\"threads\"", "\"ns_per_particle\"", "\"avg_neighbors\"", "\"sph_step_ms\""})
+    EXPECT_NE(out.str().find(key), std::string::npos) << key;
+}
