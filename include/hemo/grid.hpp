@@ -88,6 +88,16 @@ class UniformGrid {
   template <class F>
   void for_each_run_in_row(int i0, int i1, int j, int k, F&& f) const;
 
+  /// Whether any cell (i0..i1, j, k) holds particles (true in sparse mode: not worth a lookup).
+  bool row_has_particles(int i0, int i1, int j, int k) const {
+    if (!dense_) return true;
+    i0 = std::max(i0, 0);
+    i1 = std::min(i1, dims_.x() - 1);
+    if (i0 > i1 || j < 0 || k < 0 || j >= dims_.y() || k >= dims_.z() || occupied_.empty()) return false;
+    const std::int64_t row = linear(Vec3i(0, j, k));
+    return cell_start_[row + i0] != cell_start_[row + i1 + 1];
+  }
+
   /// Calls f(ParticleRange) for contiguous particle runs covering every cell within `reach`
   /// cells of c (reach 1: the cell and its 26 neighbours). In dense mode one run per row of cells.
   template <class F>

@@ -77,22 +77,31 @@ struct TriangleTester {
   void operator()(ParticleRange run) const { test(run.begin, run.end); }
 
   void test(std::uint32_t b, std::uint32_t e) const {
-    constexpr std::uint32_t kBlock = 64;
-    std::uint8_t keep[kBlock];
+    // Runs are short (a row of cells holds ~10 particles): blocks of exactly 8 lanes, computed
+    // whole with a fixed trip count (one AVX2 pass) even past the run's end, where the array
+    // allows, and masked; a compiler's scalar remainder loop would cost ~10x per particle.
+    constexpr std::uint32_t kLanes = 8;
+    std::int32_t keep[kLanes];  // 32-bit lanes: a byte mask makes the vectoriser pick 2-float vectors
     const detail::Planes t = planes;
-    for (std::uint32_t s0 = b; s0 < e; s0 += kBlock) {
-      const std::uint32_t len = std::min(kBlock, e - s0);
+    const std::uint32_t n = static_cast<std::uint32_t>(paths.count);
+    for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
+      const std::uint32_t len = std::min(kLanes, e - s0);
       const float* x = paths.x1 + s0;
       const float* y = paths.y1 + s0;
       const float* z = paths.z1 + s0;
-      if (moving) {
-        for (std::uint32_t k = 0; k < len; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
+      const float* x0 = paths.x0 + s0;
+      const float* y0 = paths.y0 + s0;
+      const float* z0 = paths.z0 + s0;
+      if (s0 + kLanes <= n) {
+        if (moving)
+          for (std::uint32_t k = 0; k < kLanes; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
+        else
+          for (std::uint32_t k = 0; k < kLanes; ++k)
+            keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
       } else {
-        const float* x0 = paths.x0 + s0;
-        const float* y0 = paths.y0 + s0;
-        const float* z0 = paths.z0 + s0;
         for (std::uint32_t k = 0; k < len; ++k)
-          keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
+          keep[k] = moving ? detail::may_touch_moving(t, x[k], y[k], z[k])
+                           : detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
       }
       for (std::uint32_t k = 0; k < len; ++k) {
         if (!keep[k]) continue;
@@ -119,12 +128,14 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, float bi
   const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
   const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
   if ((a.array() > b.array()).any()) return;
-  const float h = grid.cell_size();
+  const float h = grid.cell_size(), inv_h = 1.0f / h;
   const Vec3f o = grid.origin();
   const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f;
+  const float inv_nx = narrow ? 1.0f / p.nx : 0.0f;
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {
       int i0 = a.x(), i1 = b.x();
+      if (!grid.row_has_particles(i0, i1, j, k)) continue;  // cheap: two loads in dense mode
       if (narrow) {
         // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
         const float y0 = o.y() + j * h, z0 = o.z() + k * h;
@@ -134,10 +145,11 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, float bi
         // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
         const float R = p.reach + binned_slack;
         const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
-        float xa = lo_v / p.nx, xb = hi_v / p.nx;
+        float xa = lo_v * inv_nx, xb = hi_v * inv_nx;
         if (xa > xb) std::swap(xa, xb);
-        i0 = std::max(i0, static_cast<int>(std::floor((xa - o.x()) / h)) - 1);
-        i1 = std::min(i1, static_cast<int>(std::floor((xb - o.x()) / h)) + 1);
+        // Clamped before the conversion: a nearly vertical plane gives huge x-ranges.
+        i0 = std::max(i0, static_cast<int>(std::max(std::floor((xa - o.x()) * inv_h), -2.0f)) - 1);
+        i1 = std::min(i1, static_cast<int>(std::min(std::floor((xb - o.x()) * inv_h), 4.0e6f)) + 1);
         if (i0 > i1) continue;
       }
       grid.for_each_run_in_row(i0, i1, j, k, f);

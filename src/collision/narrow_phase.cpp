@@ -40,7 +40,7 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
   const float r = static_cast<float>(s.radius);
   const std::int64_t m = static_cast<std::int64_t>(F.size());
   std::size_t skipped = 0;
-#pragma omp parallel for num_threads(threads) reduction(+ : skipped) if (m > 20000)
+#pragma omp parallel for num_threads(threads) reduction(+ : skipped) if (m > 4000)
   for (std::int64_t t = 0; t < m; ++t) {
     PreparedTriangle& p = ctx.tris[t];
     p.planes_ready = false;
@@ -67,12 +67,49 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
   ctx.skipped_degenerate = skipped;
 }
 
+namespace {
+Vec3d in_normal(const PreparedTriangle& p, int k) { return Vec3d(p.ex[k], p.ey[k], p.ez[k]); }
+}  // namespace
+
 void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
   PreparedTriangle& p = ctx.tris[t];
   if (p.planes_ready) return;
   p.planes_ready = true;
   const Triangle& f = surface.triangles()[t];
   const auto V1 = surface.vertices();
+  // Well-shaped triangles (smallest angle above ~0.6 degrees) in single precision: the plane's
+  // error is then ~1e-5 of the triangle's size, far inside the reject margin. Thin ones in
+  // double: a float cross product of nearly parallel edges loses the normal's direction.
+  {
+    const Vec3f& a = V1[f[0]];
+    const Vec3f& b = V1[f[1]];
+    const Vec3f& c = V1[f[2]];
+    const Vec3f n = (b - a).cross(c - a);
+    const float len2 = n.squaredNorm();
+    const float scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
+    // Plane error ~ 1.2e-5 of the longest edge: must stay well inside the margin.
+    if (len2 > 1e-4f * scale * scale && 2e-5f * std::sqrt(scale) < 0.25f * ctx.margin) {
+      const Vec3f u = n / std::sqrt(len2);
+      p.always_test = false;
+      p.nx = u.x();
+      p.ny = u.y();
+      p.nz = u.z();
+      p.nd = u.dot(a);
+      const Vec3f v[3] = {a, b, c};
+      for (int k = 0; k < 3; ++k) {
+        const Vec3f in = u.cross(v[(k + 1) % 3] - v[k]).normalized();  // points into the triangle
+        p.ex[k] = in.x();
+        p.ey[k] = in.y();
+        p.ez[k] = in.z();
+        p.ed[k] = in.dot(v[k]);
+      }
+      for (int k = 0; k < 3; ++k) {
+        const Vec3f& opp = v[(k + 2) % 3];
+        p.inv_alt[k] = 1.0f / (p.ex[k] * opp.x() + p.ey[k] * opp.y() + p.ez[k] * opp.z() - p.ed[k]);
+      }
+      return;
+    }
+  }
   // Double precision: for thin triangles a float cross product loses the normal's direction.
   const Vec3d a = V1[f[0]].cast<double>(), b = V1[f[1]].cast<double>(), c = V1[f[2]].cast<double>();
   Vec3d n = (b - a).cross(c - a);
@@ -98,6 +135,7 @@ void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_
     p.ez[k] = static_cast<float>(in.z());
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
+  for (int k = 0; k < 3; ++k) p.inv_alt[k] = static_cast<float>(1.0 / Vec3d(in_normal(p, k)).dot(v[(k + 2) % 3] - v[k]));
 }
 
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
@@ -112,15 +150,41 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   // Single precision decides whenever it is farther than float_margin from the threshold
   // (its rounding error is far below that); the double-precision continuous test does the rest.
   const float r = static_cast<float>(ctx.radius), delta = ctx.float_margin;
+  const PreparedTriangle& pt = ctx.tris[tri];
+  if (!pt.moving && !pt.always_test) {
+    // Static triangle, end position over its interior (all three edge planes clear by delta):
+    // the distance is the plane distance, no closest-point search needed.
+    const float e0 = pt.ex[0] * p1.x() + pt.ey[0] * p1.y() + pt.ez[0] * p1.z() - pt.ed[0];
+    const float e1 = pt.ex[1] * p1.x() + pt.ey[1] * p1.y() + pt.ez[1] * p1.z() - pt.ed[1];
+    const float e2 = pt.ex[2] * p1.x() + pt.ey[2] * p1.y() + pt.ez[2] * p1.z() - pt.ed[2];
+    const float sd1 = pt.nx * p1.x() + pt.ny * p1.y() + pt.nz * p1.z() - pt.nd;
+    if (e0 > delta && e1 > delta && e2 > delta && std::fabs(sd1) < r - delta) {
+      const float sd0 = pt.nx * p0.x() + pt.ny * p0.y() + pt.nz * p0.z() - pt.nd;
+      if ((sd0 > delta && sd1 > delta) || (sd0 < -delta && sd1 < -delta)) {  // did not cross the plane
+        c.distance = std::fabs(sd1);
+        c.time = p0 == p1 ? 0.0f : 1.0f;
+        // Barycentric weight of the vertex opposite edge k: distance from edge k / altitude.
+        c.bary = Vec3f(e1 * pt.inv_alt[1], e2 * pt.inv_alt[2], e0 * pt.inv_alt[0]);
+        c.direction = sd1 > 0 ? Vec3f(pt.nx, pt.ny, pt.nz) : Vec3f(-pt.nx, -pt.ny, -pt.nz);
+        return true;
+      }
+    }
+  }
   const auto end = closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
   const bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
+  if (end_clear) {
+    // d is L-Lipschitz in t: if the end is farther than r + L, no time of the step was within r.
+    const Vec3f dp = p1 - p0;
+    const float L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
+                              (dp - (V1[f[2]] - V0[f[2]])).norm()});
+    if (end.distance - L > r + delta + static_cast<float>(ctx.tolerance)) return false;
+  }
   auto set_from = [&](const ClosestPointT<float>& cp, const Vec3f& p) {
     c.bary = cp.bary;
     const Vec3f d = p - cp.point;
     const float n = d.norm();
     c.direction = n > 0.0f ? Vec3f(d / n) : Vec3f::Zero();
   };
-  const PreparedTriangle& pt = ctx.tris[tri];
   if (end_hit && !pt.moving && !pt.always_test) {
     // Static triangle, end within r: a contact. If the path did not cross the triangle's plane,
     // the particle came from the side it ends on, and the end state gives the direction.
