@@ -11,6 +11,7 @@
 /// grid switches to a sparse mode: only occupied cells are stored, found through a hash table.
 /// Queries give identical answers in both modes; only speed differs.
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -68,7 +69,16 @@ class UniformGrid {
 
   /// Cell coordinates of any point; may lie outside [0, dims). Clamped to a range that cannot
   /// overflow for far-away or infinite points.
-  Vec3i cell_of(const Vec3f& p) const;
+  Vec3i cell_of(const Vec3f& p) const {
+    Vec3i c;
+    for (int a = 0; a < 3; ++a) {
+      // Same arithmetic as the build, so a point gets exactly the cell its particle was binned in.
+      float t = std::floor((p[a] - origin_[a]) * inv_cell_);
+      t = std::clamp(t, -2.0f, static_cast<float>(kMaxCellsPerAxis) + 2.0f);
+      c[a] = (t == t) ? static_cast<int>(t) : -2;  // NaN-safe
+    }
+    return c;
+  }
   bool inside(const Vec3i& c) const {
     return c.x() >= 0 && c.y() >= 0 && c.z() >= 0 && c.x() < dims_.x() && c.y() < dims_.y() &&
            c.z() < dims_.z();

@@ -88,6 +88,10 @@ class WcsphSolver {
   const UniformGrid& grid() const { return grid_; }
   const NeighborList& neighbors() const { return neighbors_; }
   float speed_of_sound() const { return sound_speed_; }
+  /// Cell length of the NNPS grid (default: the support h). The neighbour search then scans as
+  /// many cells as cover h. Used by the `paper` detector's literal setting.
+  void set_grid_cell_size(float cell) { grid_cell_ = cell > 0.0f ? cell : kernel_.support(); }
+  float grid_cell_size() const { return grid_cell_; }
   /// Fixes the automatic speed of sound from the fluid's current extent (called by the first step).
   void initialize(const ParticleSet& particles);
 
@@ -97,6 +101,7 @@ class WcsphSolver {
   UniformGrid grid_;
   NeighborList neighbors_;
   float sound_speed_ = 0.0f;
+  float grid_cell_ = 0.0f;
   float max_accel_ = 0.0f;
   float max_speed_ = 0.0f;
   std::vector<float> xsph_dv_;

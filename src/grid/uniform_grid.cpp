@@ -23,17 +23,6 @@ std::uint64_t mix(std::int64_t key) {
 
 }  // namespace
 
-Vec3i UniformGrid::cell_of(const Vec3f& p) const {
-  Vec3i c;
-  for (int a = 0; a < 3; ++a) {
-    // Same arithmetic as the build, so a point gets exactly the cell its particle was binned in.
-    float t = std::floor((p[a] - origin_[a]) * inv_cell_);
-    t = std::clamp(t, -2.0f, static_cast<float>(kMaxCellsPerAxis) + 2.0f);  // NaN-safe below
-    c[a] = (t == t) ? static_cast<int>(t) : -2;
-  }
-  return c;
-}
-
 ParticleRange UniformGrid::particles_of(const Vec3i& c) const {
   if (!inside(c) || occupied_.empty()) return {};
   if (dense_) {

@@ -82,6 +82,10 @@ void Simulation::emit(SimulationStepStats& stats) {
 
 Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt) {
   emit(stats);
+  // The paper's method sizes the NNPS grid itself from the triangles (mean of h and the mean
+  // triangle box size); the other detectors use cell = h.
+  if (settings_.detector == DetectorKind::Paper && tissue_.triangle_count() > 0)
+    solver_.set_grid_cell_size(paper_cell_size(settings_.fluid.support(), tissue_));
   if (Status s = solver_.compute_forces(particles_, stats.fluid); !s) return s;
   stable_dt = solver_.stable_time_step(particles_);
   return {};

@@ -59,7 +59,7 @@ Status FluidSettings::validate() const {
 }
 
 WcsphSolver::WcsphSolver(const FluidSettings& settings)
-    : settings_(settings), kernel_(settings.support()) {}
+    : settings_(settings), kernel_(settings.support()), grid_cell_(settings.support()) {}
 
 void WcsphSolver::initialize(const ParticleSet& particles) {
   if (settings_.speed_of_sound > 0.0f) {
@@ -88,7 +88,7 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats) {
   const int threads = resolve_threads(settings_.threads);
   double t0 = omp_get_wtime();
   GridSettings gs;
-  gs.cell_size = kernel_.support();
+  gs.cell_size = grid_cell_;
   gs.threads = settings_.threads;
   if (Status s = grid_.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), gs);
       !s)

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <filesystem>
 #include <set>
 
 #include "contact_query.hpp"
@@ -242,4 +243,23 @@ TEST(Detectors, FarOutlierParticleSparseGridSameContacts) {
   ASSERT_TRUE(q.build_grid(p, s, 0.008f, DetectorKind::Reused).ok());
   EXPECT_FALSE(q.grid().dense());
   expect_identical(p, s, 0.002f, 0.008f, 100);
+}
+
+TEST(Detectors, RealOrganMeshesAllConservativeDetectorsAgree) {
+  // Every organ mesh of the project, with a moving film of blood on its upper surface.
+  for (const char* file : {"liver_openhelp_2052.stl", "liver_openhelp_4410.stl", "liver_openhelp_13070.stl",
+                           "liver_openhelp.stl", "kidney_left_openhelp.stl", "gallbladder_lapgym.stl"}) {
+    SurfaceMesh m;
+    ASSERT_TRUE(apps::load_data_mesh(file, m).ok()) << file;
+    const ParticleArrays p = apps::blood_on_organ(m, 3000, 0.001f);
+    const TissueSurface s = surface_of(m);
+    const std::size_t missed = expect_identical(p, s, 0.001f, 0.004f, 500);
+    std::cout << "[ paper ] " << file << ": missed " << missed << " contacts\n";
+  }
+  // The SOFA liver is in arbitrary units (about 6 wide): scale particles to it.
+  SurfaceMesh sofa;
+  ASSERT_TRUE(load_mesh(std::filesystem::path(HEMO_DATA_DIR) / "meshes" / "liver_sofa_smooth.obj", sofa).ok());
+  const ParticleArrays p = apps::blood_on_organ(sofa, 3000, 0.03f);
+  const TissueSurface s = surface_of(sofa);
+  expect_identical(p, s, 0.03f, 0.12f, 500);
 }

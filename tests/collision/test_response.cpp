@@ -153,3 +153,32 @@ TEST(Response, PouringOntoASquashedLiverForTwoSecondsNeverLeaksLosesOrBreaks) {
   std::cout << "[ pour ] " << steps << " steps, " << emitted << " particles, max " << max_contacts
             << " contacts per step, tissue vertex speed up to " << max_speed << " m/s\n";
 }
+
+TEST(Simulation, PaperDetectorRunsOnAGridOfThePapersCellLength) {
+  apps::LiverPour scene;
+  ASSERT_TRUE(apps::make_liver_pour("liver_openhelp_2052.stl", 0.0025f, 0.008f, 400, scene).ok());
+  scene.settings.detector = DetectorKind::Paper;
+  Simulation sim(scene.settings);
+  ASSERT_TRUE(sim.tissue().set_mesh(scene.rest).ok());
+  for (int i = 0; i < 1500; ++i) {
+    SimulationStepStats st;
+    ASSERT_TRUE(sim.step(1e-4f, st).ok());
+  }
+  const float expected = paper_cell_size(scene.settings.fluid.support(), sim.tissue());
+  EXPECT_NE(expected, scene.settings.fluid.support());
+  EXPECT_FLOAT_EQ(sim.solver().grid().cell_size(), expected);
+  // Neighbour lists still hold exactly the pairs within h (the search scans enough cells): the
+  // grid binned the start positions of the last step, the Prev fields.
+  const ParticleSet& ps = sim.particles();
+  ASSERT_GT(ps.size(), 100u);
+  std::vector<std::vector<std::uint32_t>> brute;
+  brute_force_neighbors(ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ), ps.size(),
+                        scene.settings.fluid.support(), brute);
+  const NeighborList& nl = sim.solver().neighbors();
+  ASSERT_EQ(nl.particle_count(), ps.size());
+  for (std::uint32_t i = 0; i < ps.size(); ++i) {
+    std::vector<std::uint32_t> got(nl.of(i).begin(), nl.of(i).end());
+    std::sort(got.begin(), got.end());
+    ASSERT_EQ(got, brute[i]) << "particle " << i;
+  }
+}
