@@ -63,16 +63,19 @@ struct TriangleTester {
   const CallContext& ctx;
   std::span<const std::uint32_t> order;
   std::uint32_t tri;
+  const PreparedTriangle& pt;
   detail::Planes planes;
   bool moving;
   std::vector<Contact>& out;
   std::size_t& candidates;
   std::size_t& capped;
 
-  TriangleTester(const TissueSurface& s, const ParticlePaths& p, CallContext& c, std::span<const std::uint32_t> o,
-                 std::uint32_t t, std::vector<Contact>& out_, std::size_t& cand, std::size_t& cap)
-      : surface(s), paths(p), ctx(c), order(o), tri(t), planes((detail::compute_planes(s, c, t), c.tris[t])),
-        moving(c.tris[t].moving), out(out_), candidates(cand), capped(cap) {}
+  /// prep: the triangle's data with its planes computed.
+  TriangleTester(const TissueSurface& s, const ParticlePaths& p, const CallContext& c, std::span<const std::uint32_t> o,
+                 std::uint32_t t, const PreparedTriangle& prep, std::vector<Contact>& out_, std::size_t& cand,
+                 std::size_t& cap)
+      : surface(s), paths(p), ctx(c), order(o), tri(t), pt(prep), planes(prep), moving(prep.moving), out(out_),
+        candidates(cand), capped(cap) {}
 
   void operator()(ParticleRange run) const { test(run.begin, run.end); }
 
@@ -108,7 +111,7 @@ struct TriangleTester {
         ++candidates;
         Contact c;
         bool cap = false;
-        if (detail::exact_test(surface, paths, ctx, s0 + k, tri, c, cap)) {
+        if (detail::exact_test(surface, paths, ctx, s0 + k, tri, pt, c, cap)) {
           c.particle = order[s0 + k];
           out.push_back(c);
         }
@@ -210,8 +213,11 @@ class ReusedDetector final : public CollisionDetector {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
-    st.skipped_degenerate = ctx_.skipped_degenerate;
+    // No per-triangle pass of its own: each triangle's box, planes and tests are made in one go
+    // by the thread that visits it, and nothing is kept across calls.
+    detail::prepare_call(paths, grid.particle_bounds(), s, threads, ctx_);
+    st.skipped_degenerate = surface.degenerate_count();
+    occupancy_.build(grid);
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
     col_.reset(threads);
@@ -220,13 +226,8 @@ class ReusedDetector final : public CollisionDetector {
       col_.finish(contacts, st, paths.count);
       return {};
     }
-    // Particles can only be touched by triangles whose grown box meets the grid's bounds, and
-    // (coarse occupancy, blocks of 4^3 cells) holds an occupied cell.
-    Aabb reach = grid.particle_bounds();
-    occupancy_.build(grid);
     const auto order = grid.order();
-    const auto& tris = ctx_.tris;
-    const std::int64_t m = static_cast<std::int64_t>(tris.size());
+    const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
     constexpr std::int64_t kChunk = 32;
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
 #pragma omp parallel num_threads(threads)
@@ -238,9 +239,12 @@ class ReusedDetector final : public CollisionDetector {
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
         for (std::int64_t t = ch * kChunk; t < e; ++t) {
-          const PreparedTriangle& p = tris[t];
-          if (!p.active || !box_overlaps(p.lo, p.hi, reach) || !occupancy_.any(grid, p.lo, p.hi)) continue;
-          const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), out, cand, cap);
+          PreparedTriangle p;
+          detail::prepare_triangle(surface, ctx_, static_cast<std::uint32_t>(t), p);
+          // Only triangles whose grown box holds an occupied block of 4^3 cells matter.
+          if (!p.active || !occupancy_.any(grid, p.lo, p.hi)) continue;
+          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t), p);
+          const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), p, out, cand, cap);
           visit_triangle(grid, p, ctx_.max_disp, tester);
         }
       }
@@ -293,7 +297,9 @@ class PaperDetector final : public CollisionDetector {
           if (std::find(cells.begin(), cells.begin() + nc, c) == cells.begin() + nc) cells[nc++] = c;
         }
         if (nc == 0) continue;
-        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), col_.per_thread[tid], cand, cap);
+        detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
+        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t],
+                                    col_.per_thread[tid], cand, cap);
         for (int k = 0; k < nc; ++k) {
           const ParticleRange r = grid.particles_of(cells[k]);
           if (!r.empty()) tester(r);
@@ -371,7 +377,8 @@ class StandaloneDetector final : public CollisionDetector {
       std::size_t cand = 0, cap = 0;
 #pragma omp for schedule(dynamic, 256)
       for (std::int64_t k = 0; k < np; ++k) {
-        const TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle, col_.per_thread[tid], cand, cap);
+        const TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle,
+                                    ctx_.tris[pairs_[k].triangle], col_.per_thread[tid], cand, cap);
         tester.test(pairs_[k].begin, pairs_[k].end);
       }
       col_.candidates[tid] = cand;
@@ -416,9 +423,12 @@ class BruteDetector final : public CollisionDetector {
       std::size_t cand = 0, cap = 0;
 #pragma omp for schedule(dynamic, 16)
       for (std::int64_t t = 0; t < m; ++t)
-        if (ctx_.tris[t].active)
-          TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), col_.per_thread[tid], cand, cap)
+        if (ctx_.tris[t].active) {
+          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
+          TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], col_.per_thread[tid],
+                         cand, cap)
               .test(0, static_cast<std::uint32_t>(paths.count));
+        }
       col_.candidates[tid] = cand;
       col_.capped[tid] = cap;
     }

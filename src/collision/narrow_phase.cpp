@@ -9,8 +9,8 @@
 
 namespace hemo::detail {
 
-void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
-             const DetectSettings& s, int threads, CallContext& ctx) {
+void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const DetectSettings& s,
+                  int threads, CallContext& ctx) {
   ctx.radius = s.radius;
   ctx.tolerance = s.tolerance > 0.0 ? s.tolerance : 1e-4 * s.radius;
   float disp = s.max_displacement;
@@ -25,54 +25,55 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
     disp = std::sqrt(m);
   }
   ctx.max_disp = disp;
-  const auto V1 = surface.vertices();
-  const auto V0 = surface.previous_vertices();
-  const auto F = surface.triangles();
-  ctx.tris.resize(F.size());
   // Every particle position of the step lies in the grid's bounds grown by the displacement bound.
-  Aabb pb = particle_bounds;
-  pb.lo -= Vec3f::Constant(disp);
-  pb.hi += Vec3f::Constant(disp);
+  ctx.reach_bounds = particle_bounds;
+  ctx.reach_bounds.lo -= Vec3f::Constant(disp);
+  ctx.reach_bounds.hi += Vec3f::Constant(disp);
+  const Aabb& pb = ctx.reach_bounds;
   const float extent = paths.count ? std::max(pb.lo.cwiseAbs().maxCoeff(), pb.hi.cwiseAbs().maxCoeff()) : 1.0f;
   // Float rounding margin of the reject tests, relative to the size of the coordinates.
   ctx.margin = 1e-5f * (extent + s.radius) + 1e-4f * (s.radius + disp) + 2.0f * static_cast<float>(ctx.tolerance);
   ctx.float_margin = 64.0f * std::numeric_limits<float>::epsilon() * (extent + s.radius + disp);
-  const float r = static_cast<float>(s.radius);
-  const std::int64_t m = static_cast<std::int64_t>(F.size());
-  std::size_t skipped = 0;
-#pragma omp parallel for num_threads(threads) reduction(+ : skipped) if (m > 4000)
-  for (std::int64_t t = 0; t < m; ++t) {
-    PreparedTriangle& p = ctx.tris[t];
-    p.planes_ready = false;
-    if (surface.degenerate(t)) {
-      p.active = false;
-      ++skipped;
-      continue;
-    }
-    const Vec3f& a = V1[F[t][0]];
-    const Vec3f& b = V1[F[t][1]];
-    const Vec3f& c = V1[F[t][2]];
-    const Vec3f& a0 = V0[F[t][0]];
-    const Vec3f& b0 = V0[F[t][1]];
-    const Vec3f& c0 = V0[F[t][2]];
-    const float tri_disp = std::max({(a - a0).squaredNorm(), (b - b0).squaredNorm(), (c - c0).squaredNorm()});
-    p.moving = tri_disp > 0.0f;
-    p.reach = p.moving ? r + disp + std::sqrt(tri_disp) + ctx.margin : r + ctx.margin;
-    const float grow = r + disp + ctx.margin;
-    p.lo = a.cwiseMin(b).cwiseMin(c).cwiseMin(a0).cwiseMin(b0).cwiseMin(c0) - Vec3f::Constant(grow);
-    p.hi = a.cwiseMax(b).cwiseMax(c).cwiseMax(a0).cwiseMax(b0).cwiseMax(c0) + Vec3f::Constant(grow);
-    // Out of reach of every particle position of the step: no contact possible.
-    p.active = !((p.lo.array() > pb.hi.array()).any() || (p.hi.array() < pb.lo.array()).any());
+  ctx.skipped_degenerate = 0;
+}
+
+void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
+  p.planes_ready = false;
+  if (surface.degenerate(t)) {
+    p.active = false;
+    return;
   }
-  ctx.skipped_degenerate = skipped;
+  const Triangle& f = surface.triangles()[t];
+  const auto V1 = surface.vertices();
+  const auto V0 = surface.previous_vertices();
+  const Vec3f a = V1[f[0]], b = V1[f[1]], c = V1[f[2]];
+  const Vec3f a0 = V0[f[0]], b0 = V0[f[1]], c0 = V0[f[2]];
+  const float tri_disp = std::max({(a - a0).squaredNorm(), (b - b0).squaredNorm(), (c - c0).squaredNorm()});
+  const float r = static_cast<float>(ctx.radius);
+  p.moving = tri_disp > 0.0f;
+  p.reach = p.moving ? r + ctx.max_disp + std::sqrt(tri_disp) + ctx.margin : r + ctx.margin;
+  const float grow = r + ctx.max_disp + ctx.margin;
+  p.lo = a.cwiseMin(b).cwiseMin(c).cwiseMin(a0).cwiseMin(b0).cwiseMin(c0) - Vec3f::Constant(grow);
+  p.hi = a.cwiseMax(b).cwiseMax(c).cwiseMax(a0).cwiseMax(b0).cwiseMax(c0) + Vec3f::Constant(grow);
+  const Aabb& pb = ctx.reach_bounds;
+  p.active = !((p.lo.array() > pb.hi.array()).any() || (p.hi.array() < pb.lo.array()).any());
+}
+
+void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
+             const DetectSettings& s, int threads, CallContext& ctx) {
+  prepare_call(paths, particle_bounds, s, threads, ctx);
+  const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
+  ctx.tris.resize(m);
+#pragma omp parallel for num_threads(threads) if (m > 4000)
+  for (std::int64_t t = 0; t < m; ++t) prepare_triangle(surface, ctx, static_cast<std::uint32_t>(t), ctx.tris[t]);
+  ctx.skipped_degenerate = surface.degenerate_count();
 }
 
 namespace {
 Vec3d in_normal(const PreparedTriangle& p, int k) { return Vec3d(p.ex[k], p.ey[k], p.ez[k]); }
 }  // namespace
 
-void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
-  PreparedTriangle& p = ctx.tris[t];
+void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
   if (p.planes_ready) return;
   p.planes_ready = true;
   const Triangle& f = surface.triangles()[t];
@@ -139,7 +140,7 @@ void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_
 }
 
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
-                std::uint32_t s, std::uint32_t tri, Contact& c, bool& capped) {
+                std::uint32_t s, std::uint32_t tri, const PreparedTriangle& pt, Contact& c, bool& capped) {
   const auto V1 = surface.vertices();
   const auto V0 = surface.previous_vertices();
   const Triangle& f = surface.triangles()[tri];
@@ -150,7 +151,6 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   // Single precision decides whenever it is farther than float_margin from the threshold
   // (its rounding error is far below that); the double-precision continuous test does the rest.
   const float r = static_cast<float>(ctx.radius), delta = ctx.float_margin;
-  const PreparedTriangle& pt = ctx.tris[tri];
   if (!pt.moving && !pt.always_test) {
     // Static triangle, end position over its interior (all three edge planes clear by delta):
     // the distance is the plane distance, no closest-point search needed.

@@ -34,14 +34,24 @@ struct CallContext {
   float float_margin;          ///< single-precision decisions are trusted only this far (m) from r
   std::vector<PreparedTriangle> tris;
   std::size_t skipped_degenerate = 0;
+  Aabb reach_bounds;           ///< every particle position of the step lies in here
 };
 
-/// Fills ctx for this call: boxes and flags of every triangle (parallel over triangles).
-/// particle_bounds: bounds of the positions the grid was built on.
+/// The call's scalars (radius, tolerance, displacement bound, margins, reach bounds) without any
+/// per-triangle work. particle_bounds: bounds of the positions the grid was built on.
+void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const DetectSettings& s,
+                  int threads, CallContext& ctx);
+/// Box, motion and reach of triangle t for this call; p.active false if it cannot touch any
+/// particle position of the step (degenerate, or its grown box misses every position).
+void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p);
+/// prepare_call + prepare_triangle for every triangle into ctx.tris (parallel over triangles).
 void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
              const DetectSettings& s, int threads, CallContext& ctx);
-/// Planes of triangle t (idempotent; call from the one thread that owns t, or before a parallel loop).
-void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t);
+/// Planes of triangle t (idempotent).
+void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p);
+inline void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
+  compute_planes(surface, ctx, t, ctx.tris[t]);
+}
 
 /// Plane coefficients copied out of a PreparedTriangle, so the reject loops keep them in
 /// registers (writes to a byte mask may alias any memory, which forbids hoisting loads).
@@ -83,6 +93,6 @@ inline bool may_touch_static(const Planes& t, float x0, float y0, float z0, floa
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c
 /// (particle field left for the caller) and returns true.
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
-                std::uint32_t s, std::uint32_t tri, Contact& c, bool& capped);
+                std::uint32_t s, std::uint32_t tri, const PreparedTriangle& pt, Contact& c, bool& capped);
 
 }  // namespace hemo::detail
