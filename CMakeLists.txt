@@ -69,6 +69,11 @@ target_link_libraries(hemo PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
   PRIVATE nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader)
 target_compile_options(hemo PRIVATE -Wall -Wextra -Wpedantic -ffp-contract=off ${HEMO_ARCH_FLAG})
 target_compile_features(hemo PUBLIC cxx_std_20)
+# The collision tests compare against margins far above rounding, and every detector runs the
+# same code: fused multiply-add is safe there and halves the arithmetic of the reject loops.
+# Elsewhere (neighbour search) it stays off so SIMD, scalar and brute-force paths agree bit for bit.
+set_source_files_properties(src/collision/detectors.cpp src/collision/narrow_phase.cpp
+  PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
 
 if(HEMO_BUILD_CLI OR HEMO_BUILD_BENCHMARKS OR HEMO_BUILD_TESTS)
   # Shared by the CLI, the benchmarks and the tests: scenes and workloads defined once.

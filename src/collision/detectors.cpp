@@ -127,13 +127,12 @@ struct TriangleTester {
 /// p's planes must be computed. `binned_slack`: how far the positions the grid binned may lie
 /// from the positions the slab tests refer to (the displacement bound).
 template <class F>
-void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, float binned_slack, F&& f) {
-  const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
-  const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
-  if ((a.array() > b.array()).any()) return;
+void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Vec3i& a, const Vec3i& b,
+                    float binned_slack, F&& f) {
   const float h = grid.cell_size(), inv_h = 1.0f / h;
   const Vec3f o = grid.origin();
-  const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f;
+  // Narrowing pays only for boxes at least three cells long in x.
+  const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f && b.x() - a.x() >= 2;
   const float inv_nx = narrow ? 1.0f / p.nx : 0.0f;
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {
@@ -177,10 +176,9 @@ struct CoarseOccupancy {
   std::size_t index(int i, int j, int k) const {
     return static_cast<std::size_t>(i) + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
   }
-  bool any(const UniformGrid& g, const Vec3f& lo, const Vec3f& hi) const {
+  /// Cells a..b (already clamped to the grid).
+  bool any(const Vec3i& a, const Vec3i& b) const {
     if (!enabled) return true;
-    const Vec3i a = g.cell_of(lo).cwiseMax(Vec3i::Zero()), b = g.cell_of(hi).cwiseMin(g.dims() - Vec3i::Ones());
-    if ((a.array() > b.array()).any()) return false;
     for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
       for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j)
         for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
@@ -241,11 +239,15 @@ class ReusedDetector final : public CollisionDetector {
         for (std::int64_t t = ch * kChunk; t < e; ++t) {
           PreparedTriangle p;
           detail::prepare_triangle(surface, ctx_, static_cast<std::uint32_t>(t), p);
-          // Only triangles whose grown box holds an occupied block of 4^3 cells matter.
-          if (!p.active || !occupancy_.any(grid, p.lo, p.hi)) continue;
+          if (!p.active) continue;
+          // Cells of the grown box; only triangles whose box holds an occupied block of 4^3
+          // cells matter.
+          const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
+          const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
+          if ((a.array() > b.array()).any() || !occupancy_.any(a, b)) continue;
           detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t), p);
           const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), p, out, cand, cap);
-          visit_triangle(grid, p, ctx_.max_disp, tester);
+          visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
         }
       }
       col_.candidates[tid] = cand;

@@ -44,19 +44,24 @@ void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std:
     return;
   }
   const Triangle& f = surface.triangles()[t];
-  const auto V1 = surface.vertices();
-  const auto V0 = surface.previous_vertices();
-  const Vec3f a = V1[f[0]], b = V1[f[1]], c = V1[f[2]];
-  const Vec3f a0 = V0[f[0]], b0 = V0[f[1]], c0 = V0[f[2]];
-  const float tri_disp = std::max({(a - a0).squaredNorm(), (b - b0).squaredNorm(), (c - c0).squaredNorm()});
+  const Vec3f* V1 = surface.vertices().data();
+  const Vec3f* V0 = surface.previous_vertices().data();
   const float r = static_cast<float>(ctx.radius);
-  p.moving = tri_disp > 0.0f;
-  p.reach = p.moving ? r + ctx.max_disp + std::sqrt(tri_disp) + ctx.margin : r + ctx.margin;
   const float grow = r + ctx.max_disp + ctx.margin;
-  p.lo = a.cwiseMin(b).cwiseMin(c).cwiseMin(a0).cwiseMin(b0).cwiseMin(c0) - Vec3f::Constant(grow);
-  p.hi = a.cwiseMax(b).cwiseMax(c).cwiseMax(a0).cwiseMax(b0).cwiseMax(c0) + Vec3f::Constant(grow);
+  float tri_disp = 0.0f;
+  for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
+    const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
+    const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
+    p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2)) - grow;
+    p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2)) + grow;
+    tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
+  }
+  p.moving = tri_disp > 0.0f;
+  // sqrt(3) * the largest per-axis motion bounds every vertex's displacement.
+  p.reach = p.moving ? r + ctx.max_disp + 1.7320509f * tri_disp + ctx.margin : r + ctx.margin;
   const Aabb& pb = ctx.reach_bounds;
-  p.active = !((p.lo.array() > pb.hi.array()).any() || (p.hi.array() < pb.lo.array()).any());
+  p.active = p.lo.x() <= pb.hi.x() && p.lo.y() <= pb.hi.y() && p.lo.z() <= pb.hi.z() && p.hi.x() >= pb.lo.x() &&
+             p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
 }
 
 void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
@@ -68,10 +73,6 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
   for (std::int64_t t = 0; t < m; ++t) prepare_triangle(surface, ctx, static_cast<std::uint32_t>(t), ctx.tris[t]);
   ctx.skipped_degenerate = surface.degenerate_count();
 }
-
-namespace {
-Vec3d in_normal(const PreparedTriangle& p, int k) { return Vec3d(p.ex[k], p.ey[k], p.ez[k]); }
-}  // namespace
 
 void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
   if (p.planes_ready) return;
@@ -104,10 +105,6 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
         p.ez[k] = in.z();
         p.ed[k] = in.dot(v[k]);
       }
-      for (int k = 0; k < 3; ++k) {
-        const Vec3f& opp = v[(k + 2) % 3];
-        p.inv_alt[k] = 1.0f / (p.ex[k] * opp.x() + p.ey[k] * opp.y() + p.ez[k] * opp.z() - p.ed[k]);
-      }
       return;
     }
   }
@@ -136,7 +133,6 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
     p.ez[k] = static_cast<float>(in.z());
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
-  for (int k = 0; k < 3; ++k) p.inv_alt[k] = static_cast<float>(1.0 / Vec3d(in_normal(p, k)).dot(v[(k + 2) % 3] - v[k]));
 }
 
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
@@ -164,14 +160,30 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
         c.distance = std::fabs(sd1);
         c.time = p0 == p1 ? 0.0f : 1.0f;
         // Barycentric weight of the vertex opposite edge k: distance from edge k / altitude.
-        c.bary = Vec3f(e1 * pt.inv_alt[1], e2 * pt.inv_alt[2], e0 * pt.inv_alt[0]);
+        auto alt = [&](int k) {
+          const Vec3f& o = V1[f[(k + 2) % 3]];
+          return pt.ex[k] * o.x() + pt.ey[k] * o.y() + pt.ez[k] * o.z() - pt.ed[k];
+        };
+        c.bary = Vec3f(e1 / alt(1), e2 / alt(2), e0 / alt(0));
         c.direction = sd1 > 0 ? Vec3f(pt.nx, pt.ny, pt.nz) : Vec3f(-pt.nx, -pt.ny, -pt.nz);
         return true;
       }
     }
   }
-  const auto end = closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
-  const bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
+  auto end = closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
+  bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
+  if (!end_clear && !end_hit && !pt.moving) {
+    // The end lies at r to within float rounding, as resting blood does (the response puts it
+    // exactly there): decide the end state in double precision, with the continuous test's
+    // threshold r + tolerance, instead of running the whole continuous search.
+    const ClosestPoint e = closest_point_on_triangle(p1.cast<double>(), V1[f[0]].cast<double>(),
+                                                     V1[f[1]].cast<double>(), V1[f[2]].cast<double>());
+    end.distance = static_cast<float>(e.distance);
+    end.point = e.point.cast<float>();
+    end.bary = e.bary.cast<float>();
+    if (e.distance <= ctx.radius + ctx.tolerance) end_hit = true;
+    else end_clear = true;
+  }
   if (end_clear) {
     // d is L-Lipschitz in t: if the end is farther than r + L, no time of the step was within r.
     const Vec3f dp = p1 - p0;
@@ -227,7 +239,39 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       const Vec3f dp = p1 - p0;
       const float L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
                                 (dp - (V1[f[2]] - V0[f[2]])).norm()});
-      if (0.5f * (start.distance + end.distance - L) > r + delta + static_cast<float>(ctx.tolerance)) return false;
+      const float prune = r + delta + static_cast<float>(ctx.tolerance);
+      if (0.5f * (start.distance + end.distance - L) > prune) return false;
+      if (!pt.moving) {
+        // Both ends clear, the path may dip within r in between: the Lipschitz search of the
+        // double-precision test, in single precision, to prove the common "no contact" cheaply.
+        struct Iv {
+          float a, b, da, db;
+        };
+        Iv stack[24];
+        int top = 0, evals = 0;
+        stack[top++] = {0.0f, 1.0f, start.distance, end.distance};
+        bool undecided = false;
+        while (top > 0) {
+          const Iv iv = stack[--top];
+          if (0.5f * (iv.da + iv.db - L * (iv.b - iv.a)) > prune) continue;
+          if (++evals > 16 || top >= 22) {
+            undecided = true;
+            break;
+          }
+          const float mid = 0.5f * (iv.a + iv.b);
+          const Vec3f pm = p0 + mid * dp;
+          const auto cm = closest_point_on_triangle_f(pm, V1[f[0]], V1[f[1]], V1[f[2]]);
+          if (cm.distance <= r + delta) {
+            // A contact (or too close to call): the double-precision search finds its earliest
+            // time, which tells the side the particle came from (a fast one may be through by now).
+            undecided = true;
+            break;
+          }
+          stack[top++] = {mid, iv.b, cm.distance, iv.db};
+          stack[top++] = {iv.a, mid, iv.da, cm.distance};
+        }
+        if (!undecided) return false;
+      }
     }
   }
   const MovingContact mc = moving_point_triangle(

@@ -18,7 +18,6 @@ namespace hemo::detail {
 struct PreparedTriangle {
   float nx, ny, nz, nd;              ///< unit normal and offset of the end-state plane
   float ex[3], ey[3], ez[3], ed[3];  ///< inward edge-plane normals and offsets
-  float inv_alt[3];                  ///< 1 / distance of the vertex opposite edge k from edge k
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
   Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
   bool active;                       ///< false: degenerate, or cannot reach any particle this call
