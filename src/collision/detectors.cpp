@@ -158,10 +158,10 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
     }
 }
 
-/// One bit per block of 4 x 4 x 4 grid cells: does the block hold any particle? Lets the
+/// One bit per block of 2 x 2 x 2 grid cells: does the block hold any particle? Lets the
 /// detector skip, before any per-triangle work, triangles whose box lies in empty space.
 struct CoarseOccupancy {
-  static constexpr int kShift = 2;
+  static constexpr int kShift = 1;
   Vec3i dims{0, 0, 0};
   std::vector<std::uint8_t> bits;
   bool enabled = false;  // dense grids only: a sparse grid's dims can be huge
@@ -240,7 +240,7 @@ class ReusedDetector final : public CollisionDetector {
           PreparedTriangle p;
           detail::prepare_triangle(surface, ctx_, static_cast<std::uint32_t>(t), p);
           if (!p.active) continue;
-          // Cells of the grown box; only triangles whose box holds an occupied block of 4^3
+          // Cells of the grown box; only triangles whose box holds an occupied block of 2^3
           // cells matter.
           const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
           const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
