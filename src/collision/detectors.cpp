@@ -202,37 +202,67 @@ Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const D
   return {};
 }
 
-// ---------------------------------------------------------------------------------------------
-class ReusedDetector final : public CollisionDetector {
- public:
-  DetectorKind kind() const override { return DetectorKind::Reused; }
-  Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
-                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+/// What every detector does around its own search: input checks, the call's preparation (all
+/// triangles, or only the call's scalars when the search prepares triangles itself), timing,
+/// thread-local contact buffers, and the sorted merge. `setup()` runs once before the parallel
+/// region (returns Status); `search(out, candidates, capped)` runs in every thread of it and
+/// holds its own `omp for`.
+class DetectorBase : public CollisionDetector {
+ protected:
+  template <class Setup, class Search>
+  Status run(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
+             const DetectSettings& s, bool prepare_triangles, std::vector<Contact>& contacts, DetectStats& st,
+             Setup&& setup, Search&& search) {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
     const int threads = resolve_threads(s.threads);
     const double t0 = omp_get_wtime();
-    // No per-triangle pass of its own: each triangle's box, planes and tests are made in one go
-    // by the thread that visits it, and nothing is kept across calls.
-    detail::prepare_call(paths, grid.particle_bounds(), s, threads, ctx_);
+    if (prepare_triangles)
+      detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
+    else
+      detail::prepare_call(paths, grid.particle_bounds(), s, threads, ctx_);
     st.skipped_degenerate = surface.degenerate_count();
-    occupancy_.build(grid);
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
     col_.reset(threads);
     contacts.clear();
-    if (grid.particle_count() == 0 || surface.triangle_count() == 0) {
-      col_.finish(contacts, st, paths.count);
-      return {};
+    if (paths.count > 0 && surface.triangle_count() > 0) {
+      if (Status e = setup(); !e) return e;
+#pragma omp parallel num_threads(threads)
+      {
+        const int tid = omp_get_thread_num();
+        std::size_t cand = 0, cap = 0;
+        search(col_.per_thread[tid], cand, cap);
+        col_.candidates[tid] = cand;
+        col_.capped[tid] = cap;
+      }
     }
+    st.search_ms += 1e3 * (omp_get_wtime() - t1);
+    col_.finish(contacts, st, paths.count);
+    return {};
+  }
+  static Status no_setup() { return {}; }
+
+  CallContext ctx_;
+  Collector col_;
+};
+
+// ---------------------------------------------------------------------------------------------
+class ReusedDetector final : public DetectorBase {
+ public:
+  DetectorKind kind() const override { return DetectorKind::Reused; }
+  Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
+                const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
+    // No per-triangle pass of its own: each triangle's box, planes and tests are made in one go
+    // by the thread that visits it, and nothing is kept across calls.
     const auto order = grid.order();
     const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
     constexpr std::int64_t kChunk = 32;
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
-#pragma omp parallel num_threads(threads)
-    {
-      const int tid = omp_get_thread_num();
-      std::vector<Contact>& out = col_.per_thread[tid];
-      std::size_t cand = 0, cap = 0;
+    auto setup = [&] {
+      occupancy_.build(grid);
+      return Status{};
+    };
+    auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
 #pragma omp for schedule(dynamic, 4)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
@@ -250,45 +280,28 @@ class ReusedDetector final : public CollisionDetector {
           visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
         }
       }
-      col_.candidates[tid] = cand;
-      col_.capped[tid] = cap;
-    }
-    st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st, paths.count);
-    return {};
+    };
+    return run(grid, paths, surface, s, /*prepare_triangles=*/false, contacts, st, setup, search);
   }
 
  private:
-  CallContext ctx_;
-  Collector col_;
   CoarseOccupancy occupancy_;
 };
 
 // ---------------------------------------------------------------------------------------------
-class PaperDetector final : public CollisionDetector {
+class PaperDetector final : public DetectorBase {
  public:
   DetectorKind kind() const override { return DetectorKind::Paper; }
   Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
                 const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
-    if (Status e = check_inputs(grid, paths, s); !e) return e;
-    const int threads = resolve_threads(s.threads);
-    const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
-    st.skipped_degenerate = ctx_.skipped_degenerate;
-    const double t1 = omp_get_wtime();
-    st.prepare_ms += 1e3 * (t1 - t0);
-    col_.reset(threads);
     const auto order = grid.order();
     const auto V = surface.vertices();
     const auto F = surface.triangles();
     const std::int64_t m = static_cast<std::int64_t>(F.size());
-#pragma omp parallel num_threads(threads)
-    {
-      const int tid = omp_get_thread_num();
-      std::size_t cand = 0, cap = 0;
+    auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
 #pragma omp for schedule(dynamic, 64)
       for (std::int64_t t = 0; t < m; ++t) {
-        if (!ctx_.tris[t].active || grid.particle_count() == 0) continue;
+        if (!ctx_.tris[t].active) continue;
         // The paper: a triangle belongs to the cells of its vertices; a vertex outside the
         // fluid's grid is excluded.
         std::array<Vec3i, 3> cells;
@@ -300,100 +313,74 @@ class PaperDetector final : public CollisionDetector {
         }
         if (nc == 0) continue;
         detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t],
-                                    col_.per_thread[tid], cand, cap);
+        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out,
+                                    cand, cap);
         for (int k = 0; k < nc; ++k) {
           const ParticleRange r = grid.particles_of(cells[k]);
           if (!r.empty()) tester(r);
         }
       }
-      col_.candidates[tid] = cand;
-      col_.capped[tid] = cap;
-    }
-    st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st, paths.count);
-    return {};
+    };
+    return run(grid, paths, surface, s, /*prepare_triangles=*/true, contacts, st, no_setup, search);
   }
-
- private:
-  CallContext ctx_;
-  Collector col_;
 };
 
 // ---------------------------------------------------------------------------------------------
-class StandaloneDetector final : public CollisionDetector {
+class StandaloneDetector final : public DetectorBase {
  public:
   DetectorKind kind() const override { return DetectorKind::Standalone; }
   Status detect(const UniformGrid& nnps, const ParticlePaths& paths, const TissueSurface& surface,
                 const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
-    if (Status e = check_inputs(nnps, paths, s); !e) return e;
-    const int threads = resolve_threads(s.threads);
-    const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, nnps.particle_bounds(), s, threads, ctx_);
-    st.skipped_degenerate = ctx_.skipped_degenerate;
-    const double t1 = omp_get_wtime();
-    st.prepare_ms += 1e3 * (t1 - t0);
-    col_.reset(threads);
-    contacts.clear();
-    if (paths.count == 0 || surface.triangle_count() == 0) {
-      col_.finish(contacts, st, paths.count);
-      return {};
-    }
+    ParticlePaths own_paths;
     // A conventional spatial partition: its own grid (cell = the NNPS cell size) over the
     // particles' end positions, and every triangle binned into the cells its grown box overlaps.
-    GridSettings gs;
-    gs.cell_size = nnps.cell_size();
-    gs.threads = s.threads;
-    if (Status e = own_.build(paths.x1, paths.y1, paths.z1, paths.count, gs); !e) return e;
     // The boxes are grown by r + the displacement bound, so they hold every end position that
     // can touch the triangle.
-    pairs_.clear();
-    const std::int64_t m = static_cast<std::int64_t>(ctx_.tris.size());
-    for (std::int64_t t = 0; t < m; ++t) {
-      const PreparedTriangle& p = ctx_.tris[t];
-      if (!p.active) continue;
-      const std::size_t before = pairs_.size();
-      own_.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& c) {
-        pairs_.push_back({c.particles.begin, c.particles.end, static_cast<std::uint32_t>(t)});
+    auto setup = [&]() -> Status {
+      GridSettings gs;
+      gs.cell_size = nnps.cell_size();
+      gs.threads = s.threads;
+      if (Status e = own_.build(paths.x1, paths.y1, paths.z1, paths.count, gs); !e) return e;
+      pairs_.clear();
+      const std::int64_t m = static_cast<std::int64_t>(ctx_.tris.size());
+      for (std::int64_t t = 0; t < m; ++t) {
+        const PreparedTriangle& p = ctx_.tris[t];
+        if (!p.active) continue;
+        const std::size_t before = pairs_.size();
+        own_.for_each_cell_in_box(p.lo, p.hi, [&](const OccupiedCell& c) {
+          pairs_.push_back({c.particles.begin, c.particles.end, static_cast<std::uint32_t>(t)});
+        });
+        // Planes now: the parallel pass below visits one triangle from several threads.
+        if (pairs_.size() > before) detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
+      }
+      std::sort(pairs_.begin(), pairs_.end(), [](const CellTriangle& a, const CellTriangle& b) {
+        return a.begin != b.begin ? a.begin < b.begin : a.triangle < b.triangle;
       });
-      // Planes now: the parallel pass below visits one triangle from several threads.
-      if (pairs_.size() > before) detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-    }
-    std::sort(pairs_.begin(), pairs_.end(), [](const CellTriangle& a, const CellTriangle& b) {
-      return a.begin != b.begin ? a.begin < b.begin : a.triangle < b.triangle;
-    });
-    // own_.order() maps its sorted index to the paths index; map on to the caller's index.
-    composed_.resize(paths.count);
-    for (std::size_t k = 0; k < paths.count; ++k) composed_[k] = nnps.order()[own_.order()[k]];
-    sorted_.resize(6 * paths.count);
-    const float* src[6] = {paths.x0, paths.y0, paths.z0, paths.x1, paths.y1, paths.z1};
-    for (int f = 0; f < 6; ++f)
-      for (std::size_t k = 0; k < paths.count; ++k) sorted_[f * paths.count + k] = src[f][own_.order()[k]];
-    ParticlePaths own_paths{sorted_.data(), sorted_.data() + paths.count, sorted_.data() + 2 * paths.count,
-                            sorted_.data() + 3 * paths.count, sorted_.data() + 4 * paths.count,
-                            sorted_.data() + 5 * paths.count, paths.count};
-    const std::int64_t np = static_cast<std::int64_t>(pairs_.size());
-#pragma omp parallel num_threads(threads)
-    {
-      const int tid = omp_get_thread_num();
-      std::size_t cand = 0, cap = 0;
+      // own_.order() maps its sorted index to the paths index; map on to the caller's index.
+      composed_.resize(paths.count);
+      for (std::size_t k = 0; k < paths.count; ++k) composed_[k] = nnps.order()[own_.order()[k]];
+      sorted_.resize(6 * paths.count);
+      const float* src[6] = {paths.x0, paths.y0, paths.z0, paths.x1, paths.y1, paths.z1};
+      for (int f = 0; f < 6; ++f)
+        for (std::size_t k = 0; k < paths.count; ++k) sorted_[f * paths.count + k] = src[f][own_.order()[k]];
+      const std::size_t n = paths.count;
+      own_paths = {sorted_.data(), sorted_.data() + n, sorted_.data() + 2 * n,
+                   sorted_.data() + 3 * n, sorted_.data() + 4 * n, sorted_.data() + 5 * n, n};
+      return {};
+    };
+    auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
+      const std::int64_t np = static_cast<std::int64_t>(pairs_.size());
 #pragma omp for schedule(dynamic, 256)
       for (std::int64_t k = 0; k < np; ++k) {
         const TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle,
-                                    ctx_.tris[pairs_[k].triangle], col_.per_thread[tid], cand, cap);
+                                    ctx_.tris[pairs_[k].triangle], out, cand, cap);
         tester.test(pairs_[k].begin, pairs_[k].end);
       }
-      col_.candidates[tid] = cand;
-      col_.capped[tid] = cap;
-    }
-    st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st, paths.count);
-    return {};
+    };
+    return run(nnps, paths, surface, s, /*prepare_triangles=*/true, contacts, st, setup, search);
   }
 
  private:
-  CallContext ctx_;
-  Collector col_;
   UniformGrid own_;
   struct CellTriangle {
     std::uint32_t begin, end, triangle;  // a cell's particle run and one triangle binned in it
@@ -404,44 +391,24 @@ class StandaloneDetector final : public CollisionDetector {
 };
 
 // ---------------------------------------------------------------------------------------------
-class BruteDetector final : public CollisionDetector {
+class BruteDetector final : public DetectorBase {
  public:
   DetectorKind kind() const override { return DetectorKind::Brute; }
   Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
                 const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
-    if (Status e = check_inputs(grid, paths, s); !e) return e;
-    const int threads = resolve_threads(s.threads);
-    const double t0 = omp_get_wtime();
-    detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
-    st.skipped_degenerate = ctx_.skipped_degenerate;
-    const double t1 = omp_get_wtime();
-    st.prepare_ms += 1e3 * (t1 - t0);
-    col_.reset(threads);
     const auto order = grid.order();
-    const std::int64_t m = static_cast<std::int64_t>(ctx_.tris.size());
-#pragma omp parallel num_threads(threads)
-    {
-      const int tid = omp_get_thread_num();
-      std::size_t cand = 0, cap = 0;
+    const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
+    auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
 #pragma omp for schedule(dynamic, 16)
-      for (std::int64_t t = 0; t < m; ++t)
-        if (ctx_.tris[t].active) {
-          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-          TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], col_.per_thread[tid],
-                         cand, cap)
-              .test(0, static_cast<std::uint32_t>(paths.count));
-        }
-      col_.candidates[tid] = cand;
-      col_.capped[tid] = cap;
-    }
-    st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st, paths.count);
-    return {};
+      for (std::int64_t t = 0; t < m; ++t) {
+        if (!ctx_.tris[t].active) continue;
+        detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
+        TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out, cand, cap)
+            .test(0, static_cast<std::uint32_t>(paths.count));
+      }
+    };
+    return run(grid, paths, surface, s, /*prepare_triangles=*/true, contacts, st, no_setup, search);
   }
-
- private:
-  CallContext ctx_;
-  Collector col_;
 };
 
 }  // namespace
