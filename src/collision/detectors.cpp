@@ -85,7 +85,7 @@ struct TriangleTester {
     // allows, and masked; a compiler's scalar remainder loop would cost ~10x per particle.
     constexpr std::uint32_t kLanes = 8;
     std::int32_t keep[kLanes];  // 32-bit lanes: a byte mask makes the vectoriser pick 2-float vectors
-    const detail::Planes t = planes;
+    const detail::Planes& t = planes;
     const std::uint32_t n = static_cast<std::uint32_t>(paths.count);
     for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
       const std::uint32_t len = std::min(kLanes, e - s0);

@@ -135,6 +135,52 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
   }
 }
 
+namespace {
+
+/// Closest point on a well-shaped triangle from its planes (its interior: the projection; else
+/// the nearest point on the edges whose planes p lies outside, which for a convex polygon holds
+/// the closest point). Cheaper than the general search; accurate to the planes' rounding, far
+/// inside the float_margin that decisions keep from the threshold.
+ClosestPointT<float> closest_by_planes(const PreparedTriangle& pt, std::span<const Vec3f> V, const Triangle& f,
+                                       const Vec3f& p) {
+  const float sd = pt.nx * p.x() + pt.ny * p.y() + pt.nz * p.z() - pt.nd;
+  float e[3];
+  for (int k = 0; k < 3; ++k) e[k] = pt.ex[k] * p.x() + pt.ey[k] * p.y() + pt.ez[k] * p.z() - pt.ed[k];
+  ClosestPointT<float> cp;
+  if (e[0] >= 0.0f && e[1] >= 0.0f && e[2] >= 0.0f) {
+    cp.point = p - sd * Vec3f(pt.nx, pt.ny, pt.nz);
+    cp.distance = std::fabs(sd);
+    // Weight of the vertex opposite edge k: its distance from edge k over the altitude.
+    float w[3];
+    for (int k = 0; k < 3; ++k) {
+      const Vec3f& o = V[f[(k + 2) % 3]];
+      w[(k + 2) % 3] = e[k] / (pt.ex[k] * o.x() + pt.ey[k] * o.y() + pt.ez[k] * o.z() - pt.ed[k]);
+    }
+    cp.bary = Vec3f(w[0], w[1], w[2]);
+    return cp;
+  }
+  cp.distance = std::numeric_limits<float>::max();
+  for (int k = 0; k < 3; ++k) {
+    if (e[k] >= 0.0f) continue;
+    const Vec3f& a = V[f[k]];
+    const Vec3f E = V[f[(k + 1) % 3]] - a;
+    const float u = std::clamp((p - a).dot(E) / E.squaredNorm(), 0.0f, 1.0f);
+    const Vec3f q = a + u * E;
+    const float d = (p - q).norm();
+    if (d < cp.distance) {
+      cp.distance = d;
+      cp.point = q;
+      Vec3f b = Vec3f::Zero();
+      b[k] = 1.0f - u;
+      b[(k + 1) % 3] = u;
+      cp.bary = b;
+    }
+  }
+  return cp;
+}
+
+}  // namespace
+
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
                 std::uint32_t s, std::uint32_t tri, const PreparedTriangle& pt, Contact& c, bool& capped) {
   const auto V1 = surface.vertices();
@@ -170,7 +216,8 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       }
     }
   }
-  auto end = closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
+  auto end = !pt.moving && !pt.always_test ? closest_by_planes(pt, V1, f, p1)
+                                           : closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
   bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
   if (!end_clear && !end_hit && !pt.moving) {
     // The end lies at r to within float rounding, as resting blood does (the response puts it
