@@ -187,10 +187,6 @@ struct CoarseOccupancy {
   }
 };
 
-bool box_overlaps(const Vec3f& lo, const Vec3f& hi, const Aabb& b) {
-  return (lo.array() <= b.hi.array()).all() && (hi.array() >= b.lo.array()).all();
-}
-
 Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s) {
   if (paths.count != grid.particle_count())
     return Status::error("collision: " + std::to_string(paths.count) + " particle paths for a grid of " +

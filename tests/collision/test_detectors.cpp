@@ -49,9 +49,9 @@ std::size_t expect_identical(const ParticleArrays& p, const TissueSurface& s, fl
   EXPECT_GE(brute.pairs.size(), min_contacts) << "the case should produce contacts";
   EXPECT_EQ(reused.pairs, brute.pairs);
   EXPECT_EQ(standalone.pairs, brute.pairs);
-  if (reused.contacts.size() == brute.contacts.size())
-    for (std::size_t k = 0; k < brute.contacts.size(); ++k)
-      EXPECT_EQ(reused.contacts[k].distance, brute.contacts[k].distance);
+  if (reused.contacts.size() == brute.contacts.size()) {
+    for (std::size_t k = 0; k < brute.contacts.size(); ++k) EXPECT_EQ(reused.contacts[k].distance, brute.contacts[k].distance);
+  }
   std::size_t missed = 0, extra = 0;
   for (const auto& pr : brute.pairs) missed += !paper.pairs.count(pr);
   for (const auto& pr : paper.pairs) extra += !brute.pairs.count(pr);
