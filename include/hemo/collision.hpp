@@ -101,7 +101,8 @@ struct ResponseSettings {
 
 struct ResponseStats {
   std::size_t particles_moved = 0;
-  std::size_t unresolved = 0;  ///< particles still violating a contact after the iterations
+  std::size_t unresolved = 0;  ///< particles still violating a contact after the iterations, or
+                               ///< with more than 32 contacts (the rest are not solved)
 };
 
 /// Moves each contacting particle out to distance r on the side it came from and removes its

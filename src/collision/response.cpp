@@ -61,6 +61,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
     constexpr int kMaxLocal = 32;
     Vec3d anchor[kMaxLocal], normal[kMaxLocal];
     const std::size_t nc = std::min<std::size_t>(c1 - c0, kMaxLocal);
+    if (c1 - c0 > kMaxLocal) ++unresolved;  // more contacts than one particle's solve holds: flagged
     for (std::size_t k = 0; k < nc; ++k) {
       const Contact& c = contacts[c0 + k];
       const TriangleState ts = end_state(surface, c.triangle);
