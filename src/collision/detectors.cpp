@@ -31,7 +31,15 @@ struct Collector {
     std::size_t total = 0;
     for (auto& v : per_thread) total += v.size();
     out.resize(total);
-    if (total > 0) {
+    if (total > 0 && total * 8 < particles) {
+      // Few contacts among many particles: sorting them beats a pass over every particle.
+      std::size_t k = 0;
+      for (auto& v : per_thread)
+        for (const Contact& c : v) out[k++] = c;
+      std::sort(out.begin(), out.end(), [](const Contact& a, const Contact& b) {
+        return a.particle != b.particle ? a.particle < b.particle : a.triangle < b.triangle;
+      });
+    } else if (total > 0) {
       start.assign(particles + 1, 0);
       for (auto& v : per_thread)
         for (const Contact& c : v) ++start[c.particle + 1];
