@@ -143,8 +143,11 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     liver.add(sim.time(), name);
   }
   const double wall = omp_get_wtime() - wall0;
-  (void)blood.write(dir / "blood.pvd");
-  (void)liver.write(dir / "liver.pvd");
+  for (const auto& [series, file] : {std::pair{&blood, "blood.pvd"}, std::pair{&liver, "liver.pvd"}})
+    if (Status s = series->write(dir / file); !s) {
+      err << "hemo demo: " << s.message() << "\n";
+      return 1;
+    }
   const double steps = std::max(1, total.steps);
   out << "Hemo demo: blood poured onto a deforming liver (" << sim.tissue().triangle_count()
       << " triangles, OpenHELP CT liver), WCSPH + reused-grid collision detection\n"
