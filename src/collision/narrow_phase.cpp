@@ -37,33 +37,6 @@ void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const
   ctx.skipped_degenerate = 0;
 }
 
-void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
-  p.planes_ready = false;
-  if (surface.degenerate(t)) {
-    p.active = false;
-    return;
-  }
-  const Triangle& f = surface.triangles()[t];
-  const Vec3f* V1 = surface.vertices().data();
-  const Vec3f* V0 = surface.previous_vertices().data();
-  const float r = static_cast<float>(ctx.radius);
-  const float grow = r + ctx.max_disp + ctx.margin;
-  float tri_disp = 0.0f;
-  for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
-    const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
-    const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
-    p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2)) - grow;
-    p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2)) + grow;
-    tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
-  }
-  p.moving = tri_disp > 0.0f;
-  // sqrt(3) * the largest per-axis motion bounds every vertex's displacement.
-  p.reach = p.moving ? r + ctx.max_disp + 1.7320509f * tri_disp + ctx.margin : r + ctx.margin;
-  const Aabb& pb = ctx.reach_bounds;
-  p.active = p.lo.x() <= pb.hi.x() && p.lo.y() <= pb.hi.y() && p.lo.z() <= pb.hi.z() && p.hi.x() >= pb.lo.x() &&
-             p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
-}
-
 void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
              const DetectSettings& s, int threads, CallContext& ctx) {
   prepare_call(paths, particle_bounds, s, threads, ctx);
