@@ -6,22 +6,26 @@
 #include "commands.hpp"
 #include "hemo/io.hpp"
 #include "hemo/sph.hpp"
+#include "hemo/simulation.hpp"
 #include "workloads.hpp"
 
 namespace hemo::apps {
+namespace {
+
+/// Prints a failed step's message the same way for both demos and returns the exit code.
+int fail(std::ostream& err, const Status& s, int code) {
+  err << "hemo demo: " << s.message() << "\n";
+  return code;
+}
+
+}  // namespace
 
 int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
-  if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 2;
-  }
+  if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) return fail(err, s, 2);
   ParticleSet ps;
   FluidSettings fs = collapsing_column(ps, 0.002f, 0.05f, 0.05f, 0.1f, 0.2f);
   fs.threads = o.threads;
-  if (Status s = fs.validate(); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 2;
-  }
+  if (Status s = fs.validate(); !s) return fail(err, s, 2);
   WcsphSolver solver(fs);
   const std::size_t initial = ps.size();
   PvdSeries series;
@@ -50,17 +54,11 @@ int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     }
     char name[64];
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
-    if (Status s = write_particles_vtp(std::filesystem::path(o.out_dir) / name, ps); !s) {
-      err << "hemo demo: " << s.message() << "\n";
-      return 1;
-    }
+    if (Status s = write_particles_vtp(std::filesystem::path(o.out_dir) / name, ps); !s) return fail(err, s, 1);
     series.add(sim_time, name);
   }
   const double wall = omp_get_wtime() - wall0;
-  if (Status s = series.write(std::filesystem::path(o.out_dir) / "blood.pvd"); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 1;
-  }
+  if (Status s = series.write(std::filesystem::path(o.out_dir) / "blood.pvd"); !s) return fail(err, s, 1);
   out << "Hemo demo: blood column collapsing in a box (WCSPH)\n"
       << "  particles        " << ps.size() << " (started with " << initial << ")\n"
       << "  steps            " << steps << "\n"
@@ -80,28 +78,13 @@ int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
-}  // namespace hemo::apps
-
-#include "hemo/simulation.hpp"
-
-namespace hemo::apps {
-
 int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
-  if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 2;
-  }
+  if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) return fail(err, s, 2);
   LiverPour scene;
-  if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.002f, 0.01f, 8000, scene); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 2;
-  }
+  if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.002f, 0.01f, 8000, scene); !s) return fail(err, s, 2);
   scene.settings.fluid.threads = o.threads;
   Simulation sim(scene.settings);
-  if (Status s = sim.tissue().set_mesh(scene.rest); !s) {
-    err << "hemo demo: " << s.message() << "\n";
-    return 2;
-  }
+  if (Status s = sim.tissue().set_mesh(scene.rest); !s) return fail(err, s, 2);
   const std::filesystem::path dir(o.out_dir);
   PvdSeries blood, liver;
   const int frames = static_cast<int>(std::lround(o.seconds * o.fps));
@@ -130,24 +113,15 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     ++inside_checks;
     char name[64];
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
-    if (Status s = write_particles_vtp(dir / name, ps); !s) {
-      err << "hemo demo: " << s.message() << "\n";
-      return 1;
-    }
+    if (Status s = write_particles_vtp(dir / name, ps); !s) return fail(err, s, 1);
     blood.add(sim.time(), name);
     std::snprintf(name, sizeof name, "liver_%04d.vtp", f);
-    if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s) {
-      err << "hemo demo: " << s.message() << "\n";
-      return 1;
-    }
+    if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s) return fail(err, s, 1);
     liver.add(sim.time(), name);
   }
   const double wall = omp_get_wtime() - wall0;
   for (const auto& [series, file] : {std::pair{&blood, "blood.pvd"}, std::pair{&liver, "liver.pvd"}})
-    if (Status s = series->write(dir / file); !s) {
-      err << "hemo demo: " << s.message() << "\n";
-      return 1;
-    }
+    if (Status s = series->write(dir / file); !s) return fail(err, s, 1);
   const double steps = std::max(1, total.steps);
   out << "Hemo demo: blood poured onto a deforming liver (" << sim.tissue().triangle_count()
       << " triangles, OpenHELP CT liver), WCSPH + reused-grid collision detection\n"

@@ -1,4 +1,5 @@
-// The four detectors. All run detail::may_touch then detail::exact_test on their candidates.
+// The four detectors. Each runs the same cheap reject (detail::may_touch_*) and exact test
+// (detail::exact_test) on its candidates, inside one shared driver (DetectorBase::run).
 #include <omp.h>
 
 #include <algorithm>

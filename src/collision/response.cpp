@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include "hemo/collision.hpp"
-#include "hemo/geometry.hpp"
 #include "hemo/particles.hpp"
 
 namespace hemo {
