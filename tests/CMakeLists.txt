@@ -6,6 +6,7 @@ set(HEMO_TEST_SOURCES
   grid/test_grid.cpp
   sph/test_kernels.cpp
   sph/test_wcsph.cpp
+  sph/test_boundary.cpp
   io/test_io.cpp
   geometry/test_geometry.cpp
   collision/test_detectors.cpp

@@ -29,6 +29,15 @@ struct DemoOptions {
 int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err);
 int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err);
 
+struct ValidateOptions {
+  std::string out_dir = "out/validate";
+  bool overwrite = false;
+  bool quick = false;  ///< smaller resolutions (test-suite size)
+  int threads = 0;
+};
+/// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
+int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);
+
 }  // namespace hemo::apps
 
 namespace hemo::apps {

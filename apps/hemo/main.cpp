@@ -1,4 +1,4 @@
-// hemo: the command-line tool. Subcommands: demo, bench nnps, bench collision, detect.
+// hemo: the command-line tool. Subcommands: demo, bench nnps, bench collision, detect, validate.
 #include <CLI/CLI.hpp>
 #include <iostream>
 
@@ -52,7 +52,15 @@ int main(int argc, char** argv) {
   det_cmd->add_option("--out", det.out, "Output CSV (default: standard output)");
   det_cmd->add_option("--threads", det.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
+  hemo::apps::ValidateOptions val;
+  auto* val_cmd = app.add_subcommand("validate", "Physical validation cases: report.md and CSV series");
+  val_cmd->add_option("--out", val.out_dir, "Output folder")->capture_default_str();
+  val_cmd->add_flag("--overwrite", val.overwrite, "Replace files in a non-empty output folder");
+  val_cmd->add_flag("--quick", val.quick, "Smaller resolutions");
+  val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
+
   CLI11_PARSE(app, argc, argv);
+  if (val_cmd->parsed()) return hemo::apps::validate_command(val, std::cout, std::cerr);
   if (det_cmd->parsed()) return hemo::apps::detect_command(det, std::cout, std::cerr);
   col.scaling = !no_scaling;
   if (col_cmd->parsed()) return hemo::apps::bench_collision(col, std::cout, std::cerr);

@@ -61,6 +61,8 @@ class UniformGrid {
   bool dense() const { return dense_; }
   std::size_t particle_count() const { return order_.size(); }
   float cell_size() const { return cell_; }
+  /// 1 / cell_size() exactly as the build used it (so other point sets can be binned in the same frame).
+  float inverse_cell_size() const { return inv_cell_; }
   Vec3f origin() const { return origin_; }
   /// Cells along each axis.
   Vec3i dims() const { return dims_; }

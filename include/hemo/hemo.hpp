@@ -9,6 +9,7 @@
 #include "hemo/status.hpp"
 #include "hemo/types.hpp"
 #include "hemo/simulation.hpp"
+#include "hemo/boundary.hpp"
 #include "hemo/collision.hpp"
 #include "hemo/surface.hpp"
 #include "hemo/geometry.hpp"

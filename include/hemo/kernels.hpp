@@ -37,4 +37,35 @@ class CubicSplineKernel {
   float h_, inv_h_, k_;
 };
 
+/// Cohesion spline of Akinci et al. 2013 (surface tension), support h: repulsive below h/2,
+/// attractive between h/2 and h. Unit: 1/m^3.
+class CohesionKernel {
+ public:
+  explicit CohesionKernel(float h)
+      : h_(h), k_(32.0f / (std::numbers::pi_v<float> * std::pow(h, 9.0f))), c_(std::pow(h, 6.0f) / 64.0f) {}
+  float value(float r) const {
+    if (r >= h_ || r <= 0.0f) return 0.0f;
+    const float a = (h_ - r) * r;
+    const float a3 = a * a * a;
+    return 2.0f * r > h_ ? k_ * a3 : k_ * (2.0f * a3 - c_);
+  }
+
+ private:
+  float h_, k_, c_;
+};
+
+/// Adhesion kernel of Akinci et al. 2013 (fluid-boundary attraction), non-zero for h/2 < r < h.
+/// Unit: 1/m^3.
+class AdhesionKernel {
+ public:
+  explicit AdhesionKernel(float h) : h_(h), k_(0.007f / std::pow(h, 3.25f)) {}
+  float value(float r) const {
+    if (r >= h_ || 2.0f * r <= h_) return 0.0f;
+    return k_ * std::pow(-4.0f * r * r / h_ + 6.0f * r - 2.0f * h_, 0.25f);
+  }
+
+ private:
+  float h_, k_;
+};
+
 }  // namespace hemo

@@ -2,8 +2,10 @@
 /// Blood + tissue: the SPH solver, the collision detector that reuses its grid, the contact
 /// response and emitters, stepped together. The host moves the tissue (any soft-body model) and
 /// hands over vertex positions; Hemo keeps blood out of it.
+#include <memory>
 #include <vector>
 
+#include "hemo/boundary.hpp"
 #include "hemo/collision.hpp"
 #include "hemo/particles.hpp"
 #include "hemo/sph.hpp"
@@ -30,6 +32,11 @@ struct SimulationSettings {
   /// Limits the step so tissue vertices move at most this many particle radii per step (the
   /// continuous test is exact at any speed; smaller motion gives better response).
   float max_tissue_motion = 1.0f;
+  /// The tissue is also an SPH boundary (Akinci samples): it contributes to density and pressure
+  /// and its friction follows its motion. The collision response stays as the guarantee.
+  /// Off by default: not yet validated (with WCSPH the one-layer samples over-press the fluid at
+  /// walls; see `hemo validate`).
+  bool tissue_boundary = false;
   std::vector<Emitter> emitters;
   Status validate() const;
 };
@@ -56,7 +63,8 @@ class Simulation {
   const ParticleSet& particles() const { return particles_; }
   TissueSurface& tissue() { return tissue_; }
   const TissueSurface& tissue() const { return tissue_; }
-  const WcsphSolver& solver() const { return solver_; }
+  const FluidSolver& solver() const { return *solver_; }
+  const BoundarySamples& boundary() const { return boundary_; }
   const std::vector<Contact>& contacts() const { return contacts_; }
   double time() const { return time_; }
 
@@ -71,10 +79,14 @@ class Simulation {
 
  private:
   void emit(SimulationStepStats& stats);
-  Status begin_step(SimulationStepStats& stats, float& stable_dt);
+  /// tissue_at_end: the tissue already holds the step's end positions (step(), not advance()).
+  Status begin_step(SimulationStepStats& stats, float& stable_dt, bool tissue_at_end);
   Status finish_step(float dt, SimulationStepStats& stats);
   SimulationSettings settings_;
-  WcsphSolver solver_;
+  std::unique_ptr<FluidSolver> solver_;
+  BoundarySamples boundary_;
+  bool boundary_bound_ = false;
+  float last_dt_ = 0.0f;
   ParticleSet particles_;
   TissueSurface tissue_;
   std::unique_ptr<CollisionDetector> detector_;

@@ -1,13 +1,18 @@
 #pragma once
-/// Weakly compressible SPH (Becker & Teschner 2007) for blood.
+/// SPH blood: the weakly compressible solver (WCSPH, Becker & Teschner 2007) behind the
+/// FluidSolver interface that an implicit solver will share.
 ///
 /// One step: NNPS grid over the particles (the particle set is reordered into cell order, so
 /// sorted index == particle index for the rest of the step and for the collision detector that
-/// reuses the grid), neighbour lists, density by summation, Tait pressure, pressure + viscosity +
-/// gravity accelerations, symplectic Euler, then the optional box domain.
+/// reuses the grid), neighbour lists, optional tissue boundary samples found through the same grid
+/// (Akinci et al. 2012), density by summation, pressure, non-pressure accelerations (viscosity,
+/// boundary friction, surface tension and adhesion after Akinci et al. 2013, gravity), then the
+/// time integration and the optional box domain.
 /// Results do not depend on the thread count: every sum runs over neighbours in grid order.
 #include <cstddef>
+#include <memory>
 
+#include "hemo/boundary.hpp"
 #include "hemo/grid.hpp"
 #include "hemo/kernels.hpp"
 #include "hemo/neighbors.hpp"
@@ -37,6 +42,16 @@ struct FluidSettings {
   Vec3f gravity{0.0f, 0.0f, -9.81f};  ///< m/s^2
   float cfl = 0.4f;                   ///< dt <= cfl * d / (c + v_max)
   float max_time_step = 0.002f;       ///< s
+  /// Kinematic viscosity (m^2/s) added to the physical one in the Laplacian to damp particle
+  /// noise (WCSPH has artificial_viscosity for that; default 0).
+  float numerical_viscosity = 0.0f;
+  // Tissue boundary and blood on tissue.
+  /// Dynamic viscosity (Pa s) between blood and boundary samples (tissue friction); < 0: the
+  /// fluid's own (physical + numerical).
+  float boundary_viscosity = -1.0f;
+  float surface_tension = 0.0f;  ///< Akinci et al. 2013 gamma (cohesion + curvature), >= 0
+  float adhesion = 0.0f;         ///< Akinci et al. 2013 beta (blood-tissue adhesion), >= 0
+  float boundary_spacing = 0.0f; ///< spacing of boundary samples on the tissue (m); 0 = particle spacing
   BoxDomain domain;
   /// Particles leaving this box are removed (a sink); empty box = no removal.
   Aabb kill_box;
@@ -45,6 +60,8 @@ struct FluidSettings {
   float spacing() const { return 2.0f * particle_radius; }
   float support() const { return support_factor * particle_radius; }
   float particle_mass() const { return rest_density * spacing() * spacing() * spacing(); }
+  float effective_numerical_viscosity() const;
+  float effective_boundary_viscosity() const;
   /// Checks ranges and finiteness; the message names the offending setting.
   Status validate() const;
 };
@@ -55,58 +72,88 @@ struct StepStats {
   float max_speed = 0.0f;                ///< m/s after the step
   std::size_t removed_out_of_domain = 0; ///< left the kill box
   std::size_t removed_non_finite = 0;    ///< NaN/inf positions or velocities (should be 0)
-  double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, integrate_ms = 0;
-  double total_ms() const { return grid_ms + neighbor_ms + density_ms + force_ms + integrate_ms; }
+  BoundaryStats boundary;
+  double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;
+  double total_ms() const {
+    return grid_ms + neighbor_ms + boundary.ms + density_ms + force_ms + pressure_ms + integrate_ms;
+  }
 };
 
-class WcsphSolver {
+/// What every solver does; the two solvers differ in how pressure is found.
+class FluidSolver {
  public:
   /// settings must have passed validate().
-  explicit WcsphSolver(const FluidSettings& settings);
+  explicit FluidSolver(const FluidSettings& settings);
+  virtual ~FluidSolver() = default;
+  /// The solver for these settings (WCSPH; the implicit solver is not on this branch yet).
+  static std::unique_ptr<FluidSolver> create(const FluidSettings& settings);
 
   const FluidSettings& settings() const { return settings_; }
   const CubicSplineKernel& kernel() const { return kernel_; }
 
-  /// Grid, neighbours, density, pressure and accelerations at the current positions.
-  /// Reorders the particle set into grid order. Returns false with a message if the grid cannot
-  /// be built (non-finite or far-out-of-range positions).
-  Status compute_forces(ParticleSet& particles, StepStats& stats);
-  /// Largest stable time step for the state left by compute_forces (CFL, force and viscous limits).
-  float stable_time_step(const ParticleSet& particles) const;
-  /// Symplectic Euler with the accelerations of compute_forces, then the box domain and sinks.
-  /// Stores the start-of-step positions in the Prev fields (for continuous collision).
-  void integrate(ParticleSet& particles, float dt, StepStats& stats);
+  /// Grid, neighbours (and boundary neighbours, if a boundary is given: it must have been placed
+  /// for this step and stay alive until integrate), density, and the accelerations known before
+  /// the time step. Reorders the particle set into grid order. Fails with a message if the grid
+  /// cannot be built (non-finite or far-out-of-range positions).
+  virtual Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) = 0;
+  /// Largest stable time step for the state left by compute_forces.
+  virtual float stable_time_step(const ParticleSet& particles) const = 0;
+  /// Advances velocities and positions by dt, then the box domain and sinks. Stores the start-of-step positions in the Prev fields.
+  virtual void integrate(ParticleSet& particles, float dt, StepStats& stats) = 0;
 
   /// Drops the particles that integrate flagged (non-finite, outside the kill box). Indices of
   /// the grid are stale afterwards; call it after anything that reads the grid (collision).
   std::size_t remove_flagged_particles(ParticleSet& particles);
-
-  /// compute_forces + integrate + remove_flagged_particles with dt = min(stable, max_dt). Returns the stats of the step.
-  Status step(ParticleSet& particles, float max_dt, StepStats& stats);
+  /// compute_forces + integrate + remove_flagged_particles with dt = min(stable, max_dt).
+  Status step(ParticleSet& particles, float max_dt, StepStats& stats, BoundarySamples* boundary = nullptr);
 
   /// The NNPS grid of the last compute_forces (bins the start-of-step positions).
   const UniformGrid& grid() const { return grid_; }
   const NeighborList& neighbors() const { return neighbors_; }
-  float speed_of_sound() const { return sound_speed_; }
   /// Cell length of the NNPS grid (default: the support h). The neighbour search then scans as
   /// many cells as cover h. Used by the `paper` detector's literal setting.
   void set_grid_cell_size(float cell) { grid_cell_ = cell > 0.0f ? cell : kernel_.support(); }
   float grid_cell_size() const { return grid_cell_; }
-  /// Fixes the automatic speed of sound from the fluid's current extent (called by the first step).
-  void initialize(const ParticleSet& particles);
 
- private:
+ protected:
+  /// Grid, reorder, neighbour lists, boundary binding.
+  Status build_neighborhoods(ParticleSet& ps, BoundarySamples* boundary, StepStats& stats);
+  /// rho_i = sum_j m_j W_ij + sum_b rho0 V_b W_ib (including i itself).
+  void compute_density(ParticleSet& ps);
+  /// a = gravity + viscosity (fluid and boundary) + surface tension + adhesion; XSPH offsets.
+  void compute_non_pressure(ParticleSet& ps);
+  /// x += dt (v + xsph) for the velocities already advanced; box domain, kill box, flags.
+  void advance_positions(ParticleSet& ps, float dt, StepStats& stats);
+  float max_speed(const ParticleSet& ps) const;
+
   FluidSettings settings_;
   CubicSplineKernel kernel_;
   UniformGrid grid_;
   NeighborList neighbors_;
-  float sound_speed_ = 0.0f;
+  BoundarySamples* boundary_ = nullptr;  // bound for the current step, or null
   float grid_cell_ = 0.0f;
-  float max_accel_ = 0.0f;
+  float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
   float max_speed_ = 0.0f;
   std::vector<float> xsph_dv_;
+  std::vector<float> normals_;  // surface tension: 3 per particle
   std::vector<std::uint8_t> remove_flags_;
   std::size_t pending_removals_ = 0;
+};
+
+class WcsphSolver final : public FluidSolver {
+ public:
+  explicit WcsphSolver(const FluidSettings& settings);
+  Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) override;
+  /// CFL, force and viscous limits.
+  float stable_time_step(const ParticleSet& particles) const override;
+  /// Symplectic Euler.
+  void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
+  float speed_of_sound() const { return sound_speed_; }
+  /// Fixes the automatic speed of sound from the fluid's current extent (called by the first step).
+  void initialize(const ParticleSet& particles);
+
+ private:
+  float sound_speed_ = 0.0f;
 };
 
 }  // namespace hemo

@@ -50,6 +50,12 @@ class TissueSurface {
   std::span<const Triangle> triangles() const { return triangles_; }
   std::size_t triangle_count() const { return triangles_.size(); }
 
+  /// Incremented by every set_mesh: what was derived from the triangle list is stale.
+  std::uint64_t topology_version() const { return topology_version_; }
+  /// Incremented whenever the current positions change (set_mesh, or set_positions with moved
+  /// vertices): what was derived from the shape (e.g. boundary volumes) is stale.
+  std::uint64_t geometry_version() const { return geometry_version_; }
+
   /// Triangles with repeated vertices or zero area at both ends of the step; detectors skip them.
   std::size_t degenerate_count() const { return degenerate_count_; }
   bool degenerate(std::size_t t) const { return degenerate_[t] != 0; }
@@ -67,6 +73,8 @@ class TissueSurface {
   std::vector<std::uint8_t> degenerate_;
   std::size_t degenerate_count_ = 0;
   std::vector<Vec3f> impulses_;
+  std::uint64_t topology_version_ = 0;
+  std::uint64_t geometry_version_ = 0;
 };
 
 }  // namespace hemo

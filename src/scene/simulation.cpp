@@ -25,7 +25,7 @@ Status SimulationSettings::validate() const {
 }
 
 Simulation::Simulation(const SimulationSettings& settings)
-    : settings_(settings), solver_(settings.fluid), detector_(make_detector(settings.detector)),
+    : settings_(settings), solver_(FluidSolver::create(settings.fluid)), detector_(make_detector(settings.detector)),
       emit_clock_(settings.emitters.size(), 0.0) {}
 
 void SimulationStepStats::accumulate(const SimulationStepStats& o) {
@@ -38,6 +38,12 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.density_ms += o.fluid.density_ms;
   fluid.force_ms += o.fluid.force_ms;
   fluid.integrate_ms += o.fluid.integrate_ms;
+  fluid.pressure_ms += o.fluid.pressure_ms;
+  fluid.boundary.ms += o.fluid.boundary.ms;
+  fluid.boundary.samples = o.fluid.boundary.samples;
+  fluid.boundary.binned = std::max(fluid.boundary.binned, o.fluid.boundary.binned);
+  fluid.boundary.active = std::max(fluid.boundary.active, o.fluid.boundary.active);
+  fluid.boundary.volumes_computed += o.fluid.boundary.volumes_computed;
   detect.prepare_ms += o.detect.prepare_ms;
   detect.search_ms += o.detect.search_ms;
   detect.sort_ms += o.detect.sort_ms;
@@ -80,19 +86,30 @@ void Simulation::emit(SimulationStepStats& stats) {
   stats.emit_ms += 1e3 * (omp_get_wtime() - t0);
 }
 
-Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt) {
+Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt, bool tissue_at_end) {
   emit(stats);
   // The paper's method sizes the NNPS grid itself from the triangles (mean of h and the mean
   // triangle box size); the other detectors use cell = h.
   if (settings_.detector == DetectorKind::Paper && tissue_.triangle_count() > 0)
-    solver_.set_grid_cell_size(paper_cell_size(settings_.fluid.support(), tissue_));
-  if (Status s = solver_.compute_forces(particles_, stats.fluid); !s) return s;
-  stable_dt = solver_.stable_time_step(particles_);
+    solver_->set_grid_cell_size(paper_cell_size(settings_.fluid.support(), tissue_));
+  // Boundary samples at the tissue's start-of-step shape, moving as in the last step until
+  // finish_step knows this step's motion.
+  boundary_bound_ = settings_.tissue_boundary && tissue_.triangle_count() > 0;
+  if (boundary_bound_) {
+    const float spacing = settings_.fluid.boundary_spacing > 0.0f ? settings_.fluid.boundary_spacing
+                                                                   : settings_.fluid.spacing();
+    boundary_.place(tissue_, spacing, last_dt_, tissue_at_end);
+  }
+  if (Status s = solver_->compute_forces(particles_, stats.fluid, boundary_bound_ ? &boundary_ : nullptr); !s)
+    return s;
+  stable_dt = solver_->stable_time_step(particles_);
   return {};
 }
 
 Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
-  solver_.integrate(particles_, dt, stats.fluid);
+  if (boundary_bound_) boundary_.set_velocities(tissue_, dt);
+  solver_->integrate(particles_, dt, stats.fluid);
+  last_dt_ = dt;
   const double t0 = omp_get_wtime();
   contacts_.clear();
   if (tissue_.triangle_count() > 0 && !particles_.empty()) {
@@ -103,7 +120,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
     ds.radius = settings_.fluid.particle_radius;
     ds.threads = settings_.fluid.threads;
     // The grid of compute_forces binned the start positions of exactly these particles, in order.
-    if (Status s = detector_->detect(solver_.grid(), paths, tissue_, ds, contacts_, stats.detect); !s) return s;
+    if (Status s = detector_->detect(solver_->grid(), paths, tissue_, ds, contacts_, stats.detect); !s) return s;
   }
   const double t1 = omp_get_wtime();
   if (!contacts_.empty()) {
@@ -120,7 +137,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
   stats.contacts += contacts_.size();
   stats.detect_ms += 1e3 * (t1 - t0);
   stats.response_ms += 1e3 * (omp_get_wtime() - t1);
-  solver_.remove_flagged_particles(particles_);
+  solver_->remove_flagged_particles(particles_);
   stats.fluid.dt = dt;
   stats.steps += 1;
   time_ += dt;
@@ -130,7 +147,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
 
 Status Simulation::step(float max_dt, SimulationStepStats& stats) {
   float stable = 0.0f;
-  if (Status s = begin_step(stats, stable); !s) return s;
+  if (Status s = begin_step(stats, stable, true); !s) return s;
   return finish_step(std::min(max_dt, stable), stats);
 }
 
@@ -153,7 +170,7 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
   while (t < frame_dt * (1.0 - 1e-9)) {
     SimulationStepStats st;
     float stable = 0.0f;
-    if (Status s = begin_step(st, stable); !s) return s;
+    if (Status s = begin_step(st, stable, false); !s) return s;
     const double dt = std::min({frame_dt - t, tissue_dt, static_cast<double>(stable)});
     if (moving) {
       // The tissue moves linearly from its position at t to its position at t + dt.

@@ -36,6 +36,8 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
     previous_.assign(previous.begin(), previous.end());
   impulses_.assign(current_.size(), Vec3f::Zero());
   classify();
+  ++topology_version_;
+  ++geometry_version_;
   return {};
 }
 
@@ -46,6 +48,7 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
   for (std::size_t v = 0; v < current.size(); ++v)
     if (!current[v].allFinite())
       return Status::error("set_positions: vertex " + std::to_string(v) + " is NaN or infinite");
+  if (!std::equal(current.begin(), current.end(), current_.begin())) ++geometry_version_;
   previous_.swap(current_);
   current_.assign(current.begin(), current.end());
   classify();

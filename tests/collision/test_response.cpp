@@ -113,6 +113,9 @@ TEST(Response, FrictionAndTwoWayImpulsesConserveMomentum) {
 TEST(Response, PouringOntoASquashedLiverForTwoSecondsNeverLeaksLosesOrBreaks) {
   apps::LiverPour scene;
   ASSERT_TRUE(apps::make_liver_pour("liver_openhelp_4410.stl", 0.0025f, 0.01f, 2500, scene).ok());
+  // Collision alone keeps the blood out (the SPH boundary would hold it off the surface and hide
+  // the contacts this test is about; the boundary case is in tests/sph).
+  scene.settings.tissue_boundary = false;
   Simulation sim(scene.settings);
   ASSERT_TRUE(sim.tissue().set_mesh(scene.rest).ok());
   std::vector<Vec3f> pos, last = scene.rest.vertices;

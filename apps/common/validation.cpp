@@ -1,0 +1,232 @@
+#include "validation.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "workloads.hpp"
+
+namespace hemo::apps {
+namespace {
+
+constexpr float kG = 9.81f;
+
+void add_quad(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f& d) {
+  const auto base = static_cast<std::uint32_t>(m.vertices.size());
+  m.vertices.insert(m.vertices.end(), {a, b, c, d});
+  m.triangles.push_back({base, base + 1, base + 2});
+  m.triangles.push_back({base, base + 2, base + 3});
+}
+
+/// Steps sim until time t_end, calling observe(sim) after every step; fills the cost figures.
+template <class F>
+Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& observe) {
+  cost.particles = sim.particles().size();
+  double dt_sum = 0.0;
+  const double t0 = omp_get_wtime();
+  while (sim.time() < t_end - 1e-9) {
+    SimulationStepStats st;
+    if (Status s = sim.step(std::min<float>(max_dt, static_cast<float>(t_end - sim.time()) + 1e-7f), st); !s) {
+      cost.error = s.message();
+      return s;
+    }
+    ++cost.steps;
+    dt_sum += st.fluid.dt;
+    if (st.fluid.removed_non_finite > 0) {
+      cost.error = "a particle's state became non-finite at t = " + std::to_string(sim.time());
+      return Status::error(cost.error);
+    }
+    observe(sim);
+  }
+  cost.wall_s = omp_get_wtime() - t0;
+  cost.simulated_s = sim.time();
+  cost.mean_dt_ms = cost.steps ? 1e3 * dt_sum / cost.steps : 0.0;
+  return {};
+}
+
+SimulationSettings tank_settings(float r, const Vec3f& lo, const Vec3f& hi, int threads) {
+  SimulationSettings s;
+  s.fluid.particle_radius = r;
+  s.fluid.threads = threads;
+  s.fluid.domain.enabled = true;  // a last guard; the tank's boundary samples hold the fluid
+  s.fluid.domain.box.lo = lo;
+  s.fluid.domain.box.hi = hi;
+  s.friction = 0.0f;
+  s.tissue_boundary = true;
+  return s;
+}
+
+}  // namespace
+
+SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi) {
+  SurfaceMesh m;
+  const float x0 = lo.x(), y0 = lo.y(), z0 = lo.z(), x1 = hi.x(), y1 = hi.y(), z1 = hi.z();
+  add_quad(m, {x0, y0, z0}, {x1, y0, z0}, {x1, y1, z0}, {x0, y1, z0});  // floor
+  add_quad(m, {x0, y0, z0}, {x0, y1, z0}, {x0, y1, z1}, {x0, y0, z1});  // x = x0
+  add_quad(m, {x1, y0, z0}, {x1, y0, z1}, {x1, y1, z1}, {x1, y1, z0});  // x = x1
+  add_quad(m, {x0, y0, z0}, {x0, y0, z1}, {x1, y0, z1}, {x1, y0, z0});  // y = y0
+  add_quad(m, {x0, y1, z0}, {x1, y1, z0}, {x1, y1, z1}, {x0, y1, z1});  // y = y1
+  return m;
+}
+
+HydrostaticResult run_hydrostatic(float r, int nx, int nz, double t_end, float numerical_viscosity, int threads) {
+  HydrostaticResult res;
+  const float d = 2.0f * r, w = nx * d, h0 = nz * d;
+  const Vec3f lo = Vec3f::Zero(), hi(w, w, 1.6f * h0);
+  SimulationSettings s = tank_settings(r, lo, hi, threads);
+  s.fluid.numerical_viscosity = numerical_viscosity;
+  Simulation sim(s);
+  if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
+  // Particle centres one spacing from the walls: the boundary samples' own density (Akinci et al.
+  // 2012, one layer) would over-compress a first layer at d/2.
+  add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(w - r, w - r, h0 + r));
+  if (!run(sim, t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
+  const ParticleSet& ps = sim.particles();
+  const std::size_t n = ps.size();
+  // Height of the fluid from its volume, the walls' exclusion layer of half a spacing taken off.
+  res.height = static_cast<float>(n) * d * d * d / ((w - d) * (w - d)) + r;
+  const float rho0 = s.fluid.rest_density;
+  res.rho_g_h = rho0 * kG * res.height;
+  // Least-squares line p = c0 + c1 z below the top layer (SPH pressure fades within h of the
+  // free surface), evaluated at the floor.
+  double sz = 0, sp = 0, szz = 0, szp = 0, m = 0, sq = 0;
+  const float top = res.height - s.fluid.support();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float z = ps.get(Field::Z, i), p = ps.get(Field::Pressure, i);
+    const float exact = rho0 * kG * (res.height - z);
+    sq += (p - exact) * (p - exact);
+    res.depth.push_back(res.height - z);
+    res.pressure.push_back(p);
+    res.max_speed = std::max(res.max_speed, ps.velocity(i).norm());
+    if (z > top) continue;
+    res.max_density_error = std::max(res.max_density_error, std::abs(ps.get(Field::Density, i) / rho0 - 1.0f));
+    sz += z, sp += p, szz += z * z, szp += z * p, m += 1;
+  }
+  const double c1 = (m * szp - sz * sp) / (m * szz - sz * sz);
+  const double c0 = (sp - c1 * sz) / m;
+  res.bottom_pressure = static_cast<float>(c0);
+  res.profile_rms = static_cast<float>(std::sqrt(sq / n) / res.rho_g_h);
+  res.speed_limit = 1e-3f * std::sqrt(kG * res.height);
+  return res;
+}
+
+const std::vector<std::pair<float, float>>& martin_moyce_square() {
+  static const std::vector<std::pair<float, float>> data{
+      {0.43f, 1.11f}, {0.62f, 1.22f}, {0.80f, 1.44f}, {0.97f, 1.67f}, {1.14f, 1.89f}, {1.29f, 2.11f},
+      {1.45f, 2.33f}, {1.62f, 2.56f}, {1.76f, 2.78f}, {1.93f, 3.00f}, {2.07f, 3.22f}, {2.24f, 3.44f},
+      {2.40f, 3.67f}, {2.54f, 3.89f}, {2.71f, 4.11f}, {2.87f, 4.33f}, {3.04f, 4.56f}, {3.21f, 4.78f}};
+  return data;
+}
+
+DamBreakResult run_dam_break(float a, int per_a, int depth_layers, double T_end, int threads) {
+  DamBreakResult res;
+  res.a = a;
+  const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
+  const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
+  SimulationSettings s = tank_settings(r, lo, hi, threads);
+  // The experiment is water.
+  s.fluid.rest_density = 1000.0f;
+  s.fluid.dynamic_viscosity = 1e-3f;
+  Simulation sim(s);
+  if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
+  add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+  const float tscale = std::sqrt(kG / a);
+  res.T.push_back(0.0f);
+  res.Z.push_back(1.0f);
+  auto front = [&](const Simulation& sm) {
+    const ParticleSet& ps = sm.particles();
+    float x = 0.0f;
+    for (std::size_t i = 0; i < ps.size(); ++i) x = std::max(x, ps.get(Field::X, i));
+    const float T = static_cast<float>(sm.time()) * tscale;
+    if (T >= res.T.back() + 0.02f || sm.time() >= T_end / tscale - 1e-9) {
+      res.T.push_back(T);
+      res.Z.push_back(x / a);  // the column's particles start at x = d .. a, one spacing off the wall
+    }
+  };
+  if (!run(sim, T_end / tscale, s.fluid.max_time_step, res.cost, front).ok()) return res;
+  // Best shift in [-0.2, 0.2]: the experiment's gate needs time to open.
+  auto z_at = [&](float T) {
+    if (T <= res.T.front()) return res.Z.front();
+    for (std::size_t k = 1; k < res.T.size(); ++k)
+      if (res.T[k] >= T) {
+        const float u = (T - res.T[k - 1]) / (res.T[k] - res.T[k - 1]);
+        return res.Z[k - 1] + u * (res.Z[k] - res.Z[k - 1]);
+      }
+    return res.Z.back();
+  };
+  res.max_rel_error = 1e30f;
+  for (int k = -20; k <= 20; ++k) {
+    const float shift = 0.01f * k;
+    float worst = 0.0f, sum = 0.0f;
+    int count = 0;
+    for (const auto& [T, Z] : martin_moyce_square()) {
+      if (T > 3.0f) continue;
+      const float e = std::abs(z_at(T - shift) - Z) / Z;
+      worst = std::max(worst, e);
+      sum += e;
+      ++count;
+    }
+    if (worst < res.max_rel_error) {
+      res.max_rel_error = worst;
+      res.mean_rel_error = sum / count;
+      res.shift = shift;
+    }
+  }
+  return res;
+}
+
+TiltedPlateResult run_tilted_plate(float adhesion, float surface_tension, float r, int drop_particles, float angle_deg,
+                                   double t_end, int threads) {
+  TiltedPlateResult res;
+  const float d = 2.0f * r;
+  const float th = angle_deg * 3.14159265f / 180.0f;
+  // Plate frame: u downhill, w across, n up out of the plate.
+  const Vec3f u(std::cos(th), 0.0f, -std::sin(th)), w(0, 1, 0), n(std::sin(th), 0.0f, std::cos(th));
+  const float half_l = 50.0f * d, half_w = 25.0f * d;
+  SurfaceMesh plate;
+  add_quad(plate, -half_l * u - half_w * w, half_l * u - half_w * w, half_l * u + half_w * w, -half_l * u + half_w * w);
+  SimulationSettings s;
+  s.fluid.particle_radius = r;
+  s.fluid.threads = threads;
+  s.fluid.surface_tension = surface_tension;
+  s.fluid.adhesion = adhesion;
+  s.fluid.kill_box.lo = Vec3f::Constant(-1.0f);
+  s.fluid.kill_box.hi = Vec3f::Constant(1.0f);
+  s.friction = 0.0f;
+  s.tissue_boundary = true;
+  Simulation sim(s);
+  if (!sim.tissue().set_mesh(plate).ok()) return res;
+  // A drop (ball of lattice particles) resting just above the upper end of the plate.
+  const float R = drop_particles * d;
+  const Vec3f c = (-half_l + R + 4.0f * d) * u + (R + r) * n;
+  const int k = drop_particles + 1;
+  for (int i = -k; i <= k; ++i)
+    for (int j = -k; j <= k; ++j)
+      for (int l = -k; l <= k; ++l) {
+        const Vec3f p(i * d, j * d, l * d);
+        if (p.norm() <= R) sim.particles().add(c + p, Vec3f::Zero(), s.fluid.particle_mass());
+      }
+  const std::size_t count = sim.particles().size();
+  auto centroid = [](const ParticleSet& ps) {
+    Vec3f m = Vec3f::Zero();
+    for (std::size_t i = 0; i < ps.size(); ++i) m += ps.position(i);
+    return ps.empty() ? m : Vec3f(m / static_cast<float>(ps.size()));
+  };
+  const Vec3f start = centroid(sim.particles());
+  if (!run(sim, t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
+  const ParticleSet& ps = sim.particles();
+  std::size_t on = 0;
+  const float h = s.fluid.support();
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p = ps.position(i);
+    const float dn = p.dot(n), du = p.dot(u), dw = p.dot(w);
+    if (dn > -1e-6f && dn < h && std::abs(du) <= half_l && std::abs(dw) <= half_w) ++on;
+  }
+  res.attached = static_cast<float>(on) / static_cast<float>(count);
+  res.travelled = (centroid(ps) - start).dot(u);
+  res.mean_speed = res.travelled / static_cast<float>(t_end);
+  return res;
+}
+
+}  // namespace hemo::apps

@@ -1,0 +1,64 @@
+#pragma once
+/// The physical validation cases, defined once: the test suite runs them small, `hemo validate`
+/// runs them at two resolutions and writes the report.
+#include <string>
+#include <vector>
+
+#include "hemo/simulation.hpp"
+
+namespace hemo::apps {
+
+/// Floor and four walls of the box [lo, hi] (no lid): 10 triangles.
+SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi);
+
+struct RunCost {
+  std::size_t particles = 0;
+  int steps = 0;
+  double wall_s = 0.0;      ///< wall time of the simulation loop
+  double simulated_s = 0.0;
+  double mean_dt_ms = 0.0;
+  std::string error;                      ///< why the run stopped early; empty if it ran to the end
+};
+
+/// Hydrostatic tank: a column nx x nx x nz particles at rest in an open box, settled for t_end.
+struct HydrostaticResult {
+  RunCost cost;
+  float height = 0.0f;           ///< fluid height H (m) from the fluid volume
+  float rho_g_h = 0.0f;          ///< expected bottom pressure (Pa)
+  float bottom_pressure = 0.0f;  ///< least-squares line of p(z) over the column, at the floor (Pa)
+  float profile_rms = 0.0f;      ///< RMS of p_i - rho g (H - z_i) over all particles, / rho g H
+  float max_speed = 0.0f;        ///< at the end (m/s)
+  float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
+  float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
+  std::vector<float> depth, pressure;  ///< per particle, for the plot
+};
+/// numerical_viscosity (m^2/s) damps the settling.
+HydrostaticResult run_hydrostatic(float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
+                                  int threads = 0);
+
+/// Dam break of a square column a x a (Martin & Moyce 1952, n^2 = 1) in a tank 6a long, a thin
+/// slab of `depth_layers` particles between side walls. Surge front Z = x_front / a against
+/// T = t sqrt(g / a).
+struct DamBreakResult {
+  RunCost cost;
+  float a = 0.0f;
+  std::vector<float> T, Z;   ///< simulated front, sampled every ~0.02 in T
+  float shift = 0.0f;        ///< time shift (in T) applied to the simulation, |shift| <= 0.2
+  float max_rel_error = 0.0f;///< over the experiment's points with T <= 3, after the shift
+  float mean_rel_error = 0.0f;
+};
+/// The experiment: (T, Z) of Martin & Moyce 1952, square column.
+const std::vector<std::pair<float, float>>& martin_moyce_square();
+DamBreakResult run_dam_break(float a, int particles_per_a, int depth_layers, double T_end, int threads = 0);
+
+/// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
+struct TiltedPlateResult {
+  RunCost cost;
+  float travelled = 0.0f;       ///< downhill travel of the drop's centroid (m) after t_end
+  float attached = 0.0f;        ///< fraction of particles within the support h of the plate
+  float mean_speed = 0.0f;      ///< downhill centroid speed over the run (m/s)
+};
+TiltedPlateResult run_tilted_plate(float adhesion, float surface_tension, float particle_radius, int drop_radius_particles,
+                                   float angle_deg, double t_end, int threads = 0);
+
+}  // namespace hemo::apps

@@ -1,0 +1,88 @@
+#pragma once
+/// Tissue as an SPH boundary (Akinci et al. 2012): samples at fixed barycentric coordinates on
+/// the triangles of a TissueSurface, moved with its vertices every step, with volumes
+/// V_b = 1 / sum_k W(x_b - x_k) over the neighbouring samples (recomputed when the shape changes).
+///
+/// Samples are binned in the frame of the fluid's NNPS grid (same origin and cell length), so the
+/// fluid-boundary neighbours of a particle are read from the cells around the particle's own grid
+/// cell: no second particle binning, no hierarchy. Only samples within reach of the fluid are kept
+/// per step; a cut (new triangle list) resamples the surface on the next step.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "hemo/grid.hpp"
+#include "hemo/kernels.hpp"
+#include "hemo/status.hpp"
+#include "hemo/surface.hpp"
+
+namespace hemo {
+
+struct BoundaryStats {
+  std::size_t samples = 0;  ///< all samples on the surface
+  std::size_t binned = 0;   ///< samples near the fluid's grid this step
+  std::size_t active = 0;   ///< samples within the support of some particle
+  std::size_t volumes_computed = 0;  ///< volumes recomputed this step (0 for a static surface)
+  double ms = 0.0;
+};
+
+class BoundarySamples {
+ public:
+  /// Resamples if the surface's topology or the spacing changed, then places the samples on the
+  /// surface's current vertices (or its previous ones: at_previous). Velocities = the surface's
+  /// motion (current - previous) / dt, zero for dt <= 0.
+  void place(const TissueSurface& surface, float spacing, float dt, bool at_previous = false);
+  /// Velocities from the surface's motion over a step of length dt (positions stay where place put
+  /// them). For a host that sets the step's end positions after the neighbour search.
+  void set_velocities(const TissueSurface& surface, float dt);
+
+  /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
+  /// particle the samples closer than `radius` (in grid order, deterministic), and computes the
+  /// volumes of the samples that have fluid neighbours.
+  Status bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads, BoundaryStats& stats);
+
+  std::size_t sample_count() const { return tri_.size(); }
+  /// Per fluid particle (sorted index) s: boundary neighbours indices()[offsets()[s] .. offsets()[s+1]),
+  /// indices into the binned arrays below.
+  std::span<const std::uint32_t> offsets() const { return offsets_; }
+  std::span<const std::uint32_t> indices() const { return indices_; }
+  /// Binned samples: positions, velocities (m, m/s), volumes (m^3).
+  const float* x() const { return bx_.data(); }
+  const float* y() const { return by_.data(); }
+  const float* z() const { return bz_.data(); }
+  const float* vx() const { return bvx_.data(); }
+  const float* vy() const { return bvy_.data(); }
+  const float* vz() const { return bvz_.data(); }
+  const float* volume() const { return bvol_.data(); }
+  std::size_t binned_count() const { return bsrc_.size(); }
+  /// Triangle and barycentric weights of binned sample b (for impulses on the tissue vertices).
+  std::uint32_t triangle_of(std::uint32_t b) const { return tri_[bsrc_[b]]; }
+  Vec3f weights_of(std::uint32_t b) const { return bary_[bsrc_[b]]; }
+
+ private:
+  void resample(const TissueSurface& surface, float spacing);
+  std::uint64_t topology_ = ~std::uint64_t{0};
+  float spacing_ = 0.0f;
+  std::uint64_t fresh_key_ = ~std::uint64_t{0} - 1;
+  // All samples, in sampling order.
+  std::vector<std::uint32_t> tri_;
+  std::vector<Vec3f> bary_;
+  std::vector<Vec3f> pos_, vel_;
+  std::vector<float> cached_volume_;        // per sample, valid while volume_stamp_ == geometry
+  std::vector<std::uint64_t> volume_stamp_;
+  // Binned samples of this step.
+  std::vector<std::uint32_t> bsrc_;
+  std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;
+  std::vector<std::uint8_t> used_;
+  // Bins: dense prefix sums over the padded cell box, or sorted keys.
+  bool dense_ = true;
+  Vec3i pad_dims_{Vec3i::Zero()};
+  int pad_ = 0;
+  std::vector<std::uint32_t> start_;
+  std::vector<std::uint64_t> keys_;       // key of every binned sample (sorted)
+  std::vector<std::uint64_t> scratch_keys_;
+  std::vector<std::uint32_t> offsets_, indices_;
+  std::uint64_t geometry_ = 0;
+};
+
+}  // namespace hemo

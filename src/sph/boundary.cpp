@@ -1,0 +1,267 @@
+#include "hemo/boundary.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "hemo/parallel.hpp"
+
+namespace hemo {
+namespace {
+
+constexpr int kMaxSamplesPerEdge = 256;
+constexpr std::uint64_t kNoKey = ~std::uint64_t{0};
+
+}  // namespace
+
+void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
+  tri_.clear();
+  bary_.clear();
+  const auto verts = surface.vertices();
+  const auto tris = surface.triangles();
+  for (std::size_t t = 0; t < tris.size(); ++t) {
+    if (surface.degenerate(t)) continue;
+    const Vec3f a = verts[tris[t][0]], b = verts[tris[t][1]], c = verts[tris[t][2]];
+    const float area = 0.5f * (b - a).cross(c - a).norm();
+    const float longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+    // n^2 samples, one per sub-triangle of an n-fold subdivision: about one sample per spacing^2
+    // of area, and at most 2 spacings apart along the longest edge (slivers).
+    const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
+    const int n = std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
+    const float inv = 1.0f / (3.0f * n);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i + j < n; ++i) {
+        // Centroids of the upward and downward sub-triangles of lattice cell (i, j).
+        const float u = (3 * i + 1) * inv, v = (3 * j + 1) * inv;
+        tri_.push_back(static_cast<std::uint32_t>(t));
+        bary_.emplace_back(1.0f - u - v, u, v);
+        if (i + j + 1 < n) {
+          const float u2 = (3 * i + 2) * inv, v2 = (3 * j + 2) * inv;
+          tri_.push_back(static_cast<std::uint32_t>(t));
+          bary_.emplace_back(1.0f - u2 - v2, u2, v2);
+        }
+      }
+  }
+  pos_.assign(tri_.size(), Vec3f::Zero());
+  vel_.assign(tri_.size(), Vec3f::Zero());
+  cached_volume_.assign(tri_.size(), 0.0f);
+  volume_stamp_.assign(tri_.size(), kNoKey);
+  topology_ = surface.topology_version();
+  spacing_ = spacing;
+}
+
+void BoundarySamples::place(const TissueSurface& surface, float spacing, float dt, bool at_previous) {
+  if (surface.topology_version() != topology_ || spacing != spacing_) resample(surface, spacing);
+  // Volumes are cached per shape. The previous shape has no version of its own: unless it equals
+  // the current one (a still tissue), it gets a key that never repeats, so nothing is reused.
+  const auto prev = surface.previous_vertices();
+  const bool still = std::equal(prev.begin(), prev.end(), surface.vertices().begin());
+  geometry_ = (!at_previous || still) ? surface.geometry_version() : fresh_key_--;
+  const auto cur = at_previous ? prev : surface.vertices();
+  const auto tris = surface.triangles();
+  for (std::size_t k = 0; k < tri_.size(); ++k) {
+    const Triangle& f = tris[tri_[k]];
+    const Vec3f& w = bary_[k];
+    pos_[k] = w[0] * cur[f[0]] + w[1] * cur[f[1]] + w[2] * cur[f[2]];
+  }
+  set_velocities(surface, dt);
+}
+
+void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
+  const auto cur = surface.vertices();
+  const auto prev = surface.previous_vertices();
+  const auto tris = surface.triangles();
+  const float inv_dt = dt > 0.0f ? 1.0f / dt : 0.0f;
+  for (std::size_t k = 0; k < tri_.size(); ++k) {
+    const Triangle& f = tris[tri_[k]];
+    const Vec3f& w = bary_[k];
+    vel_[k] = inv_dt * (w[0] * (cur[f[0]] - prev[f[0]]) + w[1] * (cur[f[1]] - prev[f[1]]) +
+                        w[2] * (cur[f[2]] - prev[f[2]]));
+  }
+  for (std::size_t b = 0; b < bsrc_.size(); ++b) {
+    const Vec3f& v = vel_[bsrc_[b]];
+    bvx_[b] = v.x();
+    bvy_[b] = v.y();
+    bvz_[b] = v.z();
+  }
+}
+
+Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads_req,
+                             BoundaryStats& stats) {
+  const double t0 = omp_get_wtime();
+  const std::size_t nf = grid.particle_count();
+  offsets_.assign(nf + 1, 0);
+  indices_.clear();
+  bsrc_.clear();
+  stats.samples = tri_.size();
+  if (nf == 0 || tri_.empty()) {
+    stats.ms += 1e3 * (omp_get_wtime() - t0);
+    return {};
+  }
+  const int threads = resolve_threads(threads_req);
+  const float h = kernel.support(), h2 = h * h;
+  const int reach = std::max(1, static_cast<int>(std::ceil(h / grid.cell_size() - 1e-4f)));
+  pad_ = 2 * reach;
+  const Vec3i dims = grid.dims();
+  pad_dims_ = dims + Vec3i::Constant(2 * pad_);
+  const Vec3f origin = grid.origin();
+  const float inv = grid.inverse_cell_size();
+  const std::uint64_t ex = pad_dims_.x(), ey = pad_dims_.y();
+  const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(pad_dims_.z());
+
+  // Key of every sample in the padded frame, or kNoKey when it is too far from the fluid.
+  const std::int64_t ns = static_cast<std::int64_t>(tri_.size());
+  scratch_keys_.resize(ns);
+#pragma omp parallel for num_threads(threads) schedule(static) if (ns > 20000)
+  for (std::int64_t k = 0; k < ns; ++k) {
+    std::uint64_t key = 0, stride = 1;
+    for (int a = 0; a < 3; ++a) {
+      // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
+      float t = std::floor((pos_[k][a] - origin[a]) * inv) + static_cast<float>(pad_);
+      if (!(t >= 0.0f && t < static_cast<float>(pad_dims_[a]))) {
+        key = kNoKey;
+        break;
+      }
+      key += stride * static_cast<std::uint64_t>(t);
+      stride *= static_cast<std::uint64_t>(pad_dims_[a]);
+    }
+    scratch_keys_[k] = key;
+  }
+
+  // Sort the kept samples by cell (stable: sampling order within a cell).
+  dense_ = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (tri_.size() + nf));
+  keys_.clear();
+  if (dense_) {
+    start_.assign(cells + 1, 0);
+    for (std::int64_t k = 0; k < ns; ++k)
+      if (scratch_keys_[k] != kNoKey) ++start_[scratch_keys_[k] + 1];
+    for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+    bsrc_.resize(start_[cells]);
+    std::vector<std::uint32_t>& fill = indices_;  // reused as the scatter cursor
+    fill.assign(start_.begin(), start_.end() - 1);
+    for (std::int64_t k = 0; k < ns; ++k)
+      if (scratch_keys_[k] != kNoKey) bsrc_[fill[scratch_keys_[k]]++] = static_cast<std::uint32_t>(k);
+    fill.clear();
+  } else {
+    for (std::int64_t k = 0; k < ns; ++k)
+      if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
+    std::stable_sort(bsrc_.begin(), bsrc_.end(),
+                     [&](std::uint32_t a, std::uint32_t b) { return scratch_keys_[a] < scratch_keys_[b]; });
+    keys_.resize(bsrc_.size());
+    for (std::size_t b = 0; b < bsrc_.size(); ++b) keys_[b] = scratch_keys_[bsrc_[b]];
+  }
+  const std::size_t nb = bsrc_.size();
+  bx_.resize(nb), by_.resize(nb), bz_.resize(nb), bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
+  bvol_.assign(nb, 0.0f);
+  for (std::size_t b = 0; b < nb; ++b) {
+    const Vec3f& p = pos_[bsrc_[b]];
+    const Vec3f& v = vel_[bsrc_[b]];
+    bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
+    bvx_[b] = v.x(), bvy_[b] = v.y(), bvz_[b] = v.z();
+  }
+  stats.binned = nb;
+  // Samples of padded cells (i0..i1, j, k), as a range of binned indices.
+  auto row = [&](int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) {
+    i0 = std::max(i0, 0);
+    i1 = std::min(i1, pad_dims_.x() - 1);
+    if (i0 > i1 || j < 0 || k < 0 || j >= pad_dims_.y() || k >= pad_dims_.z()) {
+      s = e = 0;
+      return;
+    }
+    const std::uint64_t base = ex * (static_cast<std::uint64_t>(j) + ey * static_cast<std::uint64_t>(k));
+    if (dense_) {
+      s = start_[base + i0];
+      e = start_[base + i1 + 1];
+    } else {
+      s = static_cast<std::uint32_t>(std::lower_bound(keys_.begin(), keys_.end(), base + i0) - keys_.begin());
+      e = static_cast<std::uint32_t>(std::lower_bound(keys_.begin() + s, keys_.end(), base + i1 + 1) - keys_.begin());
+    }
+  };
+  if (nb == 0) {
+    stats.ms += 1e3 * (omp_get_wtime() - t0);
+    return {};
+  }
+
+  // Fluid -> boundary lists, per occupied fluid cell, in two passes (count, fill).
+  const float *fx = grid.sorted_x(), *fy = grid.sorted_y(), *fz = grid.sorted_z();
+  const auto occupied = grid.occupied_cells();
+  const std::int64_t nc = static_cast<std::int64_t>(occupied.size());
+  used_.assign(nb, 0);
+  for (int pass = 0; pass < 2; ++pass) {
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+    for (std::int64_t ci = 0; ci < nc; ++ci) {
+      const OccupiedCell& cell = occupied[ci];
+      const Vec3i c = cell.coords + Vec3i::Constant(pad_);
+      for (int k = c.z() - reach; k <= c.z() + reach; ++k)
+        for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
+          std::uint32_t s = 0, e = 0;
+          row(c.x() - reach, c.x() + reach, j, k, s, e);
+          if (s == e) continue;
+          for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
+            std::uint32_t* out = pass == 1 ? indices_.data() + offsets_[p] : nullptr;
+            std::uint32_t count = 0;
+            for (std::uint32_t b = s; b < e; ++b) {
+              const float dx = fx[p] - bx_[b], dy = fy[p] - by_[b], dz = fz[p] - bz_[b];
+              if (dx * dx + dy * dy + dz * dz < h2) {
+                if (out) {
+                  out[count] = b;
+                  std::atomic_ref<std::uint8_t>(used_[b]).store(1, std::memory_order_relaxed);
+                }
+                ++count;
+              }
+            }
+            if (pass == 0) offsets_[p + 1] += count;
+            else offsets_[p] += count;  // cursor; restored below
+          }
+        }
+    }
+    if (pass == 0) {
+      for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
+      indices_.resize(offsets_[nf]);
+    } else {
+      // The fill pass advanced offsets_[p] to the end of p's list = the start of p + 1's.
+      for (std::size_t p = nf; p > 0; --p) offsets_[p] = offsets_[p - 1];
+      offsets_[0] = 0;
+    }
+  }
+
+  // Akinci volumes of the samples that have fluid neighbours; cached while the shape is unchanged.
+  std::size_t active = 0, computed = 0;
+  const std::int64_t nbi = static_cast<std::int64_t>(nb);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed)
+  for (std::int64_t b = 0; b < nbi; ++b) {
+    if (!used_[b]) continue;
+    ++active;
+    const std::uint32_t src = bsrc_[b];
+    if (volume_stamp_[src] == geometry_) {
+      bvol_[b] = cached_volume_[src];
+      continue;
+    }
+    ++computed;
+    const Vec3f pb(bx_[b], by_[b], bz_[b]);
+    Vec3i c;
+    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
+    float sum = 0.0f;
+    for (int k = c.z() - reach; k <= c.z() + reach; ++k)
+      for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
+        std::uint32_t s = 0, e = 0;
+        row(c.x() - reach, c.x() + reach, j, k, s, e);
+        for (std::uint32_t q = s; q < e; ++q) {
+          const float dx = bx_[b] - bx_[q], dy = by_[b] - by_[q], dz = bz_[b] - bz_[q];
+          const float r2 = dx * dx + dy * dy + dz * dz;
+          if (r2 < h2) sum += kernel.value(std::sqrt(r2));
+        }
+      }
+    bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
+    cached_volume_[src] = bvol_[b];
+    volume_stamp_[src] = geometry_;
+  }
+  stats.active = active;
+  stats.volumes_computed = computed;
+  stats.ms += 1e3 * (omp_get_wtime() - t0);
+  return {};
+}
+
+}  // namespace hemo

@@ -1,0 +1,341 @@
+// What both SPH solvers share: settings, neighbourhoods (fluid and boundary), density,
+// non-pressure accelerations and the position update with the box domain.
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "hemo/parallel.hpp"
+#include "hemo/sph.hpp"
+
+namespace hemo {
+namespace {
+
+bool finite3(const Vec3f& v) { return v.allFinite(); }
+
+template <class T>
+Status bad(const char* name, T value, const char* expected) {
+  std::ostringstream s;
+  s << "fluid setting '" << name << "' = " << value << " is invalid: expected " << expected;
+  return Status::error(s.str());
+}
+
+}  // namespace
+
+float FluidSettings::effective_numerical_viscosity() const { return numerical_viscosity; }
+
+float FluidSettings::effective_boundary_viscosity() const {
+  if (boundary_viscosity >= 0.0f) return boundary_viscosity;
+  return dynamic_viscosity + rest_density * effective_numerical_viscosity();
+}
+
+Status FluidSettings::validate() const {
+  if (!(particle_radius > 1e-6f && particle_radius < 1.0f))
+    return bad("particle_radius", particle_radius, "a radius between 1e-6 and 1 m");
+  if (!(support_factor >= 2.0f && support_factor <= 8.0f))
+    return bad("support_factor", support_factor, "2..8 (4 is standard)");
+  if (!(rest_density > 1.0f && rest_density < 1e5f))
+    return bad("rest_density", rest_density, "1..1e5 kg/m^3");
+  if (!(dynamic_viscosity >= 0.0f && dynamic_viscosity < 1e3f))
+    return bad("dynamic_viscosity", dynamic_viscosity, "0..1e3 Pa s");
+  if (!(artificial_viscosity >= 0.0f && artificial_viscosity <= 1.0f))
+    return bad("artificial_viscosity", artificial_viscosity, "0..1");
+  if (!(xsph >= 0.0f && xsph <= 1.0f)) return bad("xsph", xsph, "0..1");
+  if (!(speed_of_sound >= 0.0f && speed_of_sound < 1e4f))
+    return bad("speed_of_sound", speed_of_sound, "0 (automatic) or a speed below 1e4 m/s");
+  if (!(tait_exponent >= 1.0f && tait_exponent <= 7.0f))
+    return bad("tait_exponent", tait_exponent, "1..7");
+  if (!finite3(gravity) || gravity.norm() > 1e4f)
+    return Status::error("fluid setting 'gravity' must be finite and below 1e4 m/s^2");
+  if (!(cfl > 0.0f && cfl <= 1.0f)) return bad("cfl", cfl, "0 < cfl <= 1");
+  if (!(max_time_step > 0.0f && max_time_step <= 1.0f))
+    return bad("max_time_step", max_time_step, "0 < dt <= 1 s");
+  if (!(numerical_viscosity >= 0.0f && numerical_viscosity < 10.0f))
+    return bad("numerical_viscosity", numerical_viscosity, "0..10 m^2/s");
+  if (!(boundary_viscosity < 1e3f) || std::isnan(boundary_viscosity))
+    return bad("boundary_viscosity", boundary_viscosity, "< 0 (automatic) or 0..1e3 Pa s");
+  if (!(surface_tension >= 0.0f && surface_tension < 1e3f))
+    return bad("surface_tension", surface_tension, "0..1e3");
+  if (!(adhesion >= 0.0f && adhesion < 1e3f)) return bad("adhesion", adhesion, "0..1e3");
+  if (!(boundary_spacing == 0.0f || (boundary_spacing >= 0.1f * spacing() && boundary_spacing <= 10.0f * spacing())))
+    return bad("boundary_spacing", boundary_spacing, "0 (particle spacing) or 0.1..10 particle spacings");
+  if (domain.enabled) {
+    if (!finite3(domain.box.lo) || !finite3(domain.box.hi) ||
+        ((domain.box.hi - domain.box.lo).array() < 2.0f * particle_radius).any())
+      return Status::error("fluid setting 'domain': box must be finite and wider than a particle");
+    if (!(domain.restitution >= 0.0f && domain.restitution <= 1.0f))
+      return bad("domain.restitution", domain.restitution, "0..1");
+    if (!(domain.friction >= 0.0f && domain.friction < 100.0f))
+      return bad("domain.friction", domain.friction, "0..100");
+  }
+  if (!kill_box.empty() && (!finite3(kill_box.lo) || !finite3(kill_box.hi)))
+    return Status::error("fluid setting 'kill_box' must be finite");
+  if (threads < 0 || threads > 1024) return bad("threads", threads, "0 (default) .. 1024");
+  return {};
+}
+
+FluidSolver::FluidSolver(const FluidSettings& settings)
+    : settings_(settings), kernel_(settings.support()), grid_cell_(settings.support()) {}
+
+std::unique_ptr<FluidSolver> FluidSolver::create(const FluidSettings& settings) {
+  return std::make_unique<WcsphSolver>(settings);
+}
+
+Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* boundary, StepStats& stats) {
+  double t0 = omp_get_wtime();
+  GridSettings gs;
+  gs.cell_size = grid_cell_;
+  gs.threads = settings_.threads;
+  if (Status s = grid_.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), gs); !s) return s;
+  ps.permute(grid_.order());
+  grid_.relabel_identity();
+  double t1 = omp_get_wtime();
+  neighbors_.build(grid_, kernel_.support(), settings_.threads);
+  double t2 = omp_get_wtime();
+  stats.grid_ms += 1e3 * (t1 - t0);
+  stats.neighbor_ms += 1e3 * (t2 - t1);
+  boundary_ = boundary;
+  if (boundary_) return boundary_->bind(grid_, kernel_, settings_.threads, stats.boundary);
+  return {};
+}
+
+void FluidSolver::compute_density(ParticleSet& ps) {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  const float* m = ps.data(Field::Mass);
+  float* rho = ps.data(Field::Density);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const CubicSplineKernel W = kernel_;
+  const float rho0 = settings_.rest_density;
+  const BoundarySamples* bd = boundary_;
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    float sum = m[i] * W.value_at_zero();
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
+      sum += m[j] * W.value(std::sqrt(dx * dx + dy * dy + dz * dz));
+    }
+    if (bd) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const std::uint32_t* bi = bd->indices().data();
+      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+      float bsum = 0.0f;
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+        const std::uint32_t b = bi[k];
+        const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
+        bsum += bv[b] * W.value(std::sqrt(dx * dx + dy * dy + dz * dz));
+      }
+      sum += rho0 * bsum;
+    }
+    rho[i] = sum;
+  }
+}
+
+void FluidSolver::compute_non_pressure(ParticleSet& ps) {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* m = ps.data(Field::Mass);
+  const float* rho = ps.data(Field::Density);
+  float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const CubicSplineKernel W = kernel_;
+  const CohesionKernel C(kernel_.support());
+  const AdhesionKernel A(kernel_.support());
+  const float h = kernel_.support();
+  const float eps_h2 = 0.01f * h * h;
+  const float rho0 = settings_.rest_density;
+  const float mu2 = 2.0f * (settings_.dynamic_viscosity + rho0 * settings_.effective_numerical_viscosity());
+  const float mu2_b = 2.0f * settings_.effective_boundary_viscosity();
+  const float gamma = settings_.surface_tension, beta = settings_.adhesion;
+  const Vec3f g = settings_.gravity;
+  const float xsph = settings_.xsph;
+  if (xsph > 0.0f) xsph_dv_.assign(3 * n, 0.0f);
+  const BoundarySamples* bd = boundary_;
+
+  if (gamma > 0.0f) {
+    // Surface normals n_i = h sum_j V_j grad W_ij (Akinci et al. 2013), for the curvature term.
+    normals_.assign(3 * n, 0.0f);
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      float sx = 0, sy = 0, sz = 0;
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const std::uint32_t j = nb[k];
+        const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
+        const float c = m[j] / rho[j] * W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+        sx += c * dx;
+        sy += c * dy;
+        sz += c * dz;
+      }
+      normals_[3 * i] = h * sx;
+      normals_[3 * i + 1] = h * sy;
+      normals_[3 * i + 2] = h * sz;
+    }
+  }
+  const float* nrm = normals_.data();
+
+  float amax = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax)
+  for (std::int64_t i = 0; i < n; ++i) {
+    float fx = 0, fy = 0, fz = 0, sx = 0, sy = 0, sz = 0;
+    const float rho_i = rho[i];
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
+      const float r2 = dx * dx + dy * dy + dz * dz;
+      const float r = std::sqrt(r2);
+      const float gw = W.gradient_factor(r);
+      const float dvx = vx[i] - vx[j], dvy = vy[i] - vy[j], dvz = vz[i] - vz[j];
+      // Viscosity (Morris et al. 1997): mu Laplacian of v, x_ij . grad W = gw r^2.
+      const float visc = m[j] * mu2 / (rho_i * rho[j]) * gw * r2 / (r2 + eps_h2);
+      fx += visc * dvx;
+      fy += visc * dvy;
+      fz += visc * dvz;
+      if (gamma > 0.0f && r > 0.0f) {
+        // Cohesion and curvature (Akinci et al. 2013), symmetrised by K_ij = 2 rho0 / (rho_i + rho_j).
+        const float K = 2.0f * rho0 / (rho_i + rho[j]);
+        const float coh = -gamma * m[j] * C.value(r) / r;
+        fx += K * (coh * dx - gamma * (nrm[3 * i] - nrm[3 * j]));
+        fy += K * (coh * dy - gamma * (nrm[3 * i + 1] - nrm[3 * j + 1]));
+        fz += K * (coh * dz - gamma * (nrm[3 * i + 2] - nrm[3 * j + 2]));
+      }
+      if (xsph > 0.0f) {
+        const float w = m[j] * 2.0f / (rho_i + rho[j]) * W.value(r);
+        sx -= w * dvx;
+        sy -= w * dvy;
+        sz -= w * dvz;
+      }
+    }
+    if (bd) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const std::uint32_t* bi = bd->indices().data();
+      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bvol = bd->volume();
+      const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+        const std::uint32_t b = bi[k];
+        const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
+        const float r2 = dx * dx + dy * dy + dz * dz;
+        const float r = std::sqrt(r2);
+        // Boundary friction: the same Laplacian against the moving tissue's velocity.
+        const float visc = bvol[b] * mu2_b / rho_i * W.gradient_factor(r) * r2 / (r2 + eps_h2);
+        fx += visc * (vx[i] - bvx[b]);
+        fy += visc * (vy[i] - bvy[b]);
+        fz += visc * (vz[i] - bvz[b]);
+        if (beta > 0.0f && r > 0.0f) {
+          // Adhesion (Akinci et al. 2013): pulls blood towards the tissue within the support.
+          const float adh = -beta * rho0 * bvol[b] * A.value(r) / r;
+          fx += adh * dx;
+          fy += adh * dy;
+          fz += adh * dz;
+        }
+      }
+    }
+    ax[i] = fx + g.x();
+    ay[i] = fy + g.y();
+    az[i] = fz + g.z();
+    if (xsph > 0.0f) {
+      xsph_dv_[3 * i] = xsph * sx;
+      xsph_dv_[3 * i + 1] = xsph * sy;
+      xsph_dv_[3 * i + 2] = xsph * sz;
+    }
+    amax = std::max(amax, fx * fx + fy * fy + fz * fz);
+  }
+  max_accel_ = std::sqrt(amax) + g.norm();
+}
+
+float FluidSolver::max_speed(const ParticleSet& ps) const {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  float vmax = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : vmax)
+  for (std::int64_t i = 0; i < n; ++i) vmax = std::max(vmax, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+  return std::sqrt(vmax);
+}
+
+void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats) {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  ps.store_previous_positions();
+  float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const bool xsph = settings_.xsph > 0.0f && xsph_dv_.size() == static_cast<std::size_t>(3 * n);
+  const BoxDomain& dom = settings_.domain;
+  const Vec3f lo = dom.box.lo + Vec3f::Constant(settings_.particle_radius);
+  const Vec3f hi = dom.box.hi - Vec3f::Constant(settings_.particle_radius);
+  remove_flags_.assign(n, 0);
+  const bool kill = !settings_.kill_box.empty();
+  std::size_t non_finite = 0, outside = 0;
+  float vmax = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : non_finite, outside) reduction(max : vmax)
+  for (std::int64_t i = 0; i < n; ++i) {
+    Vec3f v(vx[i], vy[i], vz[i]);
+    Vec3f dx = v;
+    if (xsph) dx += Vec3f(xsph_dv_[3 * i], xsph_dv_[3 * i + 1], xsph_dv_[3 * i + 2]);
+    Vec3f pos = Vec3f(x[i], y[i], z[i]) + dt * dx;
+    if (dom.enabled) {
+      for (int a = 0; a < 3; ++a) {
+        if (pos[a] < lo[a] || pos[a] > hi[a]) {
+          pos[a] = std::clamp(pos[a], lo[a], hi[a]);
+          const float vn = v[a];
+          const bool into = (pos[a] == lo[a] && vn < 0) || (pos[a] == hi[a] && vn > 0);
+          if (into) {
+            // Friction on the two tangential components, bounded so it cannot reverse them.
+            const float dvn = (1.0f + dom.restitution) * std::abs(vn);
+            v[a] = -dom.restitution * vn;
+            const float vt = std::sqrt(std::max(v.squaredNorm() - v[a] * v[a], 0.0f));
+            if (vt > 0.0f) {
+              const float scale = std::max(0.0f, 1.0f - dom.friction * dvn / vt);
+              for (int b = 0; b < 3; ++b)
+                if (b != a) v[b] *= scale;
+            }
+          }
+        }
+      }
+    }
+    if (!pos.allFinite() || !v.allFinite()) {
+      // Parked at its start position, at rest, until remove_flagged_particles drops it.
+      remove_flags_[i] = 1;
+      ++non_finite;
+      vx[i] = vy[i] = vz[i] = 0.0f;
+      continue;
+    }
+    if (kill && !settings_.kill_box.contains(pos)) {
+      remove_flags_[i] = 1;
+      ++outside;
+    }
+    x[i] = pos.x();
+    y[i] = pos.y();
+    z[i] = pos.z();
+    vx[i] = v.x();
+    vy[i] = v.y();
+    vz[i] = v.z();
+    vmax = std::max(vmax, v.squaredNorm());
+  }
+  pending_removals_ = non_finite + outside;
+  stats.removed_non_finite += non_finite;
+  stats.removed_out_of_domain += outside;
+  stats.max_speed = std::sqrt(vmax);
+  stats.dt = dt;
+}
+
+Status FluidSolver::step(ParticleSet& ps, float max_dt, StepStats& stats, BoundarySamples* boundary) {
+  if (Status s = compute_forces(ps, stats, boundary); !s) return s;
+  integrate(ps, std::min(max_dt, stable_time_step(ps)), stats);
+  remove_flagged_particles(ps);
+  return {};
+}
+
+std::size_t FluidSolver::remove_flagged_particles(ParticleSet& ps) {
+  if (pending_removals_ == 0 || remove_flags_.size() != ps.size()) return 0;
+  pending_removals_ = 0;
+  return ps.remove_flagged(remove_flags_);
+}
+
+}  // namespace hemo

@@ -1,0 +1,143 @@
+// Tissue boundary samples (Akinci et al. 2012): sampling, volumes, fluid-boundary neighbours
+// found through the fluid's grid, caching and resampling after a cut.
+#include <gtest/gtest.h>
+
+#include <iostream>
+#include <random>
+
+#include "hemo/boundary.hpp"
+#include "validation.hpp"
+#include "workloads.hpp"
+
+using namespace hemo;
+
+namespace {
+
+struct Bound {
+  UniformGrid grid;
+  BoundarySamples samples;
+  BoundaryStats stats;
+};
+
+// Grid over the given points (cell = h) and the samples bound to it.
+void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, float spacing, float h, Bound& b) {
+  std::vector<float> x, y, z;
+  for (const Vec3f& p : pts) x.push_back(p.x()), y.push_back(p.y()), z.push_back(p.z());
+  GridSettings gs;
+  gs.cell_size = h;
+  ASSERT_TRUE(b.grid.build(x.data(), y.data(), z.data(), pts.size(), gs).ok());
+  b.samples.place(surface, spacing, 0.0f);
+  b.stats = {};
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+}
+
+float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h) {
+  const CubicSplineKernel W(h);
+  float sum = 0.0f;
+  for (std::uint32_t k = b.samples.offsets()[s]; k < b.samples.offsets()[s + 1]; ++k) {
+    const std::uint32_t q = b.samples.indices()[k];
+    sum += b.samples.volume()[q] * W.value((Vec3f(b.samples.x()[q], b.samples.y()[q], b.samples.z()[q]) - p).norm());
+  }
+  return sum;
+}
+
+}  // namespace
+
+TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
+  // Particles d/2 and d above a wide floor: the normalised one-layer sum, computed independently
+  // on an ideal square lattice of samples (same kernel), is 0.695 and 0.214. Averaged over
+  // positions across the floor: the centroid lattice of our sampler is not square.
+  const float d = 0.002f, h = 2 * d;
+  TissueSurface floor;
+  ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-0.03f, -0.03f, 0), Vec3f(0.03f, 0.03f, 0.03f))).ok());
+  for (auto [height, expected] : {std::pair{0.5f, 0.695f}, std::pair{1.0f, 0.214f}}) {
+    std::vector<Vec3f> pts;
+    for (int i = 0; i < 10; ++i)
+      for (int j = 0; j < 10; ++j) pts.emplace_back(-0.01f + 0.00037f * i, -0.01f + 0.00041f * j, height * d);
+    Bound b;
+    bind_samples(pts, floor, d, h, b);
+    double mean = 0.0;
+    for (std::uint32_t s = 0; s < pts.size(); ++s) mean += boundary_density(b, s, pts[b.grid.order()[s]], h);
+    mean /= pts.size();
+    std::cout << "[ plane ] height " << height << " d: mean boundary density " << mean << " (lattice " << expected << ")\n";
+    EXPECT_NEAR(mean, expected, 0.03f) << "height " << height << " d";
+  }
+}
+
+TEST(Boundary, NeighboursThroughTheFluidGridEqualBruteForce) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", mesh).ok());
+  TissueSurface liver;
+  ASSERT_TRUE(liver.set_mesh(mesh).ok());
+  Aabb box;
+  for (const Vec3f& v : mesh.vertices) box.extend(v);
+  std::mt19937 rng(7);
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 3000; ++i) {
+    const Vec3f u(std::uniform_real_distribution<float>(0, 1)(rng), std::uniform_real_distribution<float>(0, 1)(rng),
+                  std::uniform_real_distribution<float>(0, 1)(rng));
+    pts.push_back(box.lo + u.cwiseProduct(box.hi - box.lo));
+  }
+  Bound b;
+  bind_samples(pts, liver, d, h, b);
+  ASSERT_GT(b.stats.samples, 1000u);
+  ASSERT_GT(b.stats.active, 100u);
+  std::size_t pairs = 0;
+  for (std::uint32_t s = 0; s < pts.size(); ++s) {
+    const Vec3f p = pts[b.grid.order()[s]];
+    std::vector<Vec3f> got;
+    for (std::uint32_t k = b.samples.offsets()[s]; k < b.samples.offsets()[s + 1]; ++k) {
+      const std::uint32_t q = b.samples.indices()[k];
+      got.emplace_back(b.samples.x()[q], b.samples.y()[q], b.samples.z()[q]);
+      EXPECT_GT(b.samples.volume()[q], 0.0f);
+      EXPECT_LT((got.back() - p).norm(), h);
+    }
+    // Every binned sample within h of p appears (binning keeps all samples within 2h of the grid).
+    std::size_t within = 0;
+    for (std::size_t q = 0; q < b.samples.binned_count(); ++q)
+      if ((Vec3f(b.samples.x()[q], b.samples.y()[q], b.samples.z()[q]) - p).squaredNorm() < h * h) ++within;
+    EXPECT_EQ(got.size(), within) << "particle " << s;
+    pairs += got.size();
+  }
+  EXPECT_GT(pairs, 1000u);
+}
+
+TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
+  const float d = 0.002f, h = 2 * d;
+  TissueSurface floor;
+  ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(0, 0, 0), Vec3f(0.02f, 0.02f, 0.02f))).ok());
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 8; ++i)
+    for (int j = 0; j < 8; ++j) pts.emplace_back(0.002f + i * d, 0.002f + j * d, 0.002f);
+  Bound b;
+  bind_samples(pts, floor, d, h, b);
+  ASSERT_GT(b.stats.volumes_computed, 0u);
+  const std::size_t samples = b.stats.samples;
+  // Same shape: nothing recomputed, same answer.
+  const float before = boundary_density(b, 0, pts[b.grid.order()[0]], h);
+  b.stats = {};
+  b.samples.place(floor, d, 0.0f);
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+  EXPECT_EQ(b.stats.volumes_computed, 0u);
+  EXPECT_FLOAT_EQ(boundary_density(b, 0, pts[b.grid.order()[0]], h), before);
+  // Moved (lifted 0.5 mm): volumes recomputed, samples moved with the vertices, velocity known.
+  std::vector<Vec3f> lifted(floor.vertices().begin(), floor.vertices().end());
+  for (Vec3f& v : lifted) v.z() += 0.0005f;
+  ASSERT_TRUE(floor.set_positions(lifted).ok());
+  b.stats = {};
+  b.samples.place(floor, d, 0.001f);
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+  EXPECT_GT(b.stats.volumes_computed, 0u);
+  for (std::size_t q = 0; q < b.samples.binned_count(); ++q) EXPECT_NEAR(b.samples.vz()[q], 0.5f, 1e-3f);
+  // Cut: a new triangle list (the floor only) is resampled on the next place.
+  SurfaceMesh half;
+  half.vertices.assign(floor.vertices().begin(), floor.vertices().end());
+  half.triangles.assign(floor.triangles().begin(), floor.triangles().begin() + 2);
+  ASSERT_TRUE(floor.set_mesh(half).ok());
+  b.stats = {};
+  b.samples.place(floor, d, 0.0f);
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+  EXPECT_LT(b.stats.samples, samples);
+  EXPECT_GT(b.stats.samples, 0u);
+}
