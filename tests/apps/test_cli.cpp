@@ -215,3 +215,19 @@ TEST(BenchCli, NnpsJsonHasTheContractFields) {
   for (const char* key : {"\"particles\"", "\"threads\"", "\"ns_per_particle\"", "\"avg_neighbors\"", "\"sph_step_ms\""})
     EXPECT_NE(out.str().find(key), std::string::npos) << key;
 }
+
+TEST(ValidateCli, RefusesANonEmptyOutputFolderAndKeepsItsFiles) {
+  const fs::path dir = tmp("validate_out");
+  fs::create_directories(dir);
+  write(dir / "mine.txt", "user data");
+  apps::ValidateOptions o;
+  o.out_dir = dir.string();
+  std::ostringstream out, err;
+  EXPECT_EQ(apps::validate_command(o, out, err), 2);
+  EXPECT_NE(err.str().find("hemo validate"), std::string::npos) << err.str();
+  std::ifstream in(dir / "mine.txt");
+  std::string kept;
+  std::getline(in, kept);
+  EXPECT_EQ(kept, "user data");
+  EXPECT_FALSE(fs::exists(dir / "report.md"));
+}
