@@ -7,6 +7,7 @@ set(HEMO_TEST_SOURCES
   sph/test_kernels.cpp
   sph/test_wcsph.cpp
   sph/test_boundary.cpp
+  sph/test_validation.cpp
   io/test_io.cpp
   geometry/test_geometry.cpp
   collision/test_detectors.cpp

@@ -50,6 +50,17 @@ struct CollisionBenchOptions {
 };
 int bench_collision(const CollisionBenchOptions& o, std::ostream& out, std::ostream& err);
 
+struct RealtimeBenchOptions {
+  std::string solver = "dfsph";
+  std::size_t particles = 8100;
+  double seconds = 1.0;        ///< simulated time
+  float adhesion = 0.0f, surface_tension = 0.0f;
+  bool boundary = true;  ///< tissue as SPH boundary (else collision response alone)
+  bool json = false;
+  int threads = 0;
+};
+int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostream& err);
+
 struct DetectOptions {
   std::string mesh, mesh_prev, particles, out;
   double radius = 0.0;

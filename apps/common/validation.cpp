@@ -11,6 +11,7 @@ namespace hemo::apps {
 namespace {
 
 constexpr float kG = 9.81f;
+constexpr std::size_t kFrontNeighbours = 4;
 
 void add_quad(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f& d) {
   const auto base = static_cast<std::uint32_t>(m.vertices.size());
@@ -23,7 +24,7 @@ void add_quad(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c, co
 template <class F>
 Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& observe) {
   cost.particles = sim.particles().size();
-  double dt_sum = 0.0;
+  double dt_sum = 0.0, it_sum = 0.0;
   const double t0 = omp_get_wtime();
   while (sim.time() < t_end - 1e-9) {
     SimulationStepStats st;
@@ -33,6 +34,8 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
     }
     ++cost.steps;
     dt_sum += st.fluid.dt;
+    it_sum += st.fluid.pressure_iterations;
+    cost.max_density_error = std::max(cost.max_density_error, st.fluid.density_error);
     if (st.fluid.removed_non_finite > 0) {
       cost.error = "a particle's state became non-finite at t = " + std::to_string(sim.time());
       return Status::error(cost.error);
@@ -42,11 +45,13 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   cost.wall_s = omp_get_wtime() - t0;
   cost.simulated_s = sim.time();
   cost.mean_dt_ms = cost.steps ? 1e3 * dt_sum / cost.steps : 0.0;
+  cost.mean_pressure_iterations = cost.steps ? it_sum / cost.steps : 0.0;
   return {};
 }
 
-SimulationSettings tank_settings(float r, const Vec3f& lo, const Vec3f& hi, int threads) {
+SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads) {
   SimulationSettings s;
+  s.fluid.solver = solver;
   s.fluid.particle_radius = r;
   s.fluid.threads = threads;
   s.fluid.domain.enabled = true;  // a last guard; the tank's boundary samples hold the fluid
@@ -70,11 +75,11 @@ SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi) {
   return m;
 }
 
-HydrostaticResult run_hydrostatic(float r, int nx, int nz, double t_end, float numerical_viscosity, int threads) {
+HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, double t_end, float numerical_viscosity, int threads) {
   HydrostaticResult res;
   const float d = 2.0f * r, w = nx * d, h0 = nz * d;
   const Vec3f lo = Vec3f::Zero(), hi(w, w, 1.6f * h0);
-  SimulationSettings s = tank_settings(r, lo, hi, threads);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads);
   s.fluid.numerical_viscosity = numerical_viscosity;
   Simulation sim(s);
   if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
@@ -84,21 +89,29 @@ HydrostaticResult run_hydrostatic(float r, int nx, int nz, double t_end, float n
   if (!run(sim, t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
   const ParticleSet& ps = sim.particles();
   const std::size_t n = ps.size();
-  // Height of the fluid from its volume, the walls' exclusion layer of half a spacing taken off.
-  res.height = static_cast<float>(n) * d * d * d / ((w - d) * (w - d)) + r;
+  // Height of the free surface: the top layer's particles (highest 1/nz of them) plus a radius.
+  std::vector<float> zs(n);
+  for (std::size_t i = 0; i < n; ++i) zs[i] = ps.get(Field::Z, i);
+  std::sort(zs.begin(), zs.end());
+  const std::size_t layer = std::max<std::size_t>(1, n / static_cast<std::size_t>(nz));
+  double top_sum = 0.0;
+  for (std::size_t i = n - layer; i < n; ++i) top_sum += zs[i];
+  res.height = static_cast<float>(top_sum / layer) + r;
   const float rho0 = s.fluid.rest_density;
   res.rho_g_h = rho0 * kG * res.height;
   // Least-squares line p = c0 + c1 z below the top layer (SPH pressure fades within h of the
-  // free surface), evaluated at the floor.
-  double sz = 0, sp = 0, szz = 0, szp = 0, m = 0, sq = 0;
+  // free surface), evaluated at the floor; the profile: mean pressure of layers one spacing thick.
+  double sz = 0, sp = 0, szz = 0, szp = 0, m = 0;
   const float top = res.height - s.fluid.support();
+  const int layers = static_cast<int>(std::ceil(res.height / d));
+  std::vector<double> layer_p(layers, 0.0), layer_z(layers, 0.0), layer_n(layers, 0.0);
   for (std::size_t i = 0; i < n; ++i) {
     const float z = ps.get(Field::Z, i), p = ps.get(Field::Pressure, i);
-    const float exact = rho0 * kG * (res.height - z);
-    sq += (p - exact) * (p - exact);
     res.depth.push_back(res.height - z);
     res.pressure.push_back(p);
     res.max_speed = std::max(res.max_speed, ps.velocity(i).norm());
+    const int l = std::clamp(static_cast<int>(z / d), 0, layers - 1);
+    layer_p[l] += p, layer_z[l] += z, layer_n[l] += 1;
     if (z > top) continue;
     res.max_density_error = std::max(res.max_density_error, std::abs(ps.get(Field::Density, i) / rho0 - 1.0f));
     sz += z, sp += p, szz += z * z, szp += z * p, m += 1;
@@ -106,7 +119,14 @@ HydrostaticResult run_hydrostatic(float r, int nx, int nz, double t_end, float n
   const double c1 = (m * szp - sz * sp) / (m * szz - sz * sz);
   const double c0 = (sp - c1 * sz) / m;
   res.bottom_pressure = static_cast<float>(c0);
-  res.profile_rms = static_cast<float>(std::sqrt(sq / n) / res.rho_g_h);
+  double sq = 0.0, count = 0.0;
+  for (int l = 0; l < layers; ++l) {
+    if (layer_n[l] == 0) continue;
+    const double z = layer_z[l] / layer_n[l], p = layer_p[l] / layer_n[l];
+    const double e = p - rho0 * kG * (res.height - z);
+    sq += e * e, count += 1;
+  }
+  res.profile_rms = static_cast<float>(std::sqrt(sq / std::max(count, 1.0)) / res.rho_g_h);
   res.speed_limit = 1e-3f * std::sqrt(kG * res.height);
   return res;
 }
@@ -119,15 +139,18 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
   return data;
 }
 
-DamBreakResult run_dam_break(float a, int per_a, int depth_layers, double T_end, int threads) {
+DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
   const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
-  SimulationSettings s = tank_settings(r, lo, hi, threads);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads);
   // The experiment is water.
   s.fluid.rest_density = 1000.0f;
   s.fluid.dynamic_viscosity = 1e-3f;
+  // Walls with water's own viscosity (no extra numerical friction: the experiment's tank was
+  // smooth), and a small numerical viscosity in the bulk.
+  s.fluid.boundary_viscosity = 1e-3f;
   Simulation sim(s);
   if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
   add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
@@ -135,9 +158,13 @@ DamBreakResult run_dam_break(float a, int per_a, int depth_layers, double T_end,
   res.T.push_back(0.0f);
   res.Z.push_back(1.0f);
   auto front = [&](const Simulation& sm) {
+    // The leading edge of the connected fluid: the foremost particle with a few neighbours
+    // (a lone droplet thrown ahead is not the surge front the experiment filmed).
     const ParticleSet& ps = sm.particles();
+    const NeighborList& nl = sm.solver().neighbors();
     float x = 0.0f;
-    for (std::size_t i = 0; i < ps.size(); ++i) x = std::max(x, ps.get(Field::X, i));
+    for (std::size_t i = 0; i < ps.size() && i < nl.particle_count(); ++i)
+      if (nl.of(static_cast<std::uint32_t>(i)).size() >= kFrontNeighbours) x = std::max(x, ps.get(Field::X, i));
     const float T = static_cast<float>(sm.time()) * tscale;
     if (T >= res.T.back() + 0.02f || sm.time() >= T_end / tscale - 1e-9) {
       res.T.push_back(T);
@@ -176,7 +203,7 @@ DamBreakResult run_dam_break(float a, int per_a, int depth_layers, double T_end,
   return res;
 }
 
-TiltedPlateResult run_tilted_plate(float adhesion, float surface_tension, float r, int drop_particles, float angle_deg,
+TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surface_tension, float r, int drop_particles, float angle_deg,
                                    double t_end, int threads) {
   TiltedPlateResult res;
   const float d = 2.0f * r;
@@ -187,6 +214,7 @@ TiltedPlateResult run_tilted_plate(float adhesion, float surface_tension, float 
   SurfaceMesh plate;
   add_quad(plate, -half_l * u - half_w * w, half_l * u - half_w * w, half_l * u + half_w * w, -half_l * u + half_w * w);
   SimulationSettings s;
+  s.fluid.solver = solver;
   s.fluid.particle_radius = r;
   s.fluid.threads = threads;
   s.fluid.surface_tension = surface_tension;

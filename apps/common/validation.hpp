@@ -17,6 +17,8 @@ struct RunCost {
   double wall_s = 0.0;      ///< wall time of the simulation loop
   double simulated_s = 0.0;
   double mean_dt_ms = 0.0;
+  double mean_pressure_iterations = 0.0;  ///< DFSPH density solver, per step
+  float max_density_error = 0.0f;         ///< DFSPH: largest mean compression a solve ended with
   std::string error;                      ///< why the run stopped early; empty if it ran to the end
 };
 
@@ -26,14 +28,14 @@ struct HydrostaticResult {
   float height = 0.0f;           ///< fluid height H (m) from the fluid volume
   float rho_g_h = 0.0f;          ///< expected bottom pressure (Pa)
   float bottom_pressure = 0.0f;  ///< least-squares line of p(z) over the column, at the floor (Pa)
-  float profile_rms = 0.0f;      ///< RMS of p_i - rho g (H - z_i) over all particles, / rho g H
+  float profile_rms = 0.0f;      ///< RMS over layers (one spacing thick) of mean p - rho g (H - z), / rho g H
   float max_speed = 0.0f;        ///< at the end (m/s)
   float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per particle, for the plot
 };
 /// numerical_viscosity (m^2/s) damps the settling.
-HydrostaticResult run_hydrostatic(float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
+HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
                                   int threads = 0);
 
 /// Dam break of a square column a x a (Martin & Moyce 1952, n^2 = 1) in a tank 6a long, a thin
@@ -49,7 +51,7 @@ struct DamBreakResult {
 };
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
-DamBreakResult run_dam_break(float a, int particles_per_a, int depth_layers, double T_end, int threads = 0);
+DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {
@@ -58,7 +60,7 @@ struct TiltedPlateResult {
   float attached = 0.0f;        ///< fraction of particles within the support h of the plate
   float mean_speed = 0.0f;      ///< downhill centroid speed over the run (m/s)
 };
-TiltedPlateResult run_tilted_plate(float adhesion, float surface_tension, float particle_radius, int drop_radius_particles,
+TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surface_tension, float particle_radius, int drop_radius_particles,
                                    float angle_deg, double t_end, int threads = 0);
 
 }  // namespace hemo::apps

@@ -40,6 +40,18 @@ int main(int argc, char** argv) {
   bool no_scaling = false;
   col_cmd->add_flag("--no-scaling", no_scaling, "Skip the 100k / 1M particle rows");
 
+  hemo::apps::RealtimeBenchOptions rt;
+  auto* rt_cmd = bench->add_subcommand("realtime", "Blood on the squashed 13,070-triangle liver: real-time factor");
+  rt_cmd->add_option("--solver", rt.solver, "dfsph or wcsph")->check(CLI::IsMember({"dfsph", "wcsph"}))->capture_default_str();
+  rt_cmd->add_option("--particles", rt.particles, "Blood particles")->check(CLI::Range(100, 1000000))->capture_default_str();
+  rt_cmd->add_option("--seconds", rt.seconds, "Simulated time")->check(CLI::Range(0.01, 60.0))->capture_default_str();
+  rt_cmd->add_option("--adhesion", rt.adhesion, "Akinci adhesion beta")->check(CLI::Range(0.0, 1000.0));
+  rt_cmd->add_option("--surface-tension", rt.surface_tension, "Akinci surface tension gamma")->check(CLI::Range(0.0, 1000.0));
+  bool rt_no_boundary = false;
+  rt_cmd->add_flag("--no-boundary", rt_no_boundary, "Collision response only (tissue not an SPH boundary)");
+  rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");
+  rt_cmd->add_option("--threads", rt.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
+
   hemo::apps::DetectOptions det;
   auto* det_cmd = app.add_subcommand("detect", "Contacts between particles and a triangle mesh, as CSV");
   det_cmd->add_option("--mesh", det.mesh, "Triangle mesh (OBJ, STL or PLY) at the end of the step")->required();
@@ -60,6 +72,8 @@ int main(int argc, char** argv) {
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   CLI11_PARSE(app, argc, argv);
+  rt.boundary = !rt_no_boundary;
+  if (rt_cmd->parsed()) return hemo::apps::bench_realtime(rt, std::cout, std::cerr);
   if (val_cmd->parsed()) return hemo::apps::validate_command(val, std::cout, std::cerr);
   if (det_cmd->parsed()) return hemo::apps::detect_command(det, std::cout, std::cerr);
   col.scaling = !no_scaling;

@@ -34,8 +34,8 @@ struct SimulationSettings {
   float max_tissue_motion = 1.0f;
   /// The tissue is also an SPH boundary (Akinci samples): it contributes to density and pressure
   /// and its friction follows its motion. The collision response stays as the guarantee.
-  /// Off by default: not yet validated (with WCSPH the one-layer samples over-press the fluid at
-  /// walls; see `hemo validate`).
+  /// Off by default: the dam break and tilted plate validate with DFSPH, but a tank at rest does
+  /// not settle within the goals yet (`hemo validate`).
   bool tissue_boundary = false;
   std::vector<Emitter> emitters;
   Status validate() const;

@@ -1,6 +1,6 @@
 #pragma once
-/// SPH blood: the weakly compressible solver (WCSPH, Becker & Teschner 2007) behind the
-/// FluidSolver interface that an implicit solver will share.
+/// SPH blood: a weakly compressible solver (WCSPH, Becker & Teschner 2007) and an implicit
+/// incompressible one (DFSPH, Bender & Koschier 2015/2017), behind one interface.
 ///
 /// One step: NNPS grid over the particles (the particle set is reordered into cell order, so
 /// sorted index == particle index for the rest of the step and for the collision detector that
@@ -11,6 +11,7 @@
 /// Results do not depend on the thread count: every sum runs over neighbours in grid order.
 #include <cstddef>
 #include <memory>
+#include <string_view>
 
 #include "hemo/boundary.hpp"
 #include "hemo/grid.hpp"
@@ -30,7 +31,16 @@ struct BoxDomain {
   float friction = 0.0f;    ///< Coulomb coefficient on the tangential velocity, >= 0
 };
 
+enum class SolverKind : std::uint8_t {
+  Wcsph,  ///< weakly compressible, Tait equation of state; time step limited by the speed of sound
+  Dfsph,  ///< divergence-free SPH: implicit density and divergence solvers, CFL time step
+};
+std::string_view solver_name(SolverKind kind);
+/// "wcsph" or "dfsph"; false for anything else.
+bool parse_solver(std::string_view name, SolverKind& out);
+
 struct FluidSettings {
+  SolverKind solver = SolverKind::Wcsph;
   float particle_radius = 0.001f;     ///< r (m); spacing d = 2r
   float support_factor = 4.0f;        ///< kernel support h = support_factor * r
   float rest_density = 1060.0f;       ///< kg/m^3 (blood)
@@ -40,11 +50,15 @@ struct FluidSettings {
   float speed_of_sound = 0.0f;        ///< m/s; 0 = 10 sqrt(2 |g| H), H = domain or fluid height
   float tait_exponent = 7.0f;
   Vec3f gravity{0.0f, 0.0f, -9.81f};  ///< m/s^2
-  float cfl = 0.4f;                   ///< dt <= cfl * d / (c + v_max)
+  float cfl = 0.4f;                   ///< WCSPH: dt <= cfl d / (c + v_max); DFSPH: dt <= cfl d / v_max
   float max_time_step = 0.002f;       ///< s
+  // Implicit solver (DFSPH).
+  float density_tolerance = 0.001f;    ///< stop when the mean compression is below this (0.1%)
+  float divergence_tolerance = 0.001f; ///< stop when the mean density change per step is below this
+  int max_iterations = 100;            ///< cap of each solver
   /// Kinematic viscosity (m^2/s) added to the physical one in the Laplacian to damp particle
-  /// noise (WCSPH has artificial_viscosity for that; default 0).
-  float numerical_viscosity = 0.0f;
+  /// noise; < 0: automatic (0 for WCSPH, which has artificial_viscosity; 0.1 h sqrt(|g| h) for DFSPH).
+  float numerical_viscosity = -1.0f;
   // Tissue boundary and blood on tissue.
   /// Dynamic viscosity (Pa s) between blood and boundary samples (tissue friction); < 0: the
   /// fluid's own (physical + numerical).
@@ -72,6 +86,10 @@ struct StepStats {
   float max_speed = 0.0f;                ///< m/s after the step
   std::size_t removed_out_of_domain = 0; ///< left the kill box
   std::size_t removed_non_finite = 0;    ///< NaN/inf positions or velocities (should be 0)
+  // Implicit solver: iterations and the mean error they reached (density: relative compression;
+  // divergence: relative density change over the step).
+  int pressure_iterations = 0, divergence_iterations = 0;
+  float density_error = 0.0f, divergence_error = 0.0f;
   BoundaryStats boundary;
   double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;
   double total_ms() const {
@@ -85,7 +103,7 @@ class FluidSolver {
   /// settings must have passed validate().
   explicit FluidSolver(const FluidSettings& settings);
   virtual ~FluidSolver() = default;
-  /// The solver for these settings (WCSPH; the implicit solver is not on this branch yet).
+  /// The solver that settings.solver names.
   static std::unique_ptr<FluidSolver> create(const FluidSettings& settings);
 
   const FluidSettings& settings() const { return settings_; }
@@ -98,7 +116,8 @@ class FluidSolver {
   virtual Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) = 0;
   /// Largest stable time step for the state left by compute_forces.
   virtual float stable_time_step(const ParticleSet& particles) const = 0;
-  /// Advances velocities and positions by dt, then the box domain and sinks. Stores the start-of-step positions in the Prev fields.
+  /// Advances velocities and positions by dt (the implicit solver corrects the density here),
+  /// then the box domain and sinks. Stores the start-of-step positions in the Prev fields.
   virtual void integrate(ParticleSet& particles, float dt, StepStats& stats) = 0;
 
   /// Drops the particles that integrate flagged (non-finite, outside the kill box). Indices of
@@ -154,6 +173,35 @@ class WcsphSolver final : public FluidSolver {
 
  private:
   float sound_speed_ = 0.0f;
+};
+
+/// Divergence-free SPH (Bender & Koschier 2017). compute_forces makes the velocity field
+/// divergence-free (divergence solver), integrate predicts velocities with the non-pressure
+/// accelerations and corrects them until the predicted compression is below the tolerance
+/// (density solver), then moves the particles. Kernel gradients are computed once per step and
+/// reused by every iteration.
+class DfsphSolver final : public FluidSolver {
+ public:
+  explicit DfsphSolver(const FluidSettings& settings);
+  Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) override;
+  /// CFL on the particle size: dt <= cfl d / v_max, and force and viscous limits.
+  float stable_time_step(const ParticleSet& particles) const override;
+  void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
+
+ private:
+  void compute_gradients_and_factors(const ParticleSet& ps);
+  /// Mean (over particles) of the clamped density error for the current velocities: `scale` = dt
+  /// for the density solver (predicted compression), the divergence solver passes 1.
+  float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;
+  /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b V_b k_i grad W_ib with k = err * alpha * factor.
+  void correct(ParticleSet& ps, float factor, bool density);
+  /// The velocity update for the k already in kappa_ (and adds them to the step's sum).
+  void apply_kappa(ParticleSet& ps, bool sum);
+  std::vector<float> gx_, gy_, gz_;     // grad W_ij per fluid pair
+  std::vector<float> bgx_, bgy_, bgz_;  // grad W_ib per boundary pair
+  std::vector<float> alpha_, err_, kappa_, volume_;
+  std::vector<float> kappa_sum_;  // sum of k over the step's corrections -> pressure rho0 sum / dt
+  float last_dt_ = 0.0f;
 };
 
 }  // namespace hemo

@@ -39,6 +39,10 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.force_ms += o.fluid.force_ms;
   fluid.integrate_ms += o.fluid.integrate_ms;
   fluid.pressure_ms += o.fluid.pressure_ms;
+  fluid.pressure_iterations += o.fluid.pressure_iterations;
+  fluid.divergence_iterations += o.fluid.divergence_iterations;
+  fluid.density_error = std::max(fluid.density_error, o.fluid.density_error);
+  fluid.divergence_error = std::max(fluid.divergence_error, o.fluid.divergence_error);
   fluid.boundary.ms += o.fluid.boundary.ms;
   fluid.boundary.samples = o.fluid.boundary.samples;
   fluid.boundary.binned = std::max(fluid.boundary.binned, o.fluid.boundary.binned);

@@ -23,7 +23,21 @@ Status bad(const char* name, T value, const char* expected) {
 
 }  // namespace
 
-float FluidSettings::effective_numerical_viscosity() const { return numerical_viscosity; }
+std::string_view solver_name(SolverKind kind) { return kind == SolverKind::Dfsph ? "dfsph" : "wcsph"; }
+
+bool parse_solver(std::string_view name, SolverKind& out) {
+  if (name == "wcsph") out = SolverKind::Wcsph;
+  else if (name == "dfsph") out = SolverKind::Dfsph;
+  else return false;
+  return true;
+}
+
+float FluidSettings::effective_numerical_viscosity() const {
+  if (numerical_viscosity >= 0.0f) return numerical_viscosity;
+  if (solver == SolverKind::Wcsph) return 0.0f;
+  const float h = support();
+  return 0.1f * h * std::sqrt(gravity.norm() * h);
+}
 
 float FluidSettings::effective_boundary_viscosity() const {
   if (boundary_viscosity >= 0.0f) return boundary_viscosity;
@@ -31,6 +45,8 @@ float FluidSettings::effective_boundary_viscosity() const {
 }
 
 Status FluidSettings::validate() const {
+  if (solver != SolverKind::Wcsph && solver != SolverKind::Dfsph)
+    return Status::error("fluid setting 'solver' must be wcsph or dfsph");
   if (!(particle_radius > 1e-6f && particle_radius < 1.0f))
     return bad("particle_radius", particle_radius, "a radius between 1e-6 and 1 m");
   if (!(support_factor >= 2.0f && support_factor <= 8.0f))
@@ -51,8 +67,13 @@ Status FluidSettings::validate() const {
   if (!(cfl > 0.0f && cfl <= 1.0f)) return bad("cfl", cfl, "0 < cfl <= 1");
   if (!(max_time_step > 0.0f && max_time_step <= 1.0f))
     return bad("max_time_step", max_time_step, "0 < dt <= 1 s");
-  if (!(numerical_viscosity >= 0.0f && numerical_viscosity < 10.0f))
-    return bad("numerical_viscosity", numerical_viscosity, "0..10 m^2/s");
+  if (!(density_tolerance >= 1e-6f && density_tolerance <= 0.1f))
+    return bad("density_tolerance", density_tolerance, "1e-6..0.1 (0.001 = 0.1%)");
+  if (!(divergence_tolerance >= 1e-6f && divergence_tolerance <= 0.1f))
+    return bad("divergence_tolerance", divergence_tolerance, "1e-6..0.1");
+  if (max_iterations < 2 || max_iterations > 100000) return bad("max_iterations", max_iterations, "2..100000");
+  if (!(numerical_viscosity < 10.0f) || std::isnan(numerical_viscosity))
+    return bad("numerical_viscosity", numerical_viscosity, "< 0 (automatic) or 0..10 m^2/s");
   if (!(boundary_viscosity < 1e3f) || std::isnan(boundary_viscosity))
     return bad("boundary_viscosity", boundary_viscosity, "< 0 (automatic) or 0..1e3 Pa s");
   if (!(surface_tension >= 0.0f && surface_tension < 1e3f))
@@ -79,6 +100,7 @@ FluidSolver::FluidSolver(const FluidSettings& settings)
     : settings_(settings), kernel_(settings.support()), grid_cell_(settings.support()) {}
 
 std::unique_ptr<FluidSolver> FluidSolver::create(const FluidSettings& settings) {
+  if (settings.solver == SolverKind::Dfsph) return std::make_unique<DfsphSolver>(settings);
   return std::make_unique<WcsphSolver>(settings);
 }
 

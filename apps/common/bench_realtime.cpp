@@ -1,0 +1,112 @@
+// `hemo bench realtime`: blood poured on the 13,070-triangle liver while it is squashed, with the
+// chosen solver, the tissue as SPH boundary and collision detection, stepped as a host would
+// (60 Hz frames): real-time factor, time step and ms per step per phase.
+#include <omp.h>
+
+#include <ostream>
+
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "workloads.hpp"
+
+namespace hemo::apps {
+
+int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostream& err) {
+  LiverPour scene;
+  if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.001f, 0.008f, o.particles, scene); !s) {
+    err << "hemo bench realtime: " << s.message() << "\n";
+    return 2;
+  }
+  SimulationSettings& s = scene.settings;
+  if (!parse_solver(o.solver, s.fluid.solver)) {
+    err << "hemo bench realtime: unknown solver '" << o.solver << "' (wcsph or dfsph)\n";
+    return 2;
+  }
+  s.fluid.threads = o.threads;
+  s.tissue_boundary = o.boundary;
+  s.fluid.adhesion = o.adhesion;
+  s.fluid.surface_tension = o.surface_tension;
+  Simulation sim(s);
+  if (Status st = sim.tissue().set_mesh(scene.rest); !st) {
+    err << "hemo bench realtime: " << st.message() << "\n";
+    return 2;
+  }
+  const double frame = 1.0 / 60.0;
+  std::vector<Vec3f> target;
+  // Pour until the blood is all there (the nozzle stops at o.particles), then measure.
+  std::size_t emitted = 0;
+  while (sim.particles().size() < o.particles && sim.time() < 10.0) {
+    SimulationStepStats warm;
+    scene.deformed(sim.time() + frame, target);
+    if (Status st = sim.advance(frame, target, warm); !st) {
+      err << "hemo bench realtime: " << st.message() << "\n";
+      return 1;
+    }
+    emitted += warm.emitted;
+  }
+  const std::size_t start_count = sim.particles().size();
+  const double start_time = sim.time();
+  SimulationStepStats total;
+  const double t0 = omp_get_wtime();
+  int frames = 0;
+  while (sim.time() < start_time + o.seconds - 1e-9) {
+    scene.deformed(sim.time() + frame, target);
+    if (Status st = sim.advance(frame, target, total); !st) {
+      err << "hemo bench realtime: " << st.message() << "\n";
+      return 1;
+    }
+    ++frames;
+    emitted += total.emitted;
+    total.emitted = 0;
+  }
+  const double simulated = sim.time() - start_time;
+  const double wall = omp_get_wtime() - t0;
+  const std::size_t inside = count_inside(sim.tissue(), sim.particles().data(Field::X), sim.particles().data(Field::Y),
+                                          sim.particles().data(Field::Z), sim.particles().size());
+  const double steps = std::max(1, total.steps);
+  const StepStats& f = total.fluid;
+  nlohmann::json row{{"solver", o.solver},
+                     {"tissue_boundary", o.boundary},
+                     {"particles", sim.particles().size()},
+                     {"triangles", sim.tissue().triangle_count()},
+                     {"simulated_s", simulated},
+                     {"wall_s", wall},
+                     {"realtime_factor", simulated / wall},
+                     {"steps", total.steps},
+                     {"mean_dt_ms", 1e3 * simulated / steps},
+                     {"ms_per_step", 1e3 * wall / steps},
+                     {"grid_ms", f.grid_ms / steps},
+                     {"neighbor_ms", f.neighbor_ms / steps},
+                     {"boundary_ms", f.boundary.ms / steps},
+                     {"density_ms", f.density_ms / steps},
+                     {"force_ms", f.force_ms / steps},
+                     {"pressure_ms", f.pressure_ms / steps},
+                     {"integrate_ms", f.integrate_ms / steps},
+                     {"collision_ms", total.detect_ms / steps},
+                     {"response_ms", total.response_ms / steps},
+                     {"pressure_iterations", f.pressure_iterations / steps},
+                     {"divergence_iterations", f.divergence_iterations / steps},
+                     {"boundary_samples_active", f.boundary.active},
+                     {"inside_at_end", inside},
+                     {"lost", emitted - sim.particles().size()},
+                     {"measured_from_s", start_time}};
+  (void)start_count;
+  if (o.json) {
+    out << nlohmann::json::array({row}).dump(2) << "\n";
+    return 0;
+  }
+  out << "| solver | particles | triangles | simulated s | wall s | real-time factor | dt ms | ms/step | "
+         "grid | neighbours | boundary | density | forces | pressure | integrate | collision | response | "
+         "pressure it. | inside | lost |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  auto ms = [&](const char* k) { return row[k].get<double>(); };
+  out.precision(3);
+  out << "| " << o.solver << " | " << row["particles"] << " | " << row["triangles"] << " | " << simulated << " | "
+      << wall << " | " << ms("realtime_factor") << " | " << ms("mean_dt_ms") << " | " << ms("ms_per_step") << " | "
+      << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
+      << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
+      << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n";
+  return 0;
+}
+
+}  // namespace hemo::apps

@@ -1,0 +1,261 @@
+// Divergence-free SPH (Bender & Koschier 2015, 2017), written in volume-normalised form:
+// densities are ratios rho / rho0 and particles carry volumes V = m / rho0.
+//
+//   alpha_i = 1 / ( |sum_j V_j grad W_ij + sum_b V_b grad W_ib|^2 + sum_j |V_j grad W_ij|^2 )
+//   density solver:    e_i = max(rho_i/rho0 + dt sum V (v_i - v_j) . grad W - 1, 0),
+//                      k_i = e_i alpha_i / dt^2,   v_i -= dt sum_j V_j (k_i + k_j) grad W_ij
+//                                                          + dt sum_b V_b k_i grad W_ib
+//   divergence solver: e_i = max(sum V (v_i - v_j) . grad W, 0) (1/s), k_i = e_i alpha_i / dt,
+//                      same velocity update (dt cancels).
+// The boundary samples move with the tissue (v_b) and mirror the particle's pressure.
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "hemo/parallel.hpp"
+#include "hemo/sph.hpp"
+
+namespace hemo {
+namespace {
+
+// Particles with fewer neighbours (fluid + boundary) are left out of the divergence solver:
+// at a free surface their divergence is not a compression (Bender & Koschier 2017).
+constexpr std::uint32_t kMinDivergenceNeighbors = 20;
+// Fraction of the last step's pressure the density solver starts from.
+constexpr float kWarmStart = 0.5f;
+// Boundary samples take the particle's own k (Akinci et al. 2012's mirrored pressure in the form
+// that keeps the solver's diagonal consistent). 2 (full symmetric mirroring) gave better wall
+// pressures in a tank at rest but flung particles out of a dam break: measured, kept at 1.
+constexpr float kBoundaryMirror = 1.0f;
+
+}  // namespace
+
+DfsphSolver::DfsphSolver(const FluidSettings& settings) : FluidSolver(settings) {}
+
+void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  const float* m = ps.data(Field::Mass);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const CubicSplineKernel W = kernel_;
+  const float inv_rho0 = 1.0f / settings_.rest_density;
+  const std::size_t pairs = neighbors_.total();
+  gx_.resize(pairs), gy_.resize(pairs), gz_.resize(pairs);
+  alpha_.resize(n), volume_.resize(n);
+  for (std::int64_t i = 0; i < n; ++i) volume_[i] = m[i] * inv_rho0;
+  const BoundarySamples* bd = boundary_;
+  const std::size_t bpairs = bd ? bd->indices().size() : 0;
+  bgx_.resize(bpairs), bgy_.resize(bpairs), bgz_.resize(bpairs);
+  const float h = kernel_.support();
+  const float* V = volume_.data();
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    float sx = 0, sy = 0, sz = 0, sq = 0, bx_ = 0, by_ = 0, bz_ = 0;
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
+      const float gw = W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+      gx_[k] = gw * dx, gy_[k] = gw * dy, gz_[k] = gw * dz;
+      const float c = V[j] * gw;
+      sx += c * dx, sy += c * dy, sz += c * dz;
+      sq += c * c * (dx * dx + dy * dy + dz * dz);
+    }
+    if (bd) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const std::uint32_t* bi = bd->indices().data();
+      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+        const std::uint32_t b = bi[k];
+        const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
+        const float gw = W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+        bgx_[k] = gw * dx, bgy_[k] = gw * dy, bgz_[k] = gw * dz;
+        const float c = bv[b] * gw;
+        bx_ += c * dx, by_ += c * dy, bz_ += c * dz;
+      }
+    }
+    // Own update direction u = s_f + m s_b (m: boundary pressure multiplier), response u . s.
+    const float mb = kBoundaryMirror;
+    const float tx = sx + bx_, ty = sy + by_, tz = sz + bz_;
+    // The own-response u . s can turn negative where fluid and boundary gradients cancel with
+    // m > 1; the fluid-pair part sq alone is then the safe (smaller-step) diagonal.
+    const float denom = std::max((sx + mb * bx_) * tx + (sy + mb * by_) * ty + (sz + mb * bz_) * tz + sq, sq);
+    // Isolated particles (no gradient to act on) get no pressure.
+    alpha_[i] = denom * h * h > 1e-6f ? 1.0f / denom : 0.0f;
+  }
+}
+
+float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* rho = ps.data(Field::Density);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const float inv_rho0 = 1.0f / settings_.rest_density;
+  const BoundarySamples* bd = boundary_;
+  const float* V = volume_.data();
+  err.resize(n);
+  double total = 0.0;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
+  for (std::int64_t i = 0; i < n; ++i) {
+    float div = 0.0f;
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      div += V[j] * ((vx[i] - vx[j]) * gx_[k] + (vy[i] - vy[j]) * gy_[k] + (vz[i] - vz[j]) * gz_[k]);
+    }
+    std::uint32_t count = off[i + 1] - off[i];
+    if (bd) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const std::uint32_t* bi = bd->indices().data();
+      const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz(), *bv = bd->volume();
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+        const std::uint32_t b = bi[k];
+        div += bv[b] * ((vx[i] - bvx[b]) * bgx_[k] + (vy[i] - bvy[b]) * bgy_[k] + (vz[i] - bvz[b]) * bgz_[k]);
+      }
+      count += bo[i + 1] - bo[i];
+    }
+    float e;
+    if (density) {
+      e = std::max(rho[i] * inv_rho0 + dt * div - 1.0f, 0.0f);
+    } else {
+      e = count >= kMinDivergenceNeighbors ? std::max(div, 0.0f) : 0.0f;
+    }
+    err[i] = e;
+    total += e;
+  }
+  return n > 0 ? static_cast<float>(total / n) : 0.0f;
+}
+
+void DfsphSolver::correct(ParticleSet& ps, float factor, bool density) {
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  kappa_.resize(n);
+  for (std::int64_t i = 0; i < n; ++i) kappa_[i] = err_[i] * alpha_[i] * factor;
+  apply_kappa(ps, density);
+}
+
+void DfsphSolver::apply_kappa(ParticleSet& ps, bool sum) {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const BoundarySamples* bd = boundary_;
+  const float* V = volume_.data();
+  if (sum) {
+    kappa_sum_.resize(n, 0.0f);
+    for (std::int64_t i = 0; i < n; ++i) kappa_sum_[i] += kappa_[i];
+  }
+  const float* kap = kappa_.data();
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const float ki = kap[i];
+    float sx = 0, sy = 0, sz = 0;
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      const float c = V[j] * (ki + kap[j]);
+      sx += c * gx_[k], sy += c * gy_[k], sz += c * gz_[k];
+    }
+    if (bd && ki != 0.0f) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const float* bv = bd->volume();
+      const std::uint32_t* bi = bd->indices().data();
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+        const float c = kBoundaryMirror * bv[bi[k]] * ki;
+        sx += c * bgx_[k], sy += c * bgy_[k], sz += c * bgz_[k];
+      }
+    }
+    vx[i] -= sx;
+    vy[i] -= sy;
+    vz[i] -= sz;
+  }
+}
+
+Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
+  if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
+  const double t0 = omp_get_wtime();
+  compute_density(ps);
+  compute_gradients_and_factors(ps);
+  const double t1 = omp_get_wtime();
+  // Divergence solver: the velocities the step starts with do not compress the fluid.
+  const float dt_ref = last_dt_ > 0.0f ? last_dt_ : settings_.max_time_step;
+  int it = 0;
+  float e = predict(ps, 1.0f, false, err_) * dt_ref;
+  while (e > settings_.divergence_tolerance && it < settings_.max_iterations) {
+    correct(ps, 1.0f, false);  // k = e alpha / dt, times dt in the update
+    ++it;
+    e = predict(ps, 1.0f, false, err_) * dt_ref;
+  }
+  stats.divergence_iterations += it;
+  stats.divergence_error = e;
+  const double t2 = omp_get_wtime();
+  compute_non_pressure(ps);
+  max_speed_ = max_speed(ps);
+  const double t3 = omp_get_wtime();
+  stats.density_ms += 1e3 * (t1 - t0);
+  stats.pressure_ms += 1e3 * (t2 - t1);
+  stats.force_ms += 1e3 * (t3 - t2);
+  return {};
+}
+
+float DfsphSolver::stable_time_step(const ParticleSet&) const {
+  const float d = settings_.spacing(), h = kernel_.support();
+  float dt = settings_.max_time_step;
+  if (max_speed_ > 0.0f) dt = std::min(dt, settings_.cfl * d / max_speed_);
+  // Force limit, tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density
+  // prediction fails for particles close to boundary samples (measured: a tank at rest starts to
+  // boil at dt = 3.5 ms with h = 4 mm and settles at 2 ms).
+  if (max_accel_ > 0.0f) dt = std::min(dt, 0.1f * std::sqrt(h / max_accel_));
+  const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
+  if (nu > 0.0f) dt = std::min(dt, 0.125f * h * h / nu);
+  return dt;
+}
+
+void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
+  const double t0 = omp_get_wtime();
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    vx[i] += dt * ax[i];
+    vy[i] += dt * ay[i];
+    vz[i] += dt * az[i];
+  }
+  // Density solver: at least two corrections (Bender & Koschier 2017), then until the mean
+  // predicted compression is below the tolerance.
+  // Warm start (as in Bender & Koschier's implementation): the pressure a deep column needs is
+  // rebuilt from zero by no small number of Jacobi sweeps, so start from the last step's.
+  kappa_sum_.assign(n, 0.0f);
+  {
+    const float* p = ps.data(Field::Pressure);
+    const float scale = kWarmStart * dt / settings_.rest_density;
+    kappa_.resize(n);
+    for (std::int64_t i = 0; i < n; ++i) kappa_[i] = scale * p[i];
+    apply_kappa(ps, true);
+  }
+  int it = 0;
+  float e = predict(ps, dt, true, err_);
+  while ((e > settings_.density_tolerance || it < 2) && it < settings_.max_iterations) {
+    correct(ps, 1.0f / dt, true);  // k = e alpha / dt^2, times dt in the update
+    ++it;
+    e = predict(ps, dt, true, err_);
+  }
+  stats.pressure_iterations += it;
+  stats.density_error = e;
+  // Pressure (Pa) that the corrections of this step amount to: an impulse rho0 k per unit mass
+  // spread over dt (divergence and density solver together), for output and validation.
+  float* p = ps.data(Field::Pressure);
+  const float scale = settings_.rest_density / dt;
+  for (std::int64_t i = 0; i < n; ++i) p[i] = scale * kappa_sum_[i];
+  const double t1 = omp_get_wtime();
+  advance_positions(ps, dt, stats);
+  last_dt_ = dt;
+  stats.pressure_ms += 1e3 * (t1 - t0);
+  stats.integrate_ms += 1e3 * (omp_get_wtime() - t1);
+}
+
+}  // namespace hemo

@@ -1,0 +1,38 @@
+// Physical validation at test-suite size with the implicit solver (DFSPH) and the tank or plate as
+// a tissue boundary. `hemo validate` runs these and the hydrostatic tank, with both solvers.
+#include <gtest/gtest.h>
+
+#include <iostream>
+
+#include "validation.hpp"
+
+using namespace hemo;
+using namespace hemo::apps;
+
+TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
+  float previous = 1.0f;
+  for (int per_a : {32, 40}) {
+    const DamBreakResult r = run_dam_break(SolverKind::Dfsph, 0.05f, per_a, 6, 3.1);
+    std::cout << "[ dam break dfsph ] " << per_a << " per a, " << r.cost.particles << " particles, " << r.cost.steps
+              << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations
+              << " iterations), shift " << r.shift << ", max rel error " << r.max_rel_error << ", mean "
+              << r.mean_rel_error << ", wall " << r.cost.wall_s << " s\n";
+    ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+    EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+    EXPECT_LT(r.max_rel_error, 0.10f) << per_a << " particles per a";
+    EXPECT_LT(r.max_rel_error, previous) << "the finer run must be closer";
+    EXPECT_LE(r.cost.max_density_error, 0.0015f);
+    previous = r.max_rel_error;
+  }
+}
+
+TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
+  const TiltedPlateResult on = run_tilted_plate(SolverKind::Dfsph, 5.0f, 0.2f, 0.001f, 4, 30.0f, 0.5);
+  const TiltedPlateResult off = run_tilted_plate(SolverKind::Dfsph, 0.0f, 0.2f, 0.001f, 4, 30.0f, 0.5);
+  std::cout << "[ tilted plate ] adhesion on: " << 100 * on.attached << "% attached, " << 1e3 * on.travelled
+            << " mm downhill; off: " << 100 * off.attached << "% attached, " << 1e3 * off.travelled << " mm\n";
+  ASSERT_TRUE(on.cost.error.empty() && off.cost.error.empty()) << on.cost.error << off.cost.error;
+  EXPECT_GE(on.attached, 0.9f) << "with adhesion the drop stays on the plate";
+  EXPECT_GT(on.travelled, 0.004f) << "and runs down (more than two spacings)";
+  EXPECT_GT(off.travelled, 2.0f * on.travelled) << "without adhesion it slides faster";
+}
