@@ -27,18 +27,46 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
+  // The floor under the liver is a boundary too (two triangles at the domain's bottom), so blood
+  // that runs off the liver lands on a surface rather than on the domain's clamp.
+  SurfaceMesh mesh = scene.rest;
+  const std::size_t liver_vertices = mesh.vertices.size();
+  {
+    // Tiles of about 2 cm, so the boundary only places samples on the tiles near the blood.
+    const Aabb& b = s.fluid.domain.box;
+    const int nx = std::max(1, static_cast<int>((b.hi.x() - b.lo.x()) / 0.02f));
+    const int ny = std::max(1, static_cast<int>((b.hi.y() - b.lo.y()) / 0.02f));
+    const auto v0 = static_cast<std::uint32_t>(mesh.vertices.size());
+    for (int j = 0; j <= ny; ++j)
+      for (int i = 0; i <= nx; ++i)
+        mesh.vertices.emplace_back(b.lo.x() + (b.hi.x() - b.lo.x()) * i / nx, b.lo.y() + (b.hi.y() - b.lo.y()) * j / ny, b.lo.z());
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const std::uint32_t a = v0 + j * (nx + 1) + i;
+        mesh.triangles.push_back({a, a + 1, a + nx + 2});
+        mesh.triangles.push_back({a, a + nx + 2, a + nx + 1});
+      }
+  }
+  TissueSurface liver_only;  // for the inside count
+  (void)liver_only.set_mesh(scene.rest);
   Simulation sim(s);
-  if (Status st = sim.tissue().set_mesh(scene.rest); !st) {
+  if (Status st = sim.tissue().set_mesh(mesh); !st) {
     err << "hemo bench realtime: " << st.message() << "\n";
     return 2;
   }
   const double frame = 1.0 / 60.0;
-  std::vector<Vec3f> target;
+  std::vector<Vec3f> target, liver;
+  auto deform = [&](double t) {
+    scene.deformed(t, liver);
+    target.assign(mesh.vertices.begin(), mesh.vertices.end());
+    std::copy(liver.begin(), liver.end(), target.begin());
+  };
+  (void)liver_vertices;
   // Pour until the blood is all there (the nozzle stops at o.particles), then measure.
   std::size_t emitted = 0;
   while (sim.particles().size() < o.particles && sim.time() < 10.0) {
     SimulationStepStats warm;
-    scene.deformed(sim.time() + frame, target);
+    deform(sim.time() + frame);
     if (Status st = sim.advance(frame, target, warm); !st) {
       err << "hemo bench realtime: " << st.message() << "\n";
       return 1;
@@ -51,7 +79,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   const double t0 = omp_get_wtime();
   int frames = 0;
   while (sim.time() < start_time + o.seconds - 1e-9) {
-    scene.deformed(sim.time() + frame, target);
+    deform(sim.time() + frame);
     if (Status st = sim.advance(frame, target, total); !st) {
       err << "hemo bench realtime: " << st.message() << "\n";
       return 1;
@@ -62,7 +90,9 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   const double simulated = sim.time() - start_time;
   const double wall = omp_get_wtime() - t0;
-  const std::size_t inside = count_inside(sim.tissue(), sim.particles().data(Field::X), sim.particles().data(Field::Y),
+  scene.deformed(sim.time(), liver);
+  (void)liver_only.set_positions(liver);
+  const std::size_t inside = count_inside(liver_only, sim.particles().data(Field::X), sim.particles().data(Field::Y),
                                           sim.particles().data(Field::Z), sim.particles().size());
   const double steps = std::max(1, total.steps);
   const StepStats& f = total.fluid;
@@ -74,6 +104,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"wall_s", wall},
                      {"realtime_factor", simulated / wall},
                      {"steps", total.steps},
+                     {"max_speed", total.fluid.max_speed},
                      {"mean_dt_ms", 1e3 * simulated / steps},
                      {"ms_per_step", 1e3 * wall / steps},
                      {"grid_ms", f.grid_ms / steps},
@@ -105,7 +136,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << wall << " | " << ms("realtime_factor") << " | " << ms("mean_dt_ms") << " | " << ms("ms_per_step") << " | "
       << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
-      << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n";
+      << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
+      << "\nmax speed " << ms("max_speed") << " m/s, active boundary samples " << row["boundary_samples_active"] << "\n";
   return 0;
 }
 

@@ -28,12 +28,14 @@ struct BoundaryStats {
 
 class BoundarySamples {
  public:
-  /// Resamples if the surface's topology or the spacing changed, then places the samples on the
-  /// surface's current vertices (or its previous ones: at_previous). Velocities = the surface's
-  /// motion (current - previous) / dt, zero for dt <= 0.
+  /// Resamples if the surface's topology or the spacing changed, and sets the shape the samples
+  /// take: the surface's current vertices (or its previous ones: at_previous); velocities = the
+  /// surface's motion (current - previous) / dt, zero for dt <= 0. Positions are computed by bind,
+  /// for the triangles near the fluid only; `surface` must stay alive and unchanged until then.
   void place(const TissueSurface& surface, float spacing, float dt, bool at_previous = false);
-  /// Velocities from the surface's motion over a step of length dt (positions stay where place put
-  /// them). For a host that sets the step's end positions after the neighbour search.
+  /// Velocities of the bound samples from the surface's motion over a step of length dt (positions
+  /// stay where bind put them). For a host that sets the step's end positions after the
+  /// neighbour search.
   void set_velocities(const TissueSurface& surface, float dt);
 
   /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
@@ -67,7 +69,11 @@ class BoundarySamples {
   // All samples, in sampling order.
   std::vector<std::uint32_t> tri_;
   std::vector<Vec3f> bary_;
-  std::vector<Vec3f> pos_, vel_;
+  std::vector<std::uint32_t> first_;  // samples of triangle t: [first_[t], first_[t + 1])
+  std::vector<Vec3f> pos_;              // placed in bind, for triangles near the fluid only
+  const TissueSurface* surface_ = nullptr;
+  bool at_previous_ = false;
+  float dt_ = 0.0f;
   std::vector<float> cached_volume_;        // per sample, valid while volume_stamp_ == geometry
   std::vector<std::uint64_t> volume_stamp_;
   // Binned samples of this step.

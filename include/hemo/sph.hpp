@@ -152,6 +152,7 @@ class FluidSolver {
   BoundarySamples* boundary_ = nullptr;  // bound for the current step, or null
   float grid_cell_ = 0.0f;
   float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
+  float max_body_accel_ = 0.0f;  // the same without the viscous terms
   float max_speed_ = 0.0f;
   std::vector<float> xsph_dv_;
   std::vector<float> normals_;  // surface tension: 3 per particle

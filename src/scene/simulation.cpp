@@ -74,6 +74,10 @@ void Simulation::emit(SimulationStepStats& stats) {
     const double period = d / e.velocity.norm();
     if (emit_clock_[k] < period) continue;
     emit_clock_[k] -= period;
+    // The disc was due emit_clock_ ago: it starts that far downstream, so discs stay one spacing
+    // apart whatever the step length (placing it at the nozzle packed them up to dt * speed too
+    // close, a compression the implicit solver then blew apart).
+    const Vec3f origin = e.center + static_cast<float>(emit_clock_[k]) * e.velocity;
     // A disc of particles on a square lattice in the plane perpendicular to the velocity.
     const Vec3f w = e.velocity.normalized();
     const Vec3f u = (std::abs(w.x()) < 0.9f ? Vec3f::UnitX() : Vec3f::UnitY()).cross(w).normalized();
@@ -83,7 +87,7 @@ void Simulation::emit(SimulationStepStats& stats) {
       for (int i = -n; i <= n; ++i) {
         if (particles_.size() >= e.max_particles) break;
         if (float(i * i + j * j) * d * d > e.radius * e.radius) continue;
-        particles_.add(e.center + d * (i * u + j * v), e.velocity, settings_.fluid.particle_mass());
+        particles_.add(origin + d * (i * u + j * v), e.velocity, settings_.fluid.particle_mass());
         ++stats.emitted;
       }
   }

@@ -19,9 +19,11 @@ constexpr std::uint64_t kNoKey = ~std::uint64_t{0};
 void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   tri_.clear();
   bary_.clear();
+  first_.assign(surface.triangle_count() + 1, 0);
   const auto verts = surface.vertices();
   const auto tris = surface.triangles();
   for (std::size_t t = 0; t < tris.size(); ++t) {
+    first_[t] = static_cast<std::uint32_t>(tri_.size());
     if (surface.degenerate(t)) continue;
     const Vec3f a = verts[tris[t][0]], b = verts[tris[t][1]], c = verts[tris[t][2]];
     const float area = 0.5f * (b - a).cross(c - a).norm();
@@ -44,8 +46,8 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
         }
       }
   }
+  first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());
-  vel_.assign(tri_.size(), Vec3f::Zero());
   cached_volume_.assign(tri_.size(), 0.0f);
   volume_stamp_.assign(tri_.size(), kNoKey);
   topology_ = surface.topology_version();
@@ -59,14 +61,10 @@ void BoundarySamples::place(const TissueSurface& surface, float spacing, float d
   const auto prev = surface.previous_vertices();
   const bool still = std::equal(prev.begin(), prev.end(), surface.vertices().begin());
   geometry_ = (!at_previous || still) ? surface.geometry_version() : fresh_key_--;
-  const auto cur = at_previous ? prev : surface.vertices();
-  const auto tris = surface.triangles();
-  for (std::size_t k = 0; k < tri_.size(); ++k) {
-    const Triangle& f = tris[tri_[k]];
-    const Vec3f& w = bary_[k];
-    pos_[k] = w[0] * cur[f[0]] + w[1] * cur[f[1]] + w[2] * cur[f[2]];
-  }
-  set_velocities(surface, dt);
+  // Positions are computed in bind, only for triangles near the fluid.
+  surface_ = &surface;
+  at_previous_ = at_previous;
+  dt_ = dt;
 }
 
 void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
@@ -74,14 +72,12 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
   const auto prev = surface.previous_vertices();
   const auto tris = surface.triangles();
   const float inv_dt = dt > 0.0f ? 1.0f / dt : 0.0f;
-  for (std::size_t k = 0; k < tri_.size(); ++k) {
+  for (std::size_t b = 0; b < bsrc_.size(); ++b) {
+    const std::uint32_t k = bsrc_[b];
     const Triangle& f = tris[tri_[k]];
     const Vec3f& w = bary_[k];
-    vel_[k] = inv_dt * (w[0] * (cur[f[0]] - prev[f[0]]) + w[1] * (cur[f[1]] - prev[f[1]]) +
-                        w[2] * (cur[f[2]] - prev[f[2]]));
-  }
-  for (std::size_t b = 0; b < bsrc_.size(); ++b) {
-    const Vec3f& v = vel_[bsrc_[b]];
+    const Vec3f v = inv_dt * (w[0] * (cur[f[0]] - prev[f[0]]) + w[1] * (cur[f[1]] - prev[f[1]]) +
+                              w[2] * (cur[f[2]] - prev[f[2]]));
     bvx_[b] = v.x();
     bvy_[b] = v.y();
     bvz_[b] = v.z();
@@ -112,22 +108,40 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(pad_dims_.z());
 
   // Key of every sample in the padded frame, or kNoKey when it is too far from the fluid.
+  // Triangles whose box misses the padded grid are skipped whole (their samples not even placed).
   const std::int64_t ns = static_cast<std::int64_t>(tri_.size());
-  scratch_keys_.resize(ns);
-#pragma omp parallel for num_threads(threads) schedule(static) if (ns > 20000)
-  for (std::int64_t k = 0; k < ns; ++k) {
-    std::uint64_t key = 0, stride = 1;
-    for (int a = 0; a < 3; ++a) {
-      // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
-      float t = std::floor((pos_[k][a] - origin[a]) * inv) + static_cast<float>(pad_);
-      if (!(t >= 0.0f && t < static_cast<float>(pad_dims_[a]))) {
-        key = kNoKey;
-        break;
+  scratch_keys_.assign(ns, kNoKey);
+  if (!surface_) return Status::error("boundary samples: bind before place");
+  const auto verts = at_previous_ ? surface_->previous_vertices() : surface_->vertices();
+  const auto tris = surface_->triangles();
+  const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
+  const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
+  const std::int64_t nt = static_cast<std::int64_t>(tris.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
+  for (std::int64_t t = 0; t < nt; ++t) {
+    if (first_[t] == first_[t + 1]) continue;
+    const Vec3f& a = verts[tris[t][0]];
+    const Vec3f& b = verts[tris[t][1]];
+    const Vec3f& c = verts[tris[t][2]];
+    const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+    if ((hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any()) continue;
+    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
+      const Vec3f& w = bary_[k];
+      const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
+      pos_[k] = p;
+      std::uint64_t key = 0, stride = 1;
+      for (int ax = 0; ax < 3; ++ax) {
+        // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
+        const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+        if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
+          key = kNoKey;
+          break;
+        }
+        key += stride * static_cast<std::uint64_t>(q);
+        stride *= static_cast<std::uint64_t>(pad_dims_[ax]);
       }
-      key += stride * static_cast<std::uint64_t>(t);
-      stride *= static_cast<std::uint64_t>(pad_dims_[a]);
+      scratch_keys_[k] = key;
     }
-    scratch_keys_[k] = key;
   }
 
   // Sort the kept samples by cell (stable: sampling order within a cell).
@@ -157,10 +171,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   bvol_.assign(nb, 0.0f);
   for (std::size_t b = 0; b < nb; ++b) {
     const Vec3f& p = pos_[bsrc_[b]];
-    const Vec3f& v = vel_[bsrc_[b]];
     bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
-    bvx_[b] = v.x(), bvy_[b] = v.y(), bvz_[b] = v.z();
   }
+  set_velocities(*surface_, dt_);
   stats.binned = nb;
   // Samples of padded cells (i0..i1, j, k), as a range of binned indices.
   auto row = [&](int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) {

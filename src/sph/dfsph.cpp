@@ -22,6 +22,8 @@ namespace {
 // Particles with fewer neighbours (fluid + boundary) are left out of the divergence solver:
 // at a free surface their divergence is not a compression (Bender & Koschier 2017).
 constexpr std::uint32_t kMinDivergenceNeighbors = 20;
+// Smallest alpha denominator, in units of 1 / h^2 (a full neighbourhood has about 7).
+constexpr float kMinDenominator = 1.0f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
 // Boundary samples take the particle's own k (Akinci et al. 2012's mirrored pressure in the form
@@ -82,8 +84,10 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
     // The own-response u . s can turn negative where fluid and boundary gradients cancel with
     // m > 1; the fluid-pair part sq alone is then the safe (smaller-step) diagonal.
     const float denom = std::max((sx + mb * bx_) * tx + (sy + mb * by_) * ty + (sz + mb * bz_) * tz + sq, sq);
-    // Isolated particles (no gradient to act on) get no pressure.
-    alpha_[i] = denom * h * h > 1e-6f ? 1.0f / denom : 0.0f;
+    // A particle whose kernel-gradient sums are small (few neighbours, or at the edge of a
+    // boundary's support) would get a huge alpha, and a density error would fling it out at many
+    // m/s; its stiffness is capped at a fraction of a full neighbourhood's (about 7 / h^2).
+    alpha_[i] = 1.0f / std::max(denom, kMinDenominator / (h * h));
   }
 }
 
@@ -204,10 +208,11 @@ float DfsphSolver::stable_time_step(const ParticleSet&) const {
   const float d = settings_.spacing(), h = kernel_.support();
   float dt = settings_.max_time_step;
   if (max_speed_ > 0.0f) dt = std::min(dt, settings_.cfl * d / max_speed_);
-  // Force limit, tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density
+  // Force limit (body forces: gravity, surface tension, adhesion; viscosity has its own bound
+  // below), tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density
   // prediction fails for particles close to boundary samples (measured: a tank at rest starts to
   // boil at dt = 3.5 ms with h = 4 mm and settles at 2 ms).
-  if (max_accel_ > 0.0f) dt = std::min(dt, 0.1f * std::sqrt(h / max_accel_));
+  if (max_body_accel_ > 0.0f) dt = std::min(dt, 0.1f * std::sqrt(h / max_body_accel_));
   const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
   if (nu > 0.0f) dt = std::min(dt, 0.125f * h * h / nu);
   return dt;

@@ -202,10 +202,11 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   }
   const float* nrm = normals_.data();
 
-  float amax = 0.0f;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax)
+  float amax = 0.0f, bmax = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax)
   for (std::int64_t i = 0; i < n; ++i) {
     float fx = 0, fy = 0, fz = 0, sx = 0, sy = 0, sz = 0;
+    float vfx = 0, vfy = 0, vfz = 0;  // the viscous part (limited by the viscous step bound instead)
     const float rho_i = rho[i];
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
@@ -216,9 +217,9 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       const float dvx = vx[i] - vx[j], dvy = vy[i] - vy[j], dvz = vz[i] - vz[j];
       // Viscosity (Morris et al. 1997): mu Laplacian of v, x_ij . grad W = gw r^2.
       const float visc = m[j] * mu2 / (rho_i * rho[j]) * gw * r2 / (r2 + eps_h2);
-      fx += visc * dvx;
-      fy += visc * dvy;
-      fz += visc * dvz;
+      vfx += visc * dvx;
+      vfy += visc * dvy;
+      vfz += visc * dvz;
       if (gamma > 0.0f && r > 0.0f) {
         // Cohesion and curvature (Akinci et al. 2013), symmetrised by K_ij = 2 rho0 / (rho_i + rho_j).
         const float K = 2.0f * rho0 / (rho_i + rho[j]);
@@ -246,9 +247,9 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         const float r = std::sqrt(r2);
         // Boundary friction: the same Laplacian against the moving tissue's velocity.
         const float visc = bvol[b] * mu2_b / rho_i * W.gradient_factor(r) * r2 / (r2 + eps_h2);
-        fx += visc * (vx[i] - bvx[b]);
-        fy += visc * (vy[i] - bvy[b]);
-        fz += visc * (vz[i] - bvz[b]);
+        vfx += visc * (vx[i] - bvx[b]);
+        vfy += visc * (vy[i] - bvy[b]);
+        vfz += visc * (vz[i] - bvz[b]);
         if (beta > 0.0f && r > 0.0f) {
           // Adhesion (Akinci et al. 2013): pulls blood towards the tissue within the support.
           const float adh = -beta * rho0 * bvol[b] * A.value(r) / r;
@@ -258,6 +259,8 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         }
       }
     }
+    bmax = std::max(bmax, fx * fx + fy * fy + fz * fz);
+    fx += vfx, fy += vfy, fz += vfz;
     ax[i] = fx + g.x();
     ay[i] = fy + g.y();
     az[i] = fz + g.z();
@@ -269,6 +272,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
     amax = std::max(amax, fx * fx + fy * fy + fz * fz);
   }
   max_accel_ = std::sqrt(amax) + g.norm();
+  max_body_accel_ = std::sqrt(bmax) + g.norm();
 }
 
 float FluidSolver::max_speed(const ParticleSet& ps) const {
