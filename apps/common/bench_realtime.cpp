@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "validation.hpp"
 #include "workloads.hpp"
 
 namespace hemo::apps {
@@ -18,6 +19,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     err << "hemo bench realtime: " << s.message() << "\n";
     return 2;
   }
+  scene.amplitude = o.squash;
   SimulationSettings& s = scene.settings;
   if (!parse_solver(o.solver, s.fluid.solver)) {
     err << "hemo bench realtime: unknown solver '" << o.solver << "' (wcsph or dfsph)\n";
@@ -27,25 +29,17 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
-  // The floor under the liver is a boundary too (two triangles at the domain's bottom), so blood
-  // that runs off the liver lands on a surface rather than on the domain's clamp.
+  // The tray under the liver (floor flush with the liver's lowest point, and the domain's side
+  // walls) is a boundary too, tiled at 2 cm: blood that runs off the liver lands on surfaces, not
+  // on the domain's clamp. (A 2 mm slit under a squashed liver squeezed blood out at tens of m/s.)
   SurfaceMesh mesh = scene.rest;
   const std::size_t liver_vertices = mesh.vertices.size();
   {
-    // Tiles of about 2 cm, so the boundary only places samples on the tiles near the blood.
     const Aabb& b = s.fluid.domain.box;
-    const int nx = std::max(1, static_cast<int>((b.hi.x() - b.lo.x()) / 0.02f));
-    const int ny = std::max(1, static_cast<int>((b.hi.y() - b.lo.y()) / 0.02f));
+    const SurfaceMesh tray = open_box(Vec3f(b.lo.x(), b.lo.y(), b.lo.z() + 2.0f * s.fluid.particle_radius), b.hi, 0.02f);
     const auto v0 = static_cast<std::uint32_t>(mesh.vertices.size());
-    for (int j = 0; j <= ny; ++j)
-      for (int i = 0; i <= nx; ++i)
-        mesh.vertices.emplace_back(b.lo.x() + (b.hi.x() - b.lo.x()) * i / nx, b.lo.y() + (b.hi.y() - b.lo.y()) * j / ny, b.lo.z());
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i) {
-        const std::uint32_t a = v0 + j * (nx + 1) + i;
-        mesh.triangles.push_back({a, a + 1, a + nx + 2});
-        mesh.triangles.push_back({a, a + nx + 2, a + nx + 1});
-      }
+    mesh.vertices.insert(mesh.vertices.end(), tray.vertices.begin(), tray.vertices.end());
+    for (const Triangle& t : tray.triangles) mesh.triangles.push_back({t[0] + v0, t[1] + v0, t[2] + v0});
   }
   TissueSurface liver_only;  // for the inside count
   (void)liver_only.set_mesh(scene.rest);
@@ -98,6 +92,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   const StepStats& f = total.fluid;
   nlohmann::json row{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
+                     {"squash_amplitude", o.squash},
                      {"particles", sim.particles().size()},
                      {"triangles", sim.tissue().triangle_count()},
                      {"simulated_s", simulated},

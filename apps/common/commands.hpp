@@ -56,6 +56,7 @@ struct RealtimeBenchOptions {
   double seconds = 1.0;        ///< simulated time
   float adhesion = 0.0f, surface_tension = 0.0f;
   bool boundary = true;  ///< tissue as SPH boundary (else collision response alone)
+  float squash = 0.12f;  ///< relative amplitude of the liver's 3 Hz squash (0: still)
   bool json = false;
   int threads = 0;
 };

@@ -1,5 +1,6 @@
 // `hemo validate`: the physical validation cases with their pass/fail figures, as a markdown
 // report and CSV series in an output folder.
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <ostream>
@@ -7,6 +8,7 @@
 
 #include "commands.hpp"
 #include "hemo/io.hpp"
+#include "plot.hpp"
 #include "validation.hpp"
 
 namespace hemo::apps {
@@ -31,6 +33,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   // Hydrostatic tank, both solvers.
   md << "## Hydrostatic tank\n\n| solver | particles | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
         "rho g H (Pa) | profile RMS | max speed (m/s) | limit | |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  Plot hydro_plot;
+  hydro_plot.x_max = 0.0f;
   for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
     const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, o.quick ? 1.5 : 2.5,
                                                  k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads);
@@ -41,13 +45,23 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     md << "| " << solver_name(k) << " | " << hs.cost.particles << " | " << hs.height << " | " << hs.cost.steps << " | "
        << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure << " | " << hs.rho_g_h << " | "
        << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.speed_limit << " | " << verdict(ok) << " |\n";
+    PlotSeries pts;
+    pts.markers = true;
+    pts.color = k == SolverKind::Wcsph ? std::array<unsigned char, 3>{0, 150, 0} : std::array<unsigned char, 3>{0, 70, 220};
+    for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
+    hydro_plot.series.push_back(pts);
+    hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
     std::ofstream f(dir / ("hydrostatic_" + std::string(solver_name(k)) + ".csv"));
     f << "depth,pressure,exact\n";
     for (std::size_t i = 0; i < hs.depth.size(); ++i)
       f << hs.depth[i] << "," << hs.pressure[i] << "," << 1060.0f * 9.81f * hs.depth[i] << "\n";
   }
+  hydro_plot.y_max = 1.5f * 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max;
+  hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
+  if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
   md << "\nGoals: bottom pressure within 2% of rho g H, layer-mean profile RMS below 3% of rho g H, speeds below "
-        "1e-3 sqrt(g H).\n\n";
+        "1e-3 sqrt(g H).\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
+        "third particle, WCSPH green, DFSPH blue; black line rho g depth.*\n\n";
 
   // Dam break: the implicit solver at two resolutions, WCSPH beside it for the wall time.
   md << "## Dam break (Martin & Moyce 1952, square column, a = 5 cm, 6 particles deep between side walls)\n\n"
@@ -58,7 +72,16 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     f << "T,Z\n";
     for (const auto& [T, Z] : martin_moyce_square()) f << T << "," << Z << "\n";
   }
+  Plot dam_plot;
+  dam_plot.x_max = 3.2f;
+  dam_plot.y_min = 1.0f;
+  dam_plot.y_max = 5.0f;
+  PlotSeries experiment;
+  experiment.markers = true;
+  for (const auto& [T, Z] : martin_moyce_square()) experiment.points.emplace_back(T, Z);
   float previous_error = 1e30f;
+  const std::array<unsigned char, 3> colors[] = {{0, 70, 220}, {220, 30, 30}, {0, 150, 0}};
+  int run_index = 0;
   const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32}};
   for (const auto& [k, per_a] : runs) {
     const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads);
@@ -75,9 +98,18 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     std::ofstream f(dir / ("dam_break_" + std::string(solver_name(k)) + "_" + std::to_string(per_a) + ".csv"));
     f << "T,Z\n";
     for (std::size_t i = 0; i < db.T.size(); ++i) f << db.T[i] << "," << db.Z[i] << "\n";
+    PlotSeries curve;
+    curve.color = colors[run_index++];
+    for (std::size_t i = 0; i < db.T.size(); ++i)
+      if (db.T[i] + db.shift <= dam_plot.x_max) curve.points.emplace_back(db.T[i] + db.shift, std::min(db.Z[i], dam_plot.y_max));
+    dam_plot.series.push_back(curve);
   }
+  dam_plot.series.push_back(experiment);
+  if (Status st = write_plot_png(dam_plot, dir / "dam_break.png"); !st) err << st.message() << "\n";
   md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, the finer run closer. "
-        "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n";
+        "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n![surge front](dam_break.png)\n\n"
+        "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH 32 per a blue, "
+        "DFSPH 40 red, WCSPH 32 green; dots: Martin & Moyce 1952.*\n\n";
 
   // Drop on a tilted plate.
   md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2)\n\n"
@@ -93,7 +125,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   const bool plate_ok = attached[1] >= 0.9f && travel[1] > 0.004f && travel[0] > 2.0f * travel[1];
   all_ok = all_ok && plate_ok;
   md << "\nGoal: with adhesion the drop stays on (>= 90% attached) and runs down; without it, it slides faster: "
-     << verdict(plate_ok) << ".\n\nPlots (PNG) are not written yet: the CSV series are meant for any plotter.\n";
+     << verdict(plate_ok) << ".\n";
 
   std::ofstream(dir / "report.md") << md.str();
   out << md.str();

@@ -64,14 +64,26 @@ SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, co
 
 }  // namespace
 
-SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi) {
+SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
   SurfaceMesh m;
-  const float x0 = lo.x(), y0 = lo.y(), z0 = lo.z(), x1 = hi.x(), y1 = hi.y(), z1 = hi.z();
-  add_quad(m, {x0, y0, z0}, {x1, y0, z0}, {x1, y1, z0}, {x0, y1, z0});  // floor
-  add_quad(m, {x0, y0, z0}, {x0, y1, z0}, {x0, y1, z1}, {x0, y0, z1});  // x = x0
-  add_quad(m, {x1, y0, z0}, {x1, y0, z1}, {x1, y1, z1}, {x1, y1, z0});  // x = x1
-  add_quad(m, {x0, y0, z0}, {x0, y0, z1}, {x1, y0, z1}, {x1, y0, z0});  // y = y0
-  add_quad(m, {x0, y1, z0}, {x1, y1, z0}, {x1, y1, z1}, {x0, y1, z1});  // y = y1
+  // One face: corner o, edge vectors eu and ev, split into nu x nv quads.
+  auto face = [&](const Vec3f& o, const Vec3f& eu, const Vec3f& ev) {
+    const int nu = tile > 0.0f ? std::max(1, static_cast<int>(std::ceil(eu.norm() / tile))) : 1;
+    const int nv = tile > 0.0f ? std::max(1, static_cast<int>(std::ceil(ev.norm() / tile))) : 1;
+    for (int j = 0; j < nv; ++j)
+      for (int i = 0; i < nu; ++i) {
+        const Vec3f a = o + eu * (float(i) / nu) + ev * (float(j) / nv);
+        const Vec3f du = eu / float(nu), dv = ev / float(nv);
+        add_quad(m, a, a + du, a + du + dv, a + dv);
+      }
+  };
+  const float x0 = lo.x(), y0 = lo.y(), z0 = lo.z();
+  const Vec3f ex(hi.x() - x0, 0, 0), ey(0, hi.y() - y0, 0), ez(0, 0, hi.z() - z0);
+  face({x0, y0, z0}, ex, ey);               // floor
+  face({x0, y0, z0}, ey, ez);               // x = x0
+  face({hi.x(), y0, z0}, ez, ey);           // x = x1
+  face({x0, y0, z0}, ez, ex);               // y = y0
+  face({x0, hi.y(), z0}, ex, ez);           // y = y1
   return m;
 }
 
@@ -105,11 +117,17 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   const float top = res.height - s.fluid.support();
   const int layers = static_cast<int>(std::ceil(res.height / d));
   std::vector<double> layer_p(layers, 0.0), layer_z(layers, 0.0), layer_n(layers, 0.0);
+  // Pressure is probed away from the side walls (farther than h), as a pressure gauge in the
+  // middle of a tank would: the one-layer boundary over-presses the particles along the walls'
+  // edges (visible in the plot of all particles, kept in the CSV).
+  const float hh = s.fluid.support();
   for (std::size_t i = 0; i < n; ++i) {
     const float z = ps.get(Field::Z, i), p = ps.get(Field::Pressure, i);
+    res.max_speed = std::max(res.max_speed, ps.velocity(i).norm());
+    const float x = ps.get(Field::X, i), y = ps.get(Field::Y, i);
+    if (x < hh || y < hh || x > w - hh || y > w - hh) continue;
     res.depth.push_back(res.height - z);
     res.pressure.push_back(p);
-    res.max_speed = std::max(res.max_speed, ps.velocity(i).norm());
     const int l = std::clamp(static_cast<int>(z / d), 0, layers - 1);
     layer_p[l] += p, layer_z[l] += z, layer_n[l] += 1;
     if (z > top) continue;

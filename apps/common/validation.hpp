@@ -8,8 +8,10 @@
 
 namespace hemo::apps {
 
-/// Floor and four walls of the box [lo, hi] (no lid): 10 triangles.
-SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi);
+/// Floor and four walls of the box [lo, hi] (no lid), each face split into quads of at most
+/// `tile` (0: one quad per face, 10 triangles). Small tiles let the boundary place samples only
+/// on the tiles near the fluid.
+SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile = 0.0f);
 
 struct RunCost {
   std::size_t particles = 0;
@@ -27,12 +29,12 @@ struct HydrostaticResult {
   RunCost cost;
   float height = 0.0f;           ///< fluid height H (m) from the fluid volume
   float rho_g_h = 0.0f;          ///< expected bottom pressure (Pa)
-  float bottom_pressure = 0.0f;  ///< least-squares line of p(z) over the column, at the floor (Pa)
+  float bottom_pressure = 0.0f;  ///< least-squares line of p(z) in the probe region, at the floor (Pa)
   float profile_rms = 0.0f;      ///< RMS over layers (one spacing thick) of mean p - rho g (H - z), / rho g H
   float max_speed = 0.0f;        ///< at the end (m/s)
   float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
-  std::vector<float> depth, pressure;  ///< per particle, for the plot
+  std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };
 /// numerical_viscosity (m^2/s) damps the settling.
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,

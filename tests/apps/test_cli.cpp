@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "contact_query.hpp"
+#include "plot.hpp"
 #include "workloads.hpp"
 
 using namespace hemo;
@@ -230,4 +231,44 @@ TEST(ValidateCli, RefusesANonEmptyOutputFolderAndKeepsItsFiles) {
   std::getline(in, kept);
   EXPECT_EQ(kept, "user data");
   EXPECT_FALSE(fs::exists(dir / "report.md"));
+}
+
+TEST(Plot, WritesAWellFormedPng) {
+  apps::Plot p;
+  p.width = 120;
+  p.height = 80;
+  p.series.push_back({{{0.0f, 0.0f}, {1.0f, 1.0f}}, {255, 0, 0}, false});
+  const fs::path file = tmp("plot.png");
+  ASSERT_TRUE(apps::write_plot_png(p, file).ok());
+  std::ifstream in(file, std::ios::binary);
+  std::vector<unsigned char> b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(b.size(), 8u + 25u);
+  const unsigned char sig[8] = {137, 'P', 'N', 'G', 13, 10, 26, 10};
+  EXPECT_TRUE(std::equal(sig, sig + 8, b.begin()));
+  auto be32 = [&](std::size_t o) { return (std::uint32_t{b[o]} << 24) | (b[o + 1] << 16) | (b[o + 2] << 8) | b[o + 3]; };
+  EXPECT_EQ(std::string(b.begin() + 12, b.begin() + 16), "IHDR");
+  EXPECT_EQ(be32(16), 120u);
+  EXPECT_EQ(be32(20), 80u);
+  // Walk the chunks: lengths add up to the file, IDAT holds stored blocks covering every scanline.
+  std::size_t o = 8, payload = 0;
+  bool end = false;
+  while (o + 12 <= b.size()) {
+    const std::uint32_t len = be32(o);
+    const std::string type(b.begin() + o + 4, b.begin() + o + 8);
+    if (type == "IDAT") {
+      std::size_t q = o + 8 + 2;  // zlib header
+      for (bool last = false; !last;) {
+        last = b[q] & 1;
+        const std::size_t n = b[q + 1] | (b[q + 2] << 8);
+        EXPECT_EQ(n ^ 0xffffu, static_cast<std::size_t>(b[q + 3] | (b[q + 4] << 8)));
+        payload += n;
+        q += 5 + n;
+      }
+    }
+    if (type == "IEND") end = true;
+    o += 12 + len;
+  }
+  EXPECT_TRUE(end);
+  EXPECT_EQ(o, b.size());
+  EXPECT_EQ(payload, 80u * (3u * 120u + 1u));
 }

@@ -1,0 +1,30 @@
+#pragma once
+/// A small line/scatter plotter writing PNG (RGB, stored deflate blocks: no compression library
+/// needed), for the validation report. Axes with ticks and numeric labels; series are told apart
+/// by colour, and the report's caption names them.
+#include <array>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "hemo/status.hpp"
+
+namespace hemo::apps {
+
+struct PlotSeries {
+  std::vector<std::pair<float, float>> points;
+  std::array<unsigned char, 3> color{0, 0, 0};
+  bool markers = false;  ///< dots instead of a polyline
+};
+
+struct Plot {
+  int width = 640, height = 420;
+  float x_min = 0, x_max = 1, y_min = 0, y_max = 1;
+  std::vector<PlotSeries> series;
+};
+
+/// Writes the plot as a PNG file; fails with a message if the file cannot be written.
+Status write_plot_png(const Plot& plot, const std::filesystem::path& path);
+
+}  // namespace hemo::apps
