@@ -179,7 +179,12 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
     SimulationStepStats st;
     float stable = 0.0f;
     if (Status s = begin_step(st, stable, false); !s) return s;
-    const double dt = std::min({frame_dt - t, tissue_dt, static_cast<double>(stable)});
+    // The rest of the frame in equal steps no longer than the stable one: a sliver of a step at
+    // the frame's end would ask the implicit solver to undo the residual compression in
+    // microseconds (velocities of tens of m/s).
+    const double left = frame_dt - t;
+    const double longest = std::min(tissue_dt, static_cast<double>(stable));
+    const double dt = left / std::max(1.0, std::ceil(left / longest - 1e-9));
     if (moving) {
       // The tissue moves linearly from its position at t to its position at t + dt.
       const float a = static_cast<float>(std::min(1.0, (t + dt) / frame_dt));
