@@ -116,6 +116,30 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const auto tris = surface_->triangles();
   const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
   const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
+  // Coarse occupancy: blocks of kBlock^3 padded cells holding fluid, dilated by one block (the
+  // padding, 2 reach cells, is less than a block), so a triangle that touches no marked block has
+  // no sample within 2h of any particle.
+  constexpr int kBlock = 4;
+  const Vec3i bdims = (pad_dims_ + Vec3i::Constant(kBlock - 1)) / kBlock;
+  const std::size_t nblocks = static_cast<std::size_t>(bdims.x()) * bdims.y() * bdims.z();
+  auto block_index = [&](int i, int j, int k) {
+    return static_cast<std::size_t>(i) + bdims.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(bdims.y()) * k);
+  };
+  block_seed_.assign(nblocks, 0);
+  for (const OccupiedCell& cell : grid.occupied_cells()) {
+    const Vec3i c = (cell.coords + Vec3i::Constant(pad_)) / kBlock;
+    block_seed_[block_index(c.x(), c.y(), c.z())] = 1;
+  }
+  block_near_.assign(nblocks, 0);
+  for (int k = 0; k < bdims.z(); ++k)
+    for (int j = 0; j < bdims.y(); ++j)
+      for (int i = 0; i < bdims.x(); ++i) {
+        if (!block_seed_[block_index(i, j, k)]) continue;
+        for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
+          for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
+            for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di) block_near_[block_index(di, dj, dk)] = 1;
+      }
+  const float block_len = kBlock * grid.cell_size();
   const std::int64_t nt = static_cast<std::int64_t>(tris.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
   for (std::int64_t t = 0; t < nt; ++t) {
@@ -125,6 +149,18 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const Vec3f& c = verts[tris[t][2]];
     const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
     if ((hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any()) continue;
+    {
+      Vec3i b0, b1;
+      for (int ax = 0; ax < 3; ++ax) {
+        b0[ax] = std::clamp(static_cast<int>(std::floor((lo[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
+        b1[ax] = std::clamp(static_cast<int>(std::floor((hi[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
+      }
+      bool near = false;
+      for (int k = b0.z(); k <= b1.z() && !near; ++k)
+        for (int j = b0.y(); j <= b1.y() && !near; ++j)
+          for (int i = b0.x(); i <= b1.x() && !near; ++i) near = block_near_[block_index(i, j, k)] != 0;
+      if (!near) continue;
+    }
     for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
       const Vec3f& w = bary_[k];
       const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
