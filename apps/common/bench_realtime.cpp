@@ -33,7 +33,6 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   // walls) is a boundary too, tiled at 2 cm: blood that runs off the liver lands on surfaces, not
   // on the domain's clamp. (A 2 mm slit under a squashed liver squeezed blood out at tens of m/s.)
   SurfaceMesh mesh = scene.rest;
-  const std::size_t liver_vertices = mesh.vertices.size();
   {
     const Aabb& b = s.fluid.domain.box;
     const SurfaceMesh tray = open_box(Vec3f(b.lo.x(), b.lo.y(), b.lo.z() + 2.0f * s.fluid.particle_radius), b.hi, 0.02f);
@@ -55,7 +54,6 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     target.assign(mesh.vertices.begin(), mesh.vertices.end());
     std::copy(liver.begin(), liver.end(), target.begin());
   };
-  (void)liver_vertices;
   // Pour until the blood is all there (the nozzle stops at o.particles), then measure.
   std::size_t emitted = 0;
   while (sim.particles().size() < o.particles && sim.time() < 10.0) {
@@ -67,7 +65,6 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     }
     emitted += warm.emitted;
   }
-  const std::size_t start_count = sim.particles().size();
   const double start_time = sim.time();
   SimulationStepStats total;
   const double t0 = omp_get_wtime();
@@ -117,7 +114,6 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
-  (void)start_count;
   if (o.json) {
     out << nlohmann::json::array({row}).dump(2) << "\n";
     return 0;

@@ -144,6 +144,10 @@ class FluidSolver {
   /// x += dt (v + xsph) for the velocities already advanced; box domain, kill box, flags.
   void advance_positions(ParticleSet& ps, float dt, StepStats& stats);
   float max_speed(const ParticleSet& ps) const;
+  /// v += dt a (the accelerations compute_forces left in the A fields).
+  void apply_accelerations(ParticleSet& ps, float dt) const;
+  /// min(max_time_step, 0.125 h^2 / nu) with nu the physical plus numerical kinematic viscosity.
+  float viscous_time_step_bound() const;
 
   FluidSettings settings_;
   CubicSplineKernel kernel_;
@@ -191,8 +195,8 @@ class DfsphSolver final : public FluidSolver {
 
  private:
   void compute_gradients_and_factors(const ParticleSet& ps);
-  /// Mean (over particles) of the clamped density error for the current velocities: `scale` = dt
-  /// for the density solver (predicted compression), the divergence solver passes 1.
+  /// Mean (over particles) of the clamped error for the current velocities, per particle in err:
+  /// density = true: predicted compression after dt; false: density change rate (1/s).
   float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;
   /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b V_b k_i grad W_ib with k = err * alpha * factor.
   void correct(ParticleSet& ps, float factor, bool density);

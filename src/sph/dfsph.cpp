@@ -27,9 +27,8 @@ constexpr float kMinDenominator = 1.0f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
 // Boundary samples take the particle's own k (Akinci et al. 2012's mirrored pressure in the form
-// that keeps the solver's diagonal consistent). 2 (full symmetric mirroring) gave better wall
-// pressures in a tank at rest but flung particles out of a dam break: measured, kept at 1.
-constexpr float kBoundaryMirror = 1.0f;
+// that keeps the solver's diagonal consistent). Full symmetric mirroring (2 k) gave better wall
+// pressures in a tank at rest but flung particles out of a dam break: measured, not used.
 
 }  // namespace
 
@@ -55,7 +54,7 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
   const float* V = volume_.data();
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    float sx = 0, sy = 0, sz = 0, sq = 0, bx_ = 0, by_ = 0, bz_ = 0;
+    float sx = 0, sy = 0, sz = 0, sq = 0, bsx = 0, bsy = 0, bsz = 0;
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
       const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
@@ -75,15 +74,11 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
         const float gw = W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
         bgx_[k] = gw * dx, bgy_[k] = gw * dy, bgz_[k] = gw * dz;
         const float c = bv[b] * gw;
-        bx_ += c * dx, by_ += c * dy, bz_ += c * dz;
+        bsx += c * dx, bsy += c * dy, bsz += c * dz;
       }
     }
-    // Own update direction u = s_f + m s_b (m: boundary pressure multiplier), response u . s.
-    const float mb = kBoundaryMirror;
-    const float tx = sx + bx_, ty = sy + by_, tz = sz + bz_;
-    // The own-response u . s can turn negative where fluid and boundary gradients cancel with
-    // m > 1; the fluid-pair part sq alone is then the safe (smaller-step) diagonal.
-    const float denom = std::max((sx + mb * bx_) * tx + (sy + mb * by_) * ty + (sz + mb * bz_) * tz + sq, sq);
+    const float tx = sx + bsx, ty = sy + bsy, tz = sz + bsz;
+    const float denom = tx * tx + ty * ty + tz * tz + sq;
     // A particle whose kernel-gradient sums are small (few neighbours, or at the edge of a
     // boundary's support) would get a huge alpha, and a density error would fling it out at many
     // m/s; its stiffness is capped at a fraction of a full neighbourhood's (about 7 / h^2).
@@ -167,7 +162,7 @@ void DfsphSolver::apply_kappa(ParticleSet& ps, bool sum) {
       const float* bv = bd->volume();
       const std::uint32_t* bi = bd->indices().data();
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
-        const float c = kBoundaryMirror * bv[bi[k]] * ki;
+        const float c = bv[bi[k]] * ki;
         sx += c * bgx_[k], sy += c * bgy_[k], sz += c * bgz_[k];
       }
     }
@@ -206,30 +201,20 @@ Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
 
 float DfsphSolver::stable_time_step(const ParticleSet&) const {
   const float d = settings_.spacing(), h = kernel_.support();
-  float dt = settings_.max_time_step;
+  float dt = viscous_time_step_bound();
   if (max_speed_ > 0.0f) dt = std::min(dt, settings_.cfl * d / max_speed_);
   // Force limit (body forces: gravity, surface tension, adhesion; viscosity has its own bound
   // below), tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density
   // prediction fails for particles close to boundary samples (measured: a tank at rest starts to
   // boil at dt = 3.5 ms with h = 4 mm and settles at 2 ms).
   if (max_body_accel_ > 0.0f) dt = std::min(dt, 0.1f * std::sqrt(h / max_body_accel_));
-  const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
-  if (nu > 0.0f) dt = std::min(dt, 0.125f * h * h / nu);
   return dt;
 }
 
 void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const double t0 = omp_get_wtime();
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
-  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
-  const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    vx[i] += dt * ax[i];
-    vy[i] += dt * ay[i];
-    vz[i] += dt * az[i];
-  }
+  apply_accelerations(ps, dt);
   // Density solver: at least two corrections (Bender & Koschier 2017), then until the mean
   // predicted compression is below the tolerance.
   // Warm start (as in Bender & Koschier's implementation): the pressure a deep column needs is

@@ -275,6 +275,25 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   max_body_accel_ = std::sqrt(bmax) + g.norm();
 }
 
+void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
+  const int threads = resolve_threads(settings_.threads);
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    vx[i] += dt * ax[i];
+    vy[i] += dt * ay[i];
+    vz[i] += dt * az[i];
+  }
+}
+
+float FluidSolver::viscous_time_step_bound() const {
+  const float h = kernel_.support();
+  const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
+  return nu > 0.0f ? std::min(settings_.max_time_step, 0.125f * h * h / nu) : settings_.max_time_step;
+}
+
 float FluidSolver::max_speed(const ParticleSet& ps) const {
   const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());

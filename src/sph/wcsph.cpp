@@ -119,26 +119,14 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
 
 float WcsphSolver::stable_time_step(const ParticleSet&) const {
   const float d = settings_.spacing(), h = kernel_.support();
-  float dt = settings_.max_time_step;
-  dt = std::min(dt, settings_.cfl * d / (sound_speed_ + max_speed_));
+  float dt = std::min(viscous_time_step_bound(), settings_.cfl * d / (sound_speed_ + max_speed_));
   if (max_accel_ > 0.0f) dt = std::min(dt, 0.25f * std::sqrt(h / max_accel_));
-  const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
-  if (nu > 0.0f) dt = std::min(dt, 0.125f * h * h / nu);
   return dt;
 }
 
 void WcsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const double t0 = omp_get_wtime();
-  const int threads = resolve_threads(settings_.threads);
-  const std::int64_t n = static_cast<std::int64_t>(ps.size());
-  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
-  const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    vx[i] += dt * ax[i];
-    vy[i] += dt * ay[i];
-    vz[i] += dt * az[i];
-  }
+  apply_accelerations(ps, dt);
   advance_positions(ps, dt, stats);
   stats.integrate_ms += 1e3 * (omp_get_wtime() - t0);
 }
