@@ -18,10 +18,15 @@ set(HEMO_TEST_SOURCES
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})
 target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)
 target_compile_options(hemo_tests PRIVATE -Wall -Wextra)
-# Long physical runs get a generous timeout: CI machines are 2 shared cores.
-gtest_discover_tests(hemo_tests PROPERTIES TIMEOUT 600 DISCOVERY_TIMEOUT 60)
+# ctest runs two tests at a time on CI's 2 cores: each test gets one OpenMP thread by default (tests
+# that are about threading ask for their counts explicitly), and waiting threads sleep instead of
+# spinning, so two tests never fight over the cores in barriers. Long physical runs get a generous
+# timeout: CI machines are 2 shared cores.
+gtest_discover_tests(hemo_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
+                     ENVIRONMENT OMP_NUM_THREADS=1 ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:PASSIVE)
 
 # The README's embedding example must build and run.
 add_executable(hemo_example_embed ${PROJECT_SOURCE_DIR}/examples/embed.cpp)
 target_link_libraries(hemo_example_embed PRIVATE hemo::hemo)
 add_test(NAME Example.Embed COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl)
+set_tests_properties(Example.Embed PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1 ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:PASSIVE)

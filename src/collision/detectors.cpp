@@ -266,7 +266,7 @@ class DetectorBase : public CollisionDetector {
              const DetectSettings& s, bool prepare_triangles, std::vector<Contact>& contacts, DetectStats& st,
              Setup&& setup, Search&& search) {
     if (Status e = check_inputs(grid, paths, s); !e) return e;
-    const int threads = resolve_threads(s.threads);
+    const int threads = threads_for(s.threads, paths.count);
     const double t0 = omp_get_wtime();
     if (prepare_triangles)
       detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);

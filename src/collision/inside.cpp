@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "hemo/collision.hpp"
+#include "hemo/parallel.hpp"
 
 namespace hemo {
 namespace {
@@ -97,7 +98,7 @@ std::size_t count_inside(const TissueSurface& surface, const float* x, const flo
   if (surface.triangle_count() == 0 || n == 0) return 0;
   const Grid2D g[3] = {build(surface, 0), build(surface, 1), build(surface, 2)};
   std::size_t total = 0;
-#pragma omp parallel for reduction(+ : total) schedule(static)
+#pragma omp parallel for num_threads(threads_for(0, n)) reduction(+ : total) schedule(static)
   for (std::int64_t i = 0; i < static_cast<std::int64_t>(n); ++i) {
     const Vec3d p(x[i], y[i], z[i]);
     const int votes = odd_crossings(surface, g[0], 0, p) + odd_crossings(surface, g[1], 1, p) +

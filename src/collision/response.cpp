@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "hemo/collision.hpp"
+#include "hemo/parallel.hpp"
 #include "hemo/particles.hpp"
 
 namespace hemo {
@@ -43,7 +44,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
   std::vector<Vec3f> dv(rs.accumulate_impulses ? groups : 0);
   std::size_t moved = 0, unresolved = 0;
 
-#pragma omp parallel for schedule(dynamic, 64) reduction(+ : moved, unresolved)
+#pragma omp parallel for num_threads(threads_for(0, static_cast<std::size_t>(groups))) schedule(dynamic, 64) reduction(+ : moved, unresolved)
   for (std::int64_t g = 0; g < groups; ++g) {
     const std::size_t c0 = starts[g], c1 = starts[g + 1];
     const std::uint32_t i = contacts[c0].particle;

@@ -1,4 +1,5 @@
 #include "hemo/particles.hpp"
+#include "hemo/parallel.hpp"
 
 #include <algorithm>
 #include <cassert>
@@ -41,7 +42,7 @@ void ParticleSet::permute(std::span<const std::uint32_t> order) {
     const float* src = f.data();
     float* dst = scratch_.data();
     const std::int64_t n = static_cast<std::int64_t>(size_);
-#pragma omp parallel for schedule(static) if (n > 50000)
+#pragma omp parallel for num_threads(resolve_threads(0)) schedule(static) if (n > 50000)
     for (std::int64_t k = 0; k < n; ++k) dst[k] = src[order[k]];
     f.swap(scratch_);
     scratch_.resize(size_);

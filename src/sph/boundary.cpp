@@ -96,7 +96,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
   }
-  const int threads = resolve_threads(threads_req);
+  const int threads = threads_for(threads_req, nf);
   const float h = kernel.support(), h2 = h * h;
   const int reach = std::max(1, static_cast<int>(std::ceil(h / grid.cell_size() - 1e-4f)));
   pad_ = 2 * reach;

@@ -35,8 +35,8 @@ constexpr float kWarmStart = 0.5f;
 DfsphSolver::DfsphSolver(const FluidSettings& settings) : FluidSolver(settings) {}
 
 void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   const float* m = ps.data(Field::Mass);
   const std::uint32_t* off = neighbors_.offsets().data();
@@ -87,8 +87,8 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
 }
 
 float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float* rho = ps.data(Field::Density);
   const std::uint32_t* off = neighbors_.offsets().data();
@@ -136,8 +136,8 @@ void DfsphSolver::correct(ParticleSet& ps, float factor, bool density) {
 }
 
 void DfsphSolver::apply_kappa(ParticleSet& ps, bool sum) {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();

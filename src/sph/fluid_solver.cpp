@@ -123,8 +123,8 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
 }
 
 void FluidSolver::compute_density(ParticleSet& ps) {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   const float* m = ps.data(Field::Mass);
   float* rho = ps.data(Field::Density);
@@ -158,8 +158,8 @@ void FluidSolver::compute_density(ParticleSet& ps) {
 }
 
 void FluidSolver::compute_non_pressure(ParticleSet& ps) {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float* m = ps.data(Field::Mass);
@@ -276,8 +276,8 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
 }
 
 void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
 #pragma omp parallel for num_threads(threads) schedule(static)
@@ -295,8 +295,8 @@ float FluidSolver::viscous_time_step_bound() const {
 }
 
 float FluidSolver::max_speed(const ParticleSet& ps) const {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   float vmax = 0.0f;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(max : vmax)
@@ -305,8 +305,8 @@ float FluidSolver::max_speed(const ParticleSet& ps) const {
 }
 
 void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats) {
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   ps.store_previous_positions();
   float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);

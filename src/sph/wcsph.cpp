@@ -39,8 +39,8 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
   const double t2 = omp_get_wtime();
   compute_density(ps);
 
-  const int threads = resolve_threads(settings_.threads);
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float* m = ps.data(Field::Mass);
