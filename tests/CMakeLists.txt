@@ -3,6 +3,7 @@ include(GoogleTest)
 
 set(HEMO_TEST_SOURCES
   core/test_particles.cpp
+  core/test_parallel.cpp
   grid/test_grid.cpp
   sph/test_kernels.cpp
   sph/test_wcsph.cpp
