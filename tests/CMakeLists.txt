@@ -9,6 +9,7 @@ set(HEMO_TEST_SOURCES
   sph/test_wcsph.cpp
   sph/test_boundary.cpp
   sph/test_validation.cpp
+  sph/test_viscosity.cpp
   io/test_io.cpp
   geometry/test_geometry.cpp
   collision/test_detectors.cpp

@@ -25,6 +25,10 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     err << "hemo bench realtime: unknown solver '" << o.solver << "' (wcsph or dfsph)\n";
     return 2;
   }
+  if (!parse_viscosity_model(o.viscosity, s.fluid.viscosity_model)) {
+    err << "hemo bench realtime: unknown viscosity model '" << o.viscosity << "' (newtonian or carreau)\n";
+    return 2;
+  }
   s.fluid.threads = o.threads;
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
@@ -89,6 +93,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   const StepStats& f = total.fluid;
   nlohmann::json row{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
+                     {"viscosity_model", o.viscosity},
                      {"squash_amplitude", o.squash},
                      {"particles", sim.particles().size()},
                      {"triangles", sim.tissue().triangle_count()},

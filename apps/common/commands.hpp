@@ -57,6 +57,7 @@ struct RealtimeBenchOptions {
   float adhesion = 0.0f, surface_tension = 0.0f;
   bool boundary = true;  ///< tissue as SPH boundary (else collision response alone)
   float squash = 0.12f;  ///< relative amplitude of the liver's 3 Hz squash (0: still)
+  std::string viscosity = "newtonian";  ///< newtonian (3.5 mPa s) or carreau
   bool json = false;
   int threads = 0;
 };

@@ -116,7 +116,11 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "| adhesion | attached | downhill travel (mm) |\n|---|---:|---:|\n";
   float travel[2] = {0, 0}, attached[2] = {0, 0};
   for (int k = 0; k < 2; ++k) {
-    const TiltedPlateResult tp = run_tilted_plate(SolverKind::Dfsph, k == 0 ? 0.0f : 5.0f, 0.2f, 0.001f, 4, 30.0f, 0.5, o.threads);
+    TiltedPlateCase c;
+    c.adhesion = k == 0 ? 0.0f : 5.0f;
+    c.surface_tension = 0.2f;
+    c.threads = o.threads;
+    const TiltedPlateResult tp = run_tilted_plate(c);
     if (!tp.cost.error.empty()) err << "tilted plate: " << tp.cost.error << "\n";
     travel[k] = tp.travelled;
     attached[k] = tp.attached;
@@ -126,6 +130,27 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   all_ok = all_ok && plate_ok;
   md << "\nGoal: with adhesion the drop stays on (>= 90% attached) and runs down; without it, it slides faster: "
      << verdict(plate_ok) << ".\n";
+
+  // Shear-thinning blood on the same plate.
+  md << "\n## Shear-thinning blood: Carreau (Cho & Kensey 1991) against 3.5 mPa s, same plate, 0.25 s, "
+        "no adhesion, no numerical viscosity\n\n| viscosity | downhill travel (mm) |\n|---|---:|\n";
+  float slide[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    TiltedPlateCase c;
+    c.surface_tension = 0.2f;
+    c.t_end = 0.25;
+    c.numerical_viscosity = 0.0f;
+    c.threads = o.threads;
+    c.viscosity = k == 0 ? ViscosityModel::Newtonian : ViscosityModel::Carreau;
+    const TiltedPlateResult tp = run_tilted_plate(c);
+    if (!tp.cost.error.empty()) err << "carreau plate: " << tp.cost.error << "\n";
+    slide[k] = tp.travelled;
+    md << "| " << (k == 0 ? "Newtonian 3.5 mPa s" : "Carreau") << " | " << 1e3 * tp.travelled << " |\n";
+  }
+  const bool carreau_ok = slide[0] > 0.01f && slide[1] > 0.0f && slide[1] < 0.8f * slide[0];
+  all_ok = all_ok && carreau_ok;
+  md << "\nGoal: slow blood is thicker (56 mPa s at rest), so the Carreau drop travels less than 0.8x as far: "
+     << verdict(carreau_ok) << ".\n";
 
   std::ofstream(dir / "report.md") << md.str();
   out << md.str();

@@ -221,22 +221,23 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
   return res;
 }
 
-TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surface_tension, float r, int drop_particles, float angle_deg,
-                                   double t_end, int threads) {
+TiltedPlateResult run_tilted_plate(const TiltedPlateCase& tc) {
   TiltedPlateResult res;
-  const float d = 2.0f * r;
-  const float th = angle_deg * 3.14159265f / 180.0f;
+  const float r = tc.particle_radius, d = 2.0f * r;
+  const float th = tc.angle_deg * 3.14159265f / 180.0f;
   // Plate frame: u downhill, w across, n up out of the plate.
   const Vec3f u(std::cos(th), 0.0f, -std::sin(th)), w(0, 1, 0), n(std::sin(th), 0.0f, std::cos(th));
   const float half_l = 50.0f * d, half_w = 25.0f * d;
   SurfaceMesh plate;
   add_quad(plate, -half_l * u - half_w * w, half_l * u - half_w * w, half_l * u + half_w * w, -half_l * u + half_w * w);
   SimulationSettings s;
-  s.fluid.solver = solver;
+  s.fluid.solver = tc.solver;
   s.fluid.particle_radius = r;
-  s.fluid.threads = threads;
-  s.fluid.surface_tension = surface_tension;
-  s.fluid.adhesion = adhesion;
+  s.fluid.threads = tc.threads;
+  s.fluid.surface_tension = tc.surface_tension;
+  s.fluid.adhesion = tc.adhesion;
+  s.fluid.viscosity_model = tc.viscosity;
+  s.fluid.numerical_viscosity = tc.numerical_viscosity;
   s.fluid.kill_box.lo = Vec3f::Constant(-1.0f);
   s.fluid.kill_box.hi = Vec3f::Constant(1.0f);
   s.friction = 0.0f;
@@ -244,9 +245,9 @@ TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surf
   Simulation sim(s);
   if (!sim.tissue().set_mesh(plate).ok()) return res;
   // A drop (ball of lattice particles) resting just above the upper end of the plate.
-  const float R = drop_particles * d;
+  const float R = tc.drop_radius_particles * d;
   const Vec3f c = (-half_l + R + 4.0f * d) * u + (R + r) * n;
-  const int k = drop_particles + 1;
+  const int k = tc.drop_radius_particles + 1;
   for (int i = -k; i <= k; ++i)
     for (int j = -k; j <= k; ++j)
       for (int l = -k; l <= k; ++l) {
@@ -260,7 +261,7 @@ TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surf
     return ps.empty() ? m : Vec3f(m / static_cast<float>(ps.size()));
   };
   const Vec3f start = centroid(sim.particles());
-  if (!run(sim, t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
+  if (!run(sim, tc.t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
   const ParticleSet& ps = sim.particles();
   std::size_t on = 0;
   const float h = s.fluid.support();
@@ -271,7 +272,7 @@ TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surf
   }
   res.attached = static_cast<float>(on) / static_cast<float>(count);
   res.travelled = (centroid(ps) - start).dot(u);
-  res.mean_speed = res.travelled / static_cast<float>(t_end);
+  res.mean_speed = res.travelled / static_cast<float>(tc.t_end);
   return res;
 }
 

@@ -62,7 +62,19 @@ struct TiltedPlateResult {
   float attached = 0.0f;        ///< fraction of particles within the support h of the plate
   float mean_speed = 0.0f;      ///< downhill centroid speed over the run (m/s)
 };
-TiltedPlateResult run_tilted_plate(SolverKind solver, float adhesion, float surface_tension, float particle_radius, int drop_radius_particles,
-                                   float angle_deg, double t_end, int threads = 0);
+/// A drop on a plate tilted by angle_deg, released at rest near its upper end.
+struct TiltedPlateCase {
+  SolverKind solver = SolverKind::Dfsph;
+  float adhesion = 0.0f;
+  float surface_tension = 0.0f;
+  float particle_radius = 0.001f;
+  int drop_radius_particles = 4;
+  float angle_deg = 30.0f;
+  double t_end = 0.5;
+  int threads = 0;
+  ViscosityModel viscosity = ViscosityModel::Newtonian;
+  float numerical_viscosity = -1.0f;  ///< FluidSettings::numerical_viscosity (< 0: automatic)
+};
+TiltedPlateResult run_tilted_plate(const TiltedPlateCase& c);
 
 }  // namespace hemo::apps

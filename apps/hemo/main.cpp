@@ -47,6 +47,9 @@ int main(int argc, char** argv) {
   rt_cmd->add_option("--seconds", rt.seconds, "Simulated time")->check(CLI::Range(0.01, 60.0))->capture_default_str();
   rt_cmd->add_option("--adhesion", rt.adhesion, "Akinci adhesion beta")->check(CLI::Range(0.0, 1000.0));
   rt_cmd->add_option("--surface-tension", rt.surface_tension, "Akinci surface tension gamma")->check(CLI::Range(0.0, 1000.0));
+  rt_cmd->add_option("--viscosity", rt.viscosity, "newtonian (3.5 mPa s) or carreau (Cho & Kensey blood)")
+      ->check(CLI::IsMember({"newtonian", "carreau"}))
+      ->capture_default_str();
   rt_cmd->add_option("--squash", rt.squash, "Relative amplitude of the liver's 3 Hz squash (0: still)")
       ->check(CLI::Range(0.0, 0.3))->capture_default_str();
   bool rt_no_boundary = false;

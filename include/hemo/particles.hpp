@@ -24,6 +24,7 @@ enum class Field : std::uint8_t {
   Density,            ///< kg/m^3
   Pressure,           ///< Pa
   Mass,               ///< kg
+  Viscosity,          ///< dynamic viscosity (Pa s) of the last force evaluation (Carreau: per particle)
   Count
 };
 inline constexpr std::size_t kFieldCount = static_cast<std::size_t>(Field::Count);

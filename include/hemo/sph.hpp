@@ -39,12 +39,33 @@ std::string_view solver_name(SolverKind kind);
 /// "wcsph" or "dfsph"; false for anything else.
 bool parse_solver(std::string_view name, SolverKind& out);
 
+/// How the dynamic viscosity depends on the flow.
+enum class ViscosityModel : std::uint8_t {
+  Newtonian,  ///< FluidSettings::dynamic_viscosity everywhere
+  Carreau,    ///< shear-thinning: mu = mu_inf + (mu0 - mu_inf) (1 + (lambda gamma_dot)^2)^((n - 1) / 2)
+};
+std::string_view viscosity_model_name(ViscosityModel model);
+/// "newtonian" or "carreau"; false for anything else.
+bool parse_viscosity_model(std::string_view name, ViscosityModel& out);
+
+/// Carreau model; the defaults are Cho & Kensey's (1991) fit for human blood.
+struct CarreauParameters {
+  float mu0 = 0.056f;       ///< Pa s, viscosity at zero shear
+  float mu_inf = 0.00345f;  ///< Pa s, viscosity at infinite shear
+  float lambda = 3.313f;    ///< s, relaxation time
+  float n = 0.3568f;        ///< power index (< 1: shear-thinning)
+  /// Viscosity (Pa s) at shear rate gamma_dot (1/s).
+  float viscosity(float gamma_dot) const;
+};
+
 struct FluidSettings {
   SolverKind solver = SolverKind::Wcsph;
   float particle_radius = 0.001f;     ///< r (m); spacing d = 2r
   float support_factor = 4.0f;        ///< kernel support h = support_factor * r
   float rest_density = 1060.0f;       ///< kg/m^3 (blood)
   float dynamic_viscosity = 3.5e-3f;  ///< Pa s (blood at high shear), Morris et al. 1997 Laplacian
+  ViscosityModel viscosity_model = ViscosityModel::Newtonian;
+  CarreauParameters carreau;          ///< used by ViscosityModel::Carreau instead of dynamic_viscosity
   float artificial_viscosity = 0.02f; ///< Monaghan alpha, numerical stabiliser of WCSPH
   float xsph = 0.0f;                  ///< XSPH velocity smoothing epsilon, 0..1
   float speed_of_sound = 0.0f;        ///< m/s; 0 = 10 sqrt(2 |g| H), H = domain or fluid height
@@ -75,7 +96,11 @@ struct FluidSettings {
   float support() const { return support_factor * particle_radius; }
   float particle_mass() const { return rest_density * spacing() * spacing() * spacing(); }
   float effective_numerical_viscosity() const;
-  float effective_boundary_viscosity() const;
+  /// boundary_viscosity, or if < 0 the fluid's own: dynamic_viscosity (Carreau: each particle's)
+  /// plus the numerical one.
+  float effective_boundary_viscosity(float particle_viscosity) const;
+  /// The largest dynamic viscosity the model can give (Pa s): for the time-step bound.
+  float max_dynamic_viscosity() const;
   /// Checks ranges and finiteness; the message names the offending setting.
   Status validate() const;
 };
@@ -146,6 +171,8 @@ class FluidSolver {
   float max_speed(const ParticleSet& ps) const;
   /// v += dt a (the accelerations compute_forces left in the A fields).
   void apply_accelerations(ParticleSet& ps, float dt) const;
+  /// Field::Viscosity of every particle: dynamic_viscosity, or Carreau's at its shear rate.
+  void compute_viscosity(ParticleSet& ps) const;
   /// min(max_time_step, 0.125 h^2 / nu) with nu the physical plus numerical kinematic viscosity.
   float viscous_time_step_bound() const;
 

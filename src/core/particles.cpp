@@ -9,7 +9,7 @@ namespace hemo {
 std::string_view field_name(Field f) {
   static constexpr std::array<std::string_view, kFieldCount> names = {
       "x", "y", "z", "vx", "vy", "vz", "x_prev", "y_prev", "z_prev",
-      "ax", "ay", "az", "density", "pressure", "mass"};
+      "ax", "ay", "az", "density", "pressure", "mass", "viscosity"};
   return names[static_cast<std::size_t>(f)];
 }
 

@@ -39,9 +39,34 @@ float FluidSettings::effective_numerical_viscosity() const {
   return 0.1f * h * std::sqrt(gravity.norm() * h);
 }
 
-float FluidSettings::effective_boundary_viscosity() const {
+float FluidSettings::effective_boundary_viscosity(float particle_viscosity) const {
   if (boundary_viscosity >= 0.0f) return boundary_viscosity;
-  return dynamic_viscosity + rest_density * effective_numerical_viscosity();
+  return particle_viscosity + rest_density * effective_numerical_viscosity();
+}
+
+float FluidSettings::max_dynamic_viscosity() const {
+  if (viscosity_model == ViscosityModel::Carreau) return std::max(carreau.mu0, carreau.mu_inf);
+  return dynamic_viscosity;
+}
+
+float CarreauParameters::viscosity(float gamma_dot) const {
+  const float lg = lambda * gamma_dot;
+  return mu_inf + (mu0 - mu_inf) * std::pow(1.0f + lg * lg, 0.5f * (n - 1.0f));
+}
+
+std::string_view viscosity_model_name(ViscosityModel model) {
+  return model == ViscosityModel::Carreau ? "carreau" : "newtonian";
+}
+
+bool parse_viscosity_model(std::string_view name, ViscosityModel& out) {
+  if (name == "newtonian") {
+    out = ViscosityModel::Newtonian;
+  } else if (name == "carreau") {
+    out = ViscosityModel::Carreau;
+  } else {
+    return false;
+  }
+  return true;
 }
 
 Status FluidSettings::validate() const {
@@ -55,6 +80,15 @@ Status FluidSettings::validate() const {
     return bad("rest_density", rest_density, "1..1e5 kg/m^3");
   if (!(dynamic_viscosity >= 0.0f && dynamic_viscosity < 1e3f))
     return bad("dynamic_viscosity", dynamic_viscosity, "0..1e3 Pa s");
+  if (viscosity_model != ViscosityModel::Newtonian && viscosity_model != ViscosityModel::Carreau)
+    return Status::error("fluid setting 'viscosity_model' must be newtonian or carreau");
+  if (viscosity_model == ViscosityModel::Carreau) {
+    if (!(carreau.mu0 >= 0.0f && carreau.mu0 < 1e3f)) return bad("carreau.mu0", carreau.mu0, "0..1e3 Pa s");
+    if (!(carreau.mu_inf >= 0.0f && carreau.mu_inf <= carreau.mu0))
+      return bad("carreau.mu_inf", carreau.mu_inf, "0..carreau.mu0 Pa s");
+    if (!(carreau.lambda >= 0.0f && carreau.lambda < 1e4f)) return bad("carreau.lambda", carreau.lambda, "0..1e4 s");
+    if (!(carreau.n > 0.0f && carreau.n <= 1.0f)) return bad("carreau.n", carreau.n, "0 < n <= 1 (shear-thinning)");
+  }
   if (!(artificial_viscosity >= 0.0f && artificial_viscosity <= 1.0f))
     return bad("artificial_viscosity", artificial_viscosity, "0..1");
   if (!(xsph >= 0.0f && xsph <= 1.0f)) return bad("xsph", xsph, "0..1");
@@ -173,8 +207,10 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   const float h = kernel_.support();
   const float eps_h2 = 0.01f * h * h;
   const float rho0 = settings_.rest_density;
-  const float mu2 = 2.0f * (settings_.dynamic_viscosity + rho0 * settings_.effective_numerical_viscosity());
-  const float mu2_b = 2.0f * settings_.effective_boundary_viscosity();
+  // Per-particle dynamic viscosity; pairs take mu_i + mu_j (Morris et al. 1997's 2 mu for equal ones).
+  compute_viscosity(ps);
+  const float* mu = ps.data(Field::Viscosity);
+  const float mu_num = rho0 * settings_.effective_numerical_viscosity();
   const float gamma = settings_.surface_tension, beta = settings_.adhesion;
   const Vec3f g = settings_.gravity;
   const float xsph = settings_.xsph;
@@ -216,7 +252,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       const float gw = W.gradient_factor(r);
       const float dvx = vx[i] - vx[j], dvy = vy[i] - vy[j], dvz = vz[i] - vz[j];
       // Viscosity (Morris et al. 1997): mu Laplacian of v, x_ij . grad W = gw r^2.
-      const float visc = m[j] * mu2 / (rho_i * rho[j]) * gw * r2 / (r2 + eps_h2);
+      const float visc = m[j] * (mu[i] + mu[j] + 2.0f * mu_num) / (rho_i * rho[j]) * gw * r2 / (r2 + eps_h2);
       vfx += visc * dvx;
       vfy += visc * dvy;
       vfz += visc * dvz;
@@ -240,6 +276,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       const std::uint32_t* bi = bd->indices().data();
       const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bvol = bd->volume();
       const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
+      const float mu2_b = 2.0f * settings_.effective_boundary_viscosity(mu[i]);
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
@@ -275,6 +312,38 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   max_body_accel_ = std::sqrt(bmax) + g.norm();
 }
 
+void FluidSolver::compute_viscosity(ParticleSet& ps) const {
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  float* mu = ps.data(Field::Viscosity);
+  if (settings_.viscosity_model != ViscosityModel::Carreau) {
+    std::fill(mu, mu + n, settings_.dynamic_viscosity);
+    return;
+  }
+  // Shear rate sqrt(2 D:D) from the SPH velocity gradient L = sum_j V_j (v_j - v_i) grad W_ij^T,
+  // D = (L + L^T) / 2.
+  const int threads = threads_for(settings_.threads, ps.size());
+  const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* m = ps.data(Field::Mass);
+  const float* rho = ps.data(Field::Density);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const CubicSplineKernel W = kernel_;
+  const CarreauParameters model = settings_.carreau;
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    Eigen::Matrix3f L = Eigen::Matrix3f::Zero();
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      const std::uint32_t j = nb[k];
+      const Eigen::Vector3f xij(x[i] - x[j], y[i] - y[j], z[i] - z[j]);
+      const float c = m[j] / rho[j] * W.gradient_factor(xij.norm());
+      L.noalias() += (c * Eigen::Vector3f(vx[j] - vx[i], vy[j] - vy[i], vz[j] - vz[i])) * xij.transpose();
+    }
+    const Eigen::Matrix3f D = 0.5f * (L + L.transpose());
+    mu[i] = model.viscosity(std::sqrt(2.0f * D.squaredNorm()));
+  }
+}
+
 void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
@@ -290,7 +359,7 @@ void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
 
 float FluidSolver::viscous_time_step_bound() const {
   const float h = kernel_.support();
-  const float nu = settings_.dynamic_viscosity / settings_.rest_density + settings_.effective_numerical_viscosity();
+  const float nu = settings_.max_dynamic_viscosity() / settings_.rest_density + settings_.effective_numerical_viscosity();
   return nu > 0.0f ? std::min(settings_.max_time_step, 0.125f * h * h / nu) : settings_.max_time_step;
 }
 

@@ -27,8 +27,12 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
 }
 
 TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
-  const TiltedPlateResult on = run_tilted_plate(SolverKind::Dfsph, 5.0f, 0.2f, 0.001f, 4, 30.0f, 0.5);
-  const TiltedPlateResult off = run_tilted_plate(SolverKind::Dfsph, 0.0f, 0.2f, 0.001f, 4, 30.0f, 0.5);
+  TiltedPlateCase c;
+  c.surface_tension = 0.2f;
+  c.adhesion = 5.0f;
+  const TiltedPlateResult on = run_tilted_plate(c);
+  c.adhesion = 0.0f;
+  const TiltedPlateResult off = run_tilted_plate(c);
   std::cout << "[ tilted plate ] adhesion on: " << 100 * on.attached << "% attached, " << 1e3 * on.travelled
             << " mm downhill; off: " << 100 * off.attached << "% attached, " << 1e3 * off.travelled << " mm\n";
   ASSERT_TRUE(on.cost.error.empty() && off.cost.error.empty()) << on.cost.error << off.cost.error;
