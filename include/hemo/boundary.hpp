@@ -33,9 +33,9 @@ class BoundarySamples {
   /// surface's motion (current - previous) / dt, zero for dt <= 0. Positions are computed by bind,
   /// for the triangles near the fluid only; `surface` must stay alive and unchanged until then.
   void place(const TissueSurface& surface, float spacing, float dt, bool at_previous = false);
-  /// Velocities of the bound samples from the surface's motion over a step of length dt (positions
-  /// stay where bind put them). For a host that sets the step's end positions after the
-  /// neighbour search.
+  /// Velocities of the bound samples that have fluid neighbours (the others are not read) from
+  /// the surface's motion over a step of length dt (positions stay where bind put them). For a
+  /// host that sets the step's end positions after the neighbour search.
   void set_velocities(const TissueSurface& surface, float dt);
 
   /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
@@ -84,6 +84,10 @@ class BoundarySamples {
   bool dense_ = true;
   Vec3i pad_dims_{Vec3i::Zero()};
   int pad_ = 0;
+  int threads_ = 0;  // the last bind's thread request, for set_velocities
+  std::vector<std::vector<std::uint32_t>> local_lists_;  // per thread, during bind
+  std::vector<std::uint16_t> list_owner_;                // per fluid particle: thread of its list
+  std::vector<std::uint32_t> list_start_;                // and where it starts there
   std::vector<std::uint32_t> start_;
   std::vector<std::uint64_t> keys_;       // key of every binned sample (sorted)
   std::vector<std::uint64_t> scratch_keys_;

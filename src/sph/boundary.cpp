@@ -72,7 +72,17 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
   const auto prev = surface.previous_vertices();
   const auto tris = surface.triangles();
   const float inv_dt = dt > 0.0f ? 1.0f / dt : 0.0f;
-  for (std::size_t b = 0; b < bsrc_.size(); ++b) {
+  const std::int64_t nb = static_cast<std::int64_t>(bsrc_.size());
+  used_.resize(nb, 0);
+  if (std::equal(prev.begin(), prev.end(), cur.begin())) {  // a still surface: one pass over its vertices
+    std::fill(bvx_.begin(), bvx_.begin() + nb, 0.0f);
+    std::fill(bvy_.begin(), bvy_.begin() + nb, 0.0f);
+    std::fill(bvz_.begin(), bvz_.begin() + nb, 0.0f);
+    return;
+  }
+#pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(nb) / 8)) schedule(static)
+  for (std::int64_t b = 0; b < nb; ++b) {
+    if (!used_[b]) continue;  // no fluid particle reads it
     const std::uint32_t k = bsrc_[b];
     const Triangle& f = tris[tri_[k]];
     const Vec3f& w = bary_[k];
@@ -96,6 +106,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
   }
+  threads_ = threads_req;
   const int threads = threads_for(threads_req, nf);
   const float h = kernel.support(), h2 = h * h;
   const int reach = std::max(1, static_cast<int>(std::ceil(h / grid.cell_size() - 1e-4f)));
@@ -209,7 +220,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const Vec3f& p = pos_[bsrc_[b]];
     bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
   }
-  set_velocities(*surface_, dt_);
   stats.binned = nb;
   // Samples of padded cells (i0..i1, j, k), as a range of binned indices.
   auto row = [&](int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) {
@@ -233,48 +243,60 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     return {};
   }
 
-  // Fluid -> boundary lists, per occupied fluid cell, in two passes (count, fill).
+  // Fluid -> boundary lists in one pass over the occupied fluid cells: every thread appends the
+  // lists of its particles to its own buffer (a particle's list: rows of cells in order, samples
+  // in binned order, so the result does not depend on the thread count), then they are gathered
+  // in particle order.
   const float *fx = grid.sorted_x(), *fy = grid.sorted_y(), *fz = grid.sorted_z();
   const auto occupied = grid.occupied_cells();
   const std::int64_t nc = static_cast<std::int64_t>(occupied.size());
   used_.assign(nb, 0);
-  for (int pass = 0; pass < 2; ++pass) {
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+  local_lists_.resize(threads);
+  list_owner_.resize(nf);
+  list_start_.resize(nf);
+#pragma omp parallel num_threads(threads)
+  {
+    const int tid = omp_get_thread_num();
+    std::vector<std::uint32_t>& out = local_lists_[tid];
+    out.clear();
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
+#pragma omp for schedule(dynamic, 64)
     for (std::int64_t ci = 0; ci < nc; ++ci) {
       const OccupiedCell& cell = occupied[ci];
       const Vec3i c = cell.coords + Vec3i::Constant(pad_);
+      ranges.clear();
       for (int k = c.z() - reach; k <= c.z() + reach; ++k)
         for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
-          std::uint32_t s = 0, e = 0;
-          row(c.x() - reach, c.x() + reach, j, k, s, e);
-          if (s == e) continue;
-          for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
-            std::uint32_t* out = pass == 1 ? indices_.data() + offsets_[p] : nullptr;
-            std::uint32_t count = 0;
-            for (std::uint32_t b = s; b < e; ++b) {
-              const float dx = fx[p] - bx_[b], dy = fy[p] - by_[b], dz = fz[p] - bz_[b];
-              if (dx * dx + dy * dy + dz * dz < h2) {
-                if (out) {
-                  out[count] = b;
-                  std::atomic_ref<std::uint8_t>(used_[b]).store(1, std::memory_order_relaxed);
-                }
-                ++count;
-              }
-            }
-            if (pass == 0) offsets_[p + 1] += count;
-            else offsets_[p] += count;  // cursor; restored below
-          }
+          std::uint32_t rs = 0, re = 0;
+          row(c.x() - reach, c.x() + reach, j, k, rs, re);
+          if (rs < re) ranges.emplace_back(rs, re);
         }
-    }
-    if (pass == 0) {
-      for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
-      indices_.resize(offsets_[nf]);
-    } else {
-      // The fill pass advanced offsets_[p] to the end of p's list = the start of p + 1's.
-      for (std::size_t p = nf; p > 0; --p) offsets_[p] = offsets_[p - 1];
-      offsets_[0] = 0;
+      for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
+        const std::size_t start = out.size();
+        for (const auto& [rs, re] : ranges)
+          for (std::uint32_t b = rs; b < re; ++b) {
+            const float dx = fx[p] - bx_[b], dy = fy[p] - by_[b], dz = fz[p] - bz_[b];
+            if (dx * dx + dy * dy + dz * dz < h2) {
+              out.push_back(b);
+              std::atomic_ref<std::uint8_t>(used_[b]).store(1, std::memory_order_relaxed);
+            }
+          }
+        list_owner_[p] = static_cast<std::uint16_t>(tid);
+        list_start_[p] = static_cast<std::uint32_t>(start);
+        offsets_[p + 1] = static_cast<std::uint32_t>(out.size() - start);
+      }
     }
   }
+  for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
+  indices_.resize(offsets_[nf]);
+  const std::int64_t nfi = static_cast<std::int64_t>(nf);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t p = 0; p < nfi; ++p) {
+    const std::uint32_t* src = local_lists_[list_owner_[p]].data() + list_start_[p];
+    std::copy(src, src + (offsets_[p + 1] - offsets_[p]), indices_.data() + offsets_[p]);
+  }
+
+  set_velocities(*surface_, dt_);
 
   // Akinci volumes of the samples that have fluid neighbours; cached while the shape is unchanged.
   std::size_t active = 0, computed = 0;

@@ -129,7 +129,9 @@ TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
   b.samples.place(floor, d, 0.001f);
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
   EXPECT_GT(b.stats.volumes_computed, 0u);
-  for (std::size_t q = 0; q < b.samples.binned_count(); ++q) EXPECT_NEAR(b.samples.vz()[q], 0.5f, 1e-3f);
+  // Every sample a fluid particle reads moves with the vertices.
+  ASSERT_FALSE(b.samples.indices().empty());
+  for (std::uint32_t q : b.samples.indices()) ASSERT_NEAR(b.samples.vz()[q], 0.5f, 1e-3f);
   // Cut: a new triangle list (the floor only) is resampled on the next place.
   SurfaceMesh half;
   half.vertices.assign(floor.vertices().begin(), floor.vertices().end());
