@@ -20,15 +20,16 @@ struct Bound {
 };
 
 // Grid over the given points (cell = h) and the samples bound to it.
-void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, float spacing, float h, Bound& b) {
+void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, float spacing, float h, Bound& b,
+                  int threads = 0) {
   std::vector<float> x, y, z;
   for (const Vec3f& p : pts) x.push_back(p.x()), y.push_back(p.y()), z.push_back(p.z());
   GridSettings gs;
   gs.cell_size = h;
   ASSERT_TRUE(b.grid.build(x.data(), y.data(), z.data(), pts.size(), gs).ok());
-  b.samples.place(surface, spacing, 0.0f);
+  b.samples.place(surface, spacing, 0.001f);
   b.stats = {};
-  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), threads, b.stats).ok());
 }
 
 float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h) {
@@ -142,4 +143,39 @@ TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
   EXPECT_LT(b.stats.samples, samples);
   EXPECT_GT(b.stats.samples, 0u);
+}
+
+TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", mesh).ok());
+  TissueSurface liver;
+  ASSERT_TRUE(liver.set_mesh(mesh).ok());
+  // A moving surface (every vertex 0.3 mm along x over the step): velocities are computed.
+  std::vector<Vec3f> moved = mesh.vertices;
+  for (Vec3f& v : moved) v.x() += 0.0003f;
+  ASSERT_TRUE(liver.set_positions(moved).ok());
+  Aabb box;
+  for (const Vec3f& v : moved) box.extend(v);
+  std::mt19937 rng(11);
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 20000; ++i) {
+    const Vec3f u(std::uniform_real_distribution<float>(0, 1)(rng), std::uniform_real_distribution<float>(0, 1)(rng),
+                  std::uniform_real_distribution<float>(0, 1)(rng));
+    pts.push_back(box.lo + u.cwiseProduct(box.hi - box.lo));
+  }
+  Bound one, two;
+  bind_samples(pts, liver, d, h, one, 1);
+  bind_samples(pts, liver, d, h, two, 2);
+  ASSERT_GT(one.stats.active, 10000u);
+  ASSERT_EQ(one.stats.active, two.stats.active);
+  ASSERT_TRUE(std::equal(one.samples.offsets().begin(), one.samples.offsets().end(), two.samples.offsets().begin(),
+                         two.samples.offsets().end()));
+  ASSERT_TRUE(std::equal(one.samples.indices().begin(), one.samples.indices().end(), two.samples.indices().begin(),
+                         two.samples.indices().end()));
+  for (std::uint32_t q : one.samples.indices()) {
+    ASSERT_EQ(one.samples.volume()[q], two.samples.volume()[q]);
+    ASSERT_EQ(one.samples.vx()[q], two.samples.vx()[q]);
+    ASSERT_NEAR(one.samples.vx()[q], 0.3f, 1e-3f);  // 0.3 mm over the 1 ms step
+  }
 }
