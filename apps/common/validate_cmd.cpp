@@ -131,6 +131,35 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   md << "\nGoal: with adhesion the drop stays on (>= 90% attached) and runs down; without it, it slides faster: "
      << verdict(plate_ok) << ".\n";
 
+  // A film on the underside: under an overhang (135 degrees) it should run along it, under a
+  // horizontal plate (180) hang, with adhesion; without adhesion fall.
+  md << "\n## Film (one particle thick) on the underside of a plate, 0.5 s (DFSPH, surface tension 0.2)\n\n"
+        "| plate | adhesion | attached | travel along the plate (mm) |\n|---|---|---:|---:|\n";
+  bool underside_ok = true;
+  for (float angle : {135.0f, 180.0f}) {
+    float hanging[2] = {0, 0}, along = 0;
+    for (int k = 0; k < 2; ++k) {
+      TiltedPlateCase c;
+      c.angle_deg = angle;
+      c.film_layers = 1;
+      c.adhesion = k == 0 ? 0.0f : 5.0f;
+      c.surface_tension = 0.2f;
+      c.threads = o.threads;
+      const TiltedPlateResult tp = run_tilted_plate(c);
+      if (!tp.cost.error.empty()) err << "underside film: " << tp.cost.error << "\n";
+      hanging[k] = tp.attached;
+      if (k == 1) along = tp.travelled;
+      md << "| " << angle << " deg | " << (k == 0 ? "off" : "5") << " | " << 100 * tp.attached << "% | "
+         << (k == 0 ? std::string("(fell)") : std::to_string(1e3 * tp.travelled)) << " |\n";
+    }
+    underside_ok = underside_ok && hanging[1] >= 0.9f && hanging[0] < 0.1f && (angle > 170.0f || along > 0.004f);
+  }
+  all_ok = all_ok && underside_ok;
+  md << "\nGoal: with adhesion the film clings (>= 90% attached) and runs along the overhang; without it, it "
+        "falls: "
+     << verdict(underside_ok)
+     << ". (A film two particles thick keeps only its first layer: 40% attached under the horizontal plate.)\n";
+
   // Shear-thinning blood on the same plate.
   md << "\n## Shear-thinning blood: Carreau (Cho & Kensey 1991) against 3.5 mPa s, same plate, 0.25 s, "
         "no adhesion, no numerical viscosity\n\n| viscosity | downhill travel (mm) |\n|---|---:|\n";

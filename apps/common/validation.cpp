@@ -248,12 +248,20 @@ TiltedPlateResult run_tilted_plate(const TiltedPlateCase& tc) {
   const float R = tc.drop_radius_particles * d;
   const Vec3f c = (-half_l + R + 4.0f * d) * u + (R + r) * n;
   const int k = tc.drop_radius_particles + 1;
-  for (int i = -k; i <= k; ++i)
-    for (int j = -k; j <= k; ++j)
-      for (int l = -k; l <= k; ++l) {
-        const Vec3f p(i * d, j * d, l * d);
-        if (p.norm() <= R) sim.particles().add(c + p, Vec3f::Zero(), s.fluid.particle_mass());
-      }
+  if (tc.film_layers > 0) {
+    // A film lying on the plate: layers parallel to it, the first one a spacing above it.
+    for (int i = -k; i <= k; ++i)
+      for (int j = -k; j <= k; ++j)
+        for (int l = 0; l < tc.film_layers; ++l)
+          sim.particles().add(c + i * d * u + j * d * w + (l * d - R + r) * n, Vec3f::Zero(), s.fluid.particle_mass());
+  } else {
+    for (int i = -k; i <= k; ++i)
+      for (int j = -k; j <= k; ++j)
+        for (int l = -k; l <= k; ++l) {
+          const Vec3f p(i * d, j * d, l * d);
+          if (p.norm() <= R) sim.particles().add(c + p, Vec3f::Zero(), s.fluid.particle_mass());
+        }
+  }
   const std::size_t count = sim.particles().size();
   auto centroid = [](const ParticleSet& ps) {
     Vec3f m = Vec3f::Zero();

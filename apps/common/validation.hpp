@@ -74,6 +74,8 @@ struct TiltedPlateCase {
   int threads = 0;
   ViscosityModel viscosity = ViscosityModel::Newtonian;
   float numerical_viscosity = -1.0f;  ///< FluidSettings::numerical_viscosity (< 0: automatic)
+  /// > 0: instead of a drop, a square film this many particles thick and 2 * drop radius wide.
+  int film_layers = 0;
 };
 TiltedPlateResult run_tilted_plate(const TiltedPlateCase& c);
 

@@ -40,3 +40,24 @@ TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
   EXPECT_GT(on.travelled, 0.004f) << "and runs down (more than two spacings)";
   EXPECT_GT(off.travelled, 2.0f * on.travelled) << "without adhesion it slides faster";
 }
+
+TEST(Validation, FilmClingsToAndRunsAlongAnUndersideWithAdhesionAndFallsWithout) {
+  TiltedPlateCase c;
+  c.film_layers = 1;
+  c.surface_tension = 0.2f;
+  for (float angle : {135.0f, 180.0f}) {
+    c.angle_deg = angle;
+    c.adhesion = 5.0f;
+    const TiltedPlateResult on = run_tilted_plate(c);
+    c.adhesion = 0.0f;
+    const TiltedPlateResult off = run_tilted_plate(c);
+    std::cout << "[ underside " << angle << " ] adhesion on: " << 100 * on.attached << "% attached, " << 1e3 * on.travelled
+              << " mm along; off: " << 100 * off.attached << "% attached\n";
+    ASSERT_TRUE(on.cost.error.empty() && off.cost.error.empty()) << on.cost.error << off.cost.error;
+    EXPECT_GE(on.attached, 0.9f) << "with adhesion the film stays on the underside at " << angle << " degrees";
+    EXPECT_LT(off.attached, 0.1f) << "without adhesion it falls at " << angle << " degrees";
+    if (angle < 170.0f) {
+      EXPECT_GT(on.travelled, 0.004f) << "and runs along the overhang (more than two spacings)";
+    }
+  }
+}
