@@ -114,14 +114,19 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   // Drop on a tilted plate.
   md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2)\n\n"
         "| adhesion | attached | downhill travel (mm) |\n|---|---:|---:|\n";
+  // Runs a plate case on the command's threads; a run that stopped early is reported.
+  auto plate = [&](TiltedPlateCase c, const char* what) {
+    c.threads = o.threads;
+    const TiltedPlateResult tp = run_tilted_plate(c);
+    if (!tp.cost.error.empty()) err << what << ": " << tp.cost.error << "\n";
+    return tp;
+  };
   float travel[2] = {0, 0}, attached[2] = {0, 0};
   for (int k = 0; k < 2; ++k) {
     TiltedPlateCase c;
     c.adhesion = k == 0 ? 0.0f : 5.0f;
     c.surface_tension = 0.2f;
-    c.threads = o.threads;
-    const TiltedPlateResult tp = run_tilted_plate(c);
-    if (!tp.cost.error.empty()) err << "tilted plate: " << tp.cost.error << "\n";
+    const TiltedPlateResult tp = plate(c, "tilted plate");
     travel[k] = tp.travelled;
     attached[k] = tp.attached;
     md << "| " << (k == 0 ? "off" : "5") << " | " << 100 * tp.attached << "% | " << 1e3 * tp.travelled << " |\n";
@@ -144,9 +149,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       c.film_layers = 1;
       c.adhesion = k == 0 ? 0.0f : 5.0f;
       c.surface_tension = 0.2f;
-      c.threads = o.threads;
-      const TiltedPlateResult tp = run_tilted_plate(c);
-      if (!tp.cost.error.empty()) err << "underside film: " << tp.cost.error << "\n";
+      const TiltedPlateResult tp = plate(c, "underside film");
       hanging[k] = tp.attached;
       if (k == 1) along = tp.travelled;
       md << "| " << angle << " deg | " << (k == 0 ? "off" : "5") << " | " << 100 * tp.attached << "% | "
@@ -169,10 +172,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     c.surface_tension = 0.2f;
     c.t_end = 0.25;
     c.numerical_viscosity = 0.0f;
-    c.threads = o.threads;
     c.viscosity = k == 0 ? ViscosityModel::Newtonian : ViscosityModel::Carreau;
-    const TiltedPlateResult tp = run_tilted_plate(c);
-    if (!tp.cost.error.empty()) err << "carreau plate: " << tp.cost.error << "\n";
+    const TiltedPlateResult tp = plate(c, "carreau plate");
     slide[k] = tp.travelled;
     md << "| " << (k == 0 ? "Newtonian 3.5 mPa s" : "Carreau") << " | " << 1e3 * tp.travelled << " |\n";
   }

@@ -4,6 +4,7 @@
 
 #include <iostream>
 #include <random>
+#include <span>
 
 #include "hemo/boundary.hpp"
 #include "validation.hpp"
@@ -30,6 +31,20 @@ void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, f
   b.samples.place(surface, spacing, 0.001f);
   b.stats = {};
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), threads, b.stats).ok());
+}
+
+// count points uniformly at random in the bounding box of `vertices`.
+std::vector<Vec3f> random_points_in_box(std::span<const Vec3f> vertices, int count, unsigned seed) {
+  Aabb box;
+  for (const Vec3f& v : vertices) box.extend(v);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> unit(0, 1);
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < count; ++i) {
+    const Vec3f u(unit(rng), unit(rng), unit(rng));
+    pts.push_back(box.lo + u.cwiseProduct(box.hi - box.lo));
+  }
+  return pts;
 }
 
 float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h) {
@@ -71,15 +86,7 @@ TEST(Boundary, NeighboursThroughTheFluidGridEqualBruteForce) {
   ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", mesh).ok());
   TissueSurface liver;
   ASSERT_TRUE(liver.set_mesh(mesh).ok());
-  Aabb box;
-  for (const Vec3f& v : mesh.vertices) box.extend(v);
-  std::mt19937 rng(7);
-  std::vector<Vec3f> pts;
-  for (int i = 0; i < 3000; ++i) {
-    const Vec3f u(std::uniform_real_distribution<float>(0, 1)(rng), std::uniform_real_distribution<float>(0, 1)(rng),
-                  std::uniform_real_distribution<float>(0, 1)(rng));
-    pts.push_back(box.lo + u.cwiseProduct(box.hi - box.lo));
-  }
+  const std::vector<Vec3f> pts = random_points_in_box(mesh.vertices, 3000, 7);
   Bound b;
   bind_samples(pts, liver, d, h, b);
   ASSERT_GT(b.stats.samples, 1000u);
@@ -155,15 +162,7 @@ TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
   std::vector<Vec3f> moved = mesh.vertices;
   for (Vec3f& v : moved) v.x() += 0.0003f;
   ASSERT_TRUE(liver.set_positions(moved).ok());
-  Aabb box;
-  for (const Vec3f& v : moved) box.extend(v);
-  std::mt19937 rng(11);
-  std::vector<Vec3f> pts;
-  for (int i = 0; i < 20000; ++i) {
-    const Vec3f u(std::uniform_real_distribution<float>(0, 1)(rng), std::uniform_real_distribution<float>(0, 1)(rng),
-                  std::uniform_real_distribution<float>(0, 1)(rng));
-    pts.push_back(box.lo + u.cwiseProduct(box.hi - box.lo));
-  }
+  const std::vector<Vec3f> pts = random_points_in_box(moved, 20000, 11);
   Bound one, two;
   bind_samples(pts, liver, d, h, one, 1);
   bind_samples(pts, liver, d, h, two, 2);
