@@ -43,7 +43,7 @@ MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3
                                     const Vec3d& b1, const Vec3d& c1, double r, double tolerance) {
   const Motion m{p0, p1 - p0, a0, a1 - a0, b0, b1 - b0, c0, c1 - c0};
   MovingContact c;
-  const double thr = r + tolerance;
+  const double thr = r + tolerance, prune = r + 0.5 * tolerance;
   const double d0 = m.distance(0.0);
   c.evaluations = 1;
   if (d0 <= thr) {
@@ -65,7 +65,10 @@ MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3
   stack[top++] = {0.0, 1.0, d0, d1};
   while (top > 0) {
     const Interval iv = stack[--top];
-    if (0.5 * (iv.da + iv.db - L * (iv.b - iv.a)) > thr) continue;
+    // Pruned against r + tolerance / 2: an interval that survives down to L * width <= tolerance
+    // then has min(d(a), d(b)) <= r + tolerance / 2 + L * width / 2 <= r + tolerance, so what it
+    // reports lies within the promised tolerance (pruning against r + tolerance allowed 1.5x).
+    if (0.5 * (iv.da + iv.db - L * (iv.b - iv.a)) > prune) continue;
     if ((iv.b - iv.a) * L <= tolerance || c.evaluations >= kMaxEvaluations || top >= 126) {
       // Cannot exclude a contact in this interval: report it (conservative).
       c.capped = c.evaluations >= kMaxEvaluations || top >= 126;

@@ -6,6 +6,7 @@
 
 #include "contact_query.hpp"
 #include "hemo/collision.hpp"
+#include "hemo/geometry.hpp"
 #include "workloads.hpp"
 
 using namespace hemo;
@@ -262,4 +263,93 @@ TEST(Detectors, RealOrganMeshesAllConservativeDetectorsAgree) {
   const ParticleArrays p = apps::blood_on_organ(sofa, 3000, 0.03f);
   const TissueSurface s = surface_of(sofa);
   expect_identical(p, s, 0.03f, 0.12f, 500);
+}
+
+TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
+  // The detectors share one narrow phase (single-precision rejects and distances, then the
+  // double-precision continuous test), so agreeing with each other does not prove it right.
+  // Here every pair is also decided directly by the double-precision continuous test, with no
+  // reject and no shortcut: a pair whose true closest approach is below r must be reported, and
+  // a reported pair must come within r + tolerance. Static and moving triangles, at scales from
+  // a tenth of r to ten r, and particles placed near the threshold: at r (1 +- 1e-3), grazing
+  // edges and vertices, and crossing planes.
+  const float r = 0.001f, h = 0.004f;
+  const double tol = 1e-4 * r;  // DetectSettings' default
+  for (std::uint32_t seed = 11; seed <= 16; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+    auto uvec = [&](float a) -> Vec3f { return Vec3f(u01(rng), u01(rng), u01(rng)) * a; };
+    SurfaceMesh m;
+    std::vector<Vec3f> prev;
+    const int tris = 120;
+    for (int t = 0; t < tris; ++t) {
+      const Vec3f c = uvec(0.03f);
+      const float size = r * (0.1f + 10.0f * u01(rng));
+      const bool moving = t % 2 == 1;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3f v = c + (uvec(2.0f) - Vec3f::Ones()) * size;
+        m.vertices.push_back(v);
+        prev.push_back(moving ? Vec3f(v + (uvec(2.0f) - Vec3f::Ones()) * (0.5f * r)) : v);
+      }
+      m.triangles.push_back({3u * t, 3u * t + 1, 3u * t + 2});
+    }
+    ParticleArrays p;
+    auto random_dir = [&] {
+      Vec3f d;
+      do d = uvec(2.0f) - Vec3f::Ones();
+      while (d.squaredNorm() < 1e-4f);
+      return Vec3f(d.normalized());
+    };
+    for (int t = 0; t < tris; ++t) {
+      const Vec3f a = m.vertices[3 * t], b = m.vertices[3 * t + 1], c = m.vertices[3 * t + 2];
+      const Vec3f n = (b - a).cross(c - a).normalized();
+      for (int i = 0; i < 12; ++i) {
+        // A point of the triangle, its interior, an edge or a vertex.
+        float w0 = u01(rng), w1 = u01(rng);
+        if (w0 + w1 > 1.0f) w0 = 1.0f - w0, w1 = 1.0f - w1;
+        if (i % 4 == 1) w1 = 0.0f;
+        if (i % 4 == 2) w0 = 1.0f, w1 = 0.0f;
+        const Vec3f q = a + w0 * (b - a) + w1 * (c - a);
+        const float d = r * (i % 3 == 0 ? 1.0f + 2e-3f * (u01(rng) - 0.5f) : 0.5f + u01(rng));
+        const Vec3f dir = i % 4 == 3 ? random_dir() : Vec3f((u01(rng) < 0.5f ? 1.0f : -1.0f) * n);
+        const Vec3f e = q + d * dir;
+        // At rest, moving along the surface, or crossing the plane.
+        const Vec3f motion = i % 5 == 0 ? Vec3f::Zero() : i % 5 == 4 ? Vec3f(dir * (-2.5f * r)) : Vec3f(random_dir() * (0.3f * r));
+        add(p, e, e - motion);
+      }
+    }
+    for (int i = 0; i < 500; ++i) {  // scattered, some far from every triangle
+      const Vec3f e = uvec(0.032f);
+      add(p, e, e + random_dir() * (0.5f * r * u01(rng)));
+    }
+    const TissueSurface s = surface_of(m, &prev);
+    const Result brute = run(DetectorKind::Brute, p, s, r, h);
+    const Result reused = run(DetectorKind::Reused, p, s, r, h);
+    EXPECT_EQ(reused.pairs, brute.pairs);
+    std::size_t must = 0, missing = 0, beyond = 0;
+    for (std::uint32_t i = 0; i < p.size(); ++i)
+      for (std::uint32_t t = 0; t < s.triangle_count(); ++t) {
+        const auto& f = s.triangles()[t];
+        const auto V0 = s.previous_vertices(), V1 = s.vertices();
+        auto contact = [&](double radius) {
+          return moving_point_triangle(Vec3d(p.px[i], p.py[i], p.pz[i]), Vec3d(p.x[i], p.y[i], p.z[i]),
+                                       V0[f[0]].cast<double>(), V0[f[1]].cast<double>(), V0[f[2]].cast<double>(),
+                                       V1[f[0]].cast<double>(), V1[f[1]].cast<double>(), V1[f[2]].cast<double>(),
+                                       radius, 1e-12)
+              .hit;
+        };
+        const bool reported = reused.pairs.count({i, t}) > 0;
+        // The oracle's own tolerance is 1e-12 m: "hit at r - 1e-9" means closer than r.
+        if (contact(r - 1e-9)) {
+          ++must;
+          missing += !reported;
+        }
+        if (reported && !contact(r + tol + 1e-9)) ++beyond;
+      }
+    EXPECT_GT(must, 500u) << "the scene should have many contacts";
+    EXPECT_EQ(missing, 0u) << "seed " << seed << ": contacts the detectors missed";
+    EXPECT_EQ(beyond, 0u) << "seed " << seed << ": reported pairs farther than r + tolerance";
+    std::cout << "[ oracle ] seed " << seed << ": " << must << " contacts closer than r, " << reused.pairs.size()
+              << " reported\n";
+  }
 }
