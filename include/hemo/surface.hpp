@@ -56,6 +56,12 @@ class TissueSurface {
   /// vertices): what was derived from the shape (e.g. boundary volumes) is stale.
   std::uint64_t geometry_version() const { return geometry_version_; }
 
+  /// The triangles in a spatially coherent order: by the Morton code of their centroids as they
+  /// were at the last set_mesh. Only a hint for speed (neighbours in this order lie close
+  /// together, so a run of them has a small box); nothing's correctness depends on it, so it is
+  /// not recomputed when vertices move, only with a new triangle list.
+  std::span<const std::uint32_t> spatial_order() const { return spatial_order_; }
+
   /// Triangles with repeated vertices or zero area at both ends of the step; detectors skip them.
   std::size_t degenerate_count() const { return degenerate_count_; }
   bool degenerate(std::size_t t) const { return degenerate_[t] != 0; }
@@ -68,9 +74,11 @@ class TissueSurface {
 
  private:
   void classify();
+  void sort_spatially();
   std::vector<Vec3f> current_, previous_;
   std::vector<Triangle> triangles_;
   std::vector<std::uint8_t> degenerate_;
+  std::vector<std::uint32_t> spatial_order_;
   std::size_t degenerate_count_ = 0;
   std::vector<Vec3f> impulses_;
   std::uint64_t topology_version_ = 0;

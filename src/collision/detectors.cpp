@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <array>
+#include <cstring>
+#include <limits>
 
 #include "hemo/parallel.hpp"
 #include "narrow_phase.hpp"
@@ -94,14 +96,16 @@ struct Collector {
       for (std::size_t i = 0; i < particles; ++i) start[i + 1] += start[i];
       for (auto& v : per_thread)
         for (const Contact& c : v) out[start[c.particle]++] = c;
-      std::size_t b = 0;
-      while (b < total) {
-        std::size_t e = b + 1;
-        while (e < total && out[e].particle == out[b].particle) ++e;
-        if (e - b > 1)
-          std::sort(out.begin() + b, out.begin() + e,
-                    [](const Contact& x, const Contact& y) { return x.triangle < y.triangle; });
-        b = e;
+      // Within a particle (a few contacts): insertion sort by triangle.
+      for (std::size_t i = 1; i < total; ++i) {
+        if (out[i].particle != out[i - 1].particle || out[i].triangle > out[i - 1].triangle) continue;
+        const Contact c = out[i];
+        std::size_t j = i;
+        while (j > 0 && out[j - 1].particle == c.particle && out[j - 1].triangle > c.triangle) {
+          out[j] = out[j - 1];
+          --j;
+        }
+        out[j] = c;
       }
     }
     for (std::size_t c : candidates) st.candidates += c;
@@ -136,39 +140,54 @@ struct TriangleTester {
   void operator()(ParticleRange run) const { test(run.begin, run.end); }
 
   void test(std::uint32_t b, std::uint32_t e) const {
-    // Runs are short (a row of cells holds ~10 particles): blocks of exactly 8 lanes, computed
-    // whole with a fixed trip count (one AVX2 pass) even past the run's end, where the array
-    // allows, and masked; a compiler's scalar remainder loop would cost ~10x per particle.
+    // Runs are short (a row of cells holds ~10 particles): blocks of eight lanes, rejected
+    // together; lanes past the run's end are masked off. The survivors whose contact the planes
+    // decide (end over the interior, within r, not crossing) are recorded at once, the rest get
+    // the exact test.
     constexpr std::uint32_t kLanes = 8;
-    std::int32_t keep[kLanes];  // 32-bit lanes: a byte mask makes the vectoriser pick 2-float vectors
-    const detail::Planes& t = planes;
     const std::uint32_t n = static_cast<std::uint32_t>(paths.count);
+    detail::Lanes L;
     for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
       const std::uint32_t len = std::min(kLanes, e - s0);
-      const float* x = paths.x1 + s0;
-      const float* y = paths.y1 + s0;
-      const float* z = paths.z1 + s0;
-      const float* x0 = paths.x0 + s0;
-      const float* y0 = paths.y0 + s0;
-      const float* z0 = paths.z0 + s0;
       if (s0 + kLanes <= n) {
-        if (moving)
-          for (std::uint32_t k = 0; k < kLanes; ++k) keep[k] = detail::may_touch_moving(t, x[k], y[k], z[k]);
-        else
-          for (std::uint32_t k = 0; k < kLanes; ++k)
-            keep[k] = detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
-      } else {
-        for (std::uint32_t k = 0; k < len; ++k)
-          keep[k] = moving ? detail::may_touch_moving(t, x[k], y[k], z[k])
-                           : detail::may_touch_static(t, x0[k], y0[k], z0[k], x[k], y[k], z[k]);
+        L = {detail::simd::load(paths.x0 + s0), detail::simd::load(paths.y0 + s0), detail::simd::load(paths.z0 + s0),
+             detail::simd::load(paths.x1 + s0), detail::simd::load(paths.y1 + s0), detail::simd::load(paths.z1 + s0)};
+      } else {  // the last block of the array: copy what exists, the rest is masked off
+        float buf[6][kLanes] = {};
+        const float* src[6] = {paths.x0, paths.y0, paths.z0, paths.x1, paths.y1, paths.z1};
+        for (int f = 0; f < 6; ++f) std::memcpy(buf[f], src[f] + s0, len * sizeof(float));
+        L = {detail::simd::load(buf[0]), detail::simd::load(buf[1]), detail::simd::load(buf[2]),
+             detail::simd::load(buf[3]), detail::simd::load(buf[4]), detail::simd::load(buf[5])};
       }
-      for (std::uint32_t k = 0; k < len; ++k) {
-        if (!keep[k]) continue;
-        ++candidates;
+      unsigned cand = moving ? detail::may_touch_moving8(planes, L) : detail::may_touch_static8(planes, L);
+      cand &= (1u << len) - 1u;
+      if (cand == 0) continue;
+      candidates += static_cast<std::size_t>(__builtin_popcount(cand));
+      unsigned hit = 0, clear = 0;
+      detail::Closest8 end;
+      detail::classify_static8(pt, ctx, L, cand, hit, clear, end);
+      if (hit != 0) {
+        using detail::simd::f8;
+        const f8 inv = end.dist > 0.0f ? 1.0f / end.dist : f8{};
+        const unsigned still = detail::simd::mask((L.x0 == L.x1) & (L.y0 == L.y1) & (L.z0 == L.z1));
+        for (unsigned m = hit; m != 0; m &= m - 1) {
+          const int k = __builtin_ctz(m);
+          Contact c;
+          c.particle = order[s0 + static_cast<std::uint32_t>(k)];
+          c.triangle = tri;
+          c.distance = end.dist[k];
+          c.time = (still >> k) & 1u ? 0.0f : 1.0f;
+          c.bary = Vec3f(end.b0[k], end.b1[k], end.b2[k]);
+          c.direction = Vec3f(end.gx[k] * inv[k], end.gy[k] * inv[k], end.gz[k] * inv[k]);
+          out.push_back(c);
+        }
+      }
+      for (unsigned m = cand & ~(hit | clear); m != 0; m &= m - 1) {
+        const std::uint32_t s = s0 + static_cast<std::uint32_t>(__builtin_ctz(m));
         Contact c;
         bool cap = false;
-        if (detail::exact_test(surface, paths, ctx, s0 + k, tri, pt, c, cap)) {
-          c.particle = order[s0 + k];
+        if (detail::exact_test(surface, paths, ctx, s, tri, pt, c, cap)) {
+          c.particle = order[s];
           out.push_back(c);
         }
         capped += cap;
@@ -307,28 +326,52 @@ class ReusedDetector final : public DetectorBase {
     // No per-triangle pass of its own: each triangle's box, planes and tests are made in one go
     // by the thread that visits it, and nothing is kept across calls.
     const auto order = grid.order();
+    const auto tri_order = surface.spatial_order();
     const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
-    constexpr std::int64_t kChunk = 32;
+    // Triangles in their spatial order, in chunks: a chunk's box (all its corners at both ends of
+    // the step) is small, and most chunks of an organ lie far from the blood and are skipped
+    // whole before any per-triangle work.
+    constexpr std::int64_t kChunk = 16;
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
     auto setup = [&] {
       occupancy_.build(grid);
       return Status{};
     };
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
-#pragma omp for schedule(dynamic, 4)
+      const Vec3f* V1 = surface.vertices().data();
+      const Vec3f* V0 = surface.previous_vertices().data();
+      const auto F = surface.triangles();
+      const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
+#pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
-        for (std::int64_t t = ch * kChunk; t < e; ++t) {
+        Vec3f lo = Vec3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+        for (std::int64_t k = ch * kChunk; k < e; ++k) {
+          const Triangle& f = F[tri_order[k]];
+          for (int c = 0; c < 3; ++c) {
+            lo = lo.cwiseMin(V1[f[c]]).cwiseMin(V0[f[c]]);
+            hi = hi.cwiseMax(V1[f[c]]).cwiseMax(V0[f[c]]);
+          }
+        }
+        lo -= Vec3f::Constant(grow);
+        hi += Vec3f::Constant(grow);
+        const Aabb& pb = ctx_.reach_bounds;
+        if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
+        const Vec3i ca = grid.cell_of(lo).cwiseMax(Vec3i::Zero());
+        const Vec3i cb = grid.cell_of(hi).cwiseMin(grid.dims() - Vec3i::Ones());
+        if ((ca.array() > cb.array()).any() || !occupancy_.any(ca, cb)) continue;
+        for (std::int64_t k = ch * kChunk; k < e; ++k) {
+          const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
-          detail::prepare_triangle(surface, ctx_, static_cast<std::uint32_t>(t), p);
+          detail::prepare_triangle(surface, ctx_, t, p);
           if (!p.active) continue;
           // Cells of the grown box; only triangles whose box holds an occupied block of 2^3
           // cells matter.
           const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
           const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
           if ((a.array() > b.array()).any() || !occupancy_.any(a, b)) continue;
-          detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t), p);
-          const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), p, out, cand, cap);
+          detail::compute_planes(surface, ctx_, t, p);
+          const TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
           visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
         }
       }

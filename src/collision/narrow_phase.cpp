@@ -47,6 +47,23 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
   ctx.skipped_degenerate = surface.degenerate_count();
 }
 
+namespace {
+/// From the edge planes: the vertex opposite edge k lies at its altitude from it.
+void set_inverse_altitudes(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle& p) {
+  for (int k = 0; k < 3; ++k) {
+    const Vec3f& a = V[f[k]];
+    p.vx[k] = a.x();
+    p.vy[k] = a.y();
+    p.vz[k] = a.z();
+    p.inv_len2[k] = 1.0f / (V[f[k == 2 ? 0 : k + 1]] - a).squaredNorm();
+  }
+  for (int k = 0; k < 3; ++k) {
+    const Vec3f& o = V[f[(k + 2) % 3]];
+    p.inv_alt[k] = 1.0f / (p.ex[k] * o.x() + p.ey[k] * o.y() + p.ez[k] * o.z() - p.ed[k]);
+  }
+}
+}  // namespace
+
 void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
   if (p.planes_ready) return;
   p.planes_ready = true;
@@ -56,27 +73,35 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
   // error is then ~1e-5 of the triangle's size, far inside the reject margin. Thin ones in
   // double: a float cross product of nearly parallel edges loses the normal's direction.
   {
-    const Vec3f& a = V1[f[0]];
-    const Vec3f& b = V1[f[1]];
-    const Vec3f& c = V1[f[2]];
-    const Vec3f n = (b - a).cross(c - a);
-    const float len2 = n.squaredNorm();
-    const float scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
-    // Plane error ~ 1.2e-5 of the longest edge: must stay well inside the margin.
-    if (len2 > 1e-4f * scale * scale && 2e-5f * std::sqrt(scale) < 0.25f * ctx.margin) {
-      const Vec3f u = n / std::sqrt(len2);
+    const Vec3f v[3] = {V1[f[0]], V1[f[1]], V1[f[2]]};
+    const Vec3f E[3] = {v[1] - v[0], v[2] - v[1], v[0] - v[2]};  // edge k runs from vertex k to k + 1
+    const float len2[3] = {E[0].squaredNorm(), E[1].squaredNorm(), E[2].squaredNorm()};
+    const Vec3f n = E[0].cross(-E[2]);
+    const float nlen2 = n.squaredNorm();
+    const float scale = std::max({len2[0], len2[1], len2[2]});
+    // Plane error ~ 1.2e-5 of the longest edge (2e-5 sqrt(scale)): must stay well inside the margin.
+    if (nlen2 > 1e-4f * scale * scale && 4e-10f * scale < 0.0625f * ctx.margin * ctx.margin) {
+      const float inv_nlen = 1.0f / std::sqrt(nlen2);
+      const Vec3f u = n * inv_nlen;
       p.always_test = false;
       p.nx = u.x();
       p.ny = u.y();
       p.nz = u.z();
-      p.nd = u.dot(a);
-      const Vec3f v[3] = {a, b, c};
+      p.nd = u.dot(v[0]);
       for (int k = 0; k < 3; ++k) {
-        const Vec3f in = u.cross(v[(k + 1) % 3] - v[k]).normalized();  // points into the triangle
+        // u is normal to E_k, so |u x E_k| = |E_k|: the inward normal of edge k and, since the
+        // opposite vertex lies at the altitude |n| / |E_k| from it, the inverse altitude.
+        const float inv_len = 1.0f / std::sqrt(len2[k]);
+        const Vec3f in = u.cross(E[k]) * inv_len;  // points into the triangle
         p.ex[k] = in.x();
         p.ey[k] = in.y();
         p.ez[k] = in.z();
         p.ed[k] = in.dot(v[k]);
+        p.vx[k] = v[k].x();
+        p.vy[k] = v[k].y();
+        p.vz[k] = v[k].z();
+        p.inv_len2[k] = inv_len * inv_len;
+        p.inv_alt[k] = len2[k] * inv_len * inv_nlen;
       }
       return;
     }
@@ -89,7 +114,8 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
   p.always_test = !(len * len > 1e-20 * scale * scale);
   if (p.always_test) {
     p.nx = p.ny = p.nz = p.nd = 0.0f;
-    for (int k = 0; k < 3; ++k) p.ex[k] = p.ey[k] = p.ez[k] = p.ed[k] = 0.0f;
+    for (int k = 0; k < 3; ++k)
+      p.ex[k] = p.ey[k] = p.ez[k] = p.ed[k] = p.inv_alt[k] = p.vx[k] = p.vy[k] = p.vz[k] = p.inv_len2[k] = 0.0f;
     return;
   }
   n /= len;
@@ -106,6 +132,7 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
     p.ez[k] = static_cast<float>(in.z());
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
+  set_inverse_altitudes(V1, f, p);
 }
 
 namespace {
@@ -125,10 +152,7 @@ ClosestPointT<float> closest_by_planes(const PreparedTriangle& pt, std::span<con
     cp.distance = std::fabs(sd);
     // Weight of the vertex opposite edge k: its distance from edge k over the altitude.
     float w[3];
-    for (int k = 0; k < 3; ++k) {
-      const Vec3f& o = V[f[(k + 2) % 3]];
-      w[(k + 2) % 3] = e[k] / (pt.ex[k] * o.x() + pt.ey[k] * o.y() + pt.ez[k] * o.z() - pt.ed[k]);
-    }
+    for (int k = 0; k < 3; ++k) w[(k + 2) % 3] = e[k] * pt.inv_alt[k];
     cp.bary = Vec3f(w[0], w[1], w[2]);
     return cp;
   }
@@ -152,7 +176,24 @@ ClosestPointT<float> closest_by_planes(const PreparedTriangle& pt, std::span<con
   return cp;
 }
 
+/// Direction from the touched point towards p, and the touched point's weights.
+void set_direction(const ClosestPointT<float>& cp, const Vec3f& p, Contact& c) {
+  c.bary = cp.bary;
+  const Vec3f d = p - cp.point;
+  const float n = d.norm();
+  c.direction = n > 0.0f ? Vec3f(d / n) : Vec3f::Zero();
+}
+
 }  // namespace
+
+void static_contact_record(const TissueSurface& surface, const PreparedTriangle& pt, std::uint32_t tri,
+                           const Vec3f& p0, const Vec3f& p1, Contact& c) {
+  c.triangle = tri;
+  const auto end = closest_by_planes(pt, surface.vertices(), surface.triangles()[tri], p1);
+  c.distance = end.distance;
+  c.time = p0 == p1 ? 0.0f : 1.0f;
+  set_direction(end, p1, c);
+}
 
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
                 std::uint32_t s, std::uint32_t tri, const PreparedTriangle& pt, Contact& c, bool& capped) {
@@ -176,15 +217,7 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
     if (e0 > delta && e1 > delta && e2 > delta && std::fabs(sd1) < r - delta) {
       const float sd0 = pt.nx * p0.x() + pt.ny * p0.y() + pt.nz * p0.z() - pt.nd;
       if ((sd0 > delta && sd1 > delta) || (sd0 < -delta && sd1 < -delta)) {  // did not cross the plane
-        c.distance = std::fabs(sd1);
-        c.time = p0 == p1 ? 0.0f : 1.0f;
-        // Barycentric weight of the vertex opposite edge k: distance from edge k / altitude.
-        auto alt = [&](int k) {
-          const Vec3f& o = V1[f[(k + 2) % 3]];
-          return pt.ex[k] * o.x() + pt.ey[k] * o.y() + pt.ez[k] * o.z() - pt.ed[k];
-        };
-        c.bary = Vec3f(e1 / alt(1), e2 / alt(2), e0 / alt(0));
-        c.direction = sd1 > 0 ? Vec3f(pt.nx, pt.ny, pt.nz) : Vec3f(-pt.nx, -pt.ny, -pt.nz);
+        static_contact_record(surface, pt, tri, p0, p1, c);
         return true;
       }
     }

@@ -5,6 +5,7 @@
 
 #include "hemo/collision.hpp"
 #include "hemo/geometry.hpp"
+#include "simd.hpp"
 
 namespace hemo::detail {
 
@@ -18,6 +19,9 @@ namespace hemo::detail {
 struct PreparedTriangle {
   float nx, ny, nz, nd;              ///< unit normal and offset of the end-state plane
   float ex[3], ey[3], ez[3], ed[3];  ///< inward edge-plane normals and offsets
+  float inv_alt[3];                  ///< 1 / the distance of the vertex opposite edge k from edge k
+  float vx[3], vy[3], vz[3];         ///< end-state vertices (edge k runs from vertex k to k + 1)
+  float inv_len2[3];                 ///< 1 / squared length of edge k
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
   Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
   bool active;                       ///< false: degenerate, or cannot reach any particle this call
@@ -116,6 +120,136 @@ inline bool may_touch_static(const Planes& t, float x0, float y0, float z0, floa
   const float beyond = std::max(std::max(above, below), std::max(out_a, std::max(out_b, out_c)));
   return !(beyond > 0.0f) | t.always;
 }
+
+/// The cheap rejects on eight particles at once (lanes of start / end positions): bit k set =
+/// lane k is a candidate for the exact test. Same decisions as may_touch_static / may_touch_moving.
+struct Lanes {
+  simd::f8 x0, y0, z0, x1, y1, z1;
+};
+inline unsigned may_touch_static8(const Planes& t, const Lanes& p) {
+  using namespace simd;
+  if (t.always) return 0xffu;
+  auto plane = [&](float a, float b, float c, float d, const f8& x, const f8& y, const f8& z) {
+    return a * x + b * y + c * z - d;
+  };
+  const f8 d0 = plane(t.nx, t.ny, t.nz, t.nd, p.x0, p.y0, p.z0), d1 = plane(t.nx, t.ny, t.nz, t.nd, p.x1, p.y1, p.z1);
+  const f8 a0 = plane(t.ex0, t.ey0, t.ez0, t.ed0, p.x0, p.y0, p.z0), a1 = plane(t.ex0, t.ey0, t.ez0, t.ed0, p.x1, p.y1, p.z1);
+  const f8 b0 = plane(t.ex1, t.ey1, t.ez1, t.ed1, p.x0, p.y0, p.z0), b1 = plane(t.ex1, t.ey1, t.ez1, t.ed1, p.x1, p.y1, p.z1);
+  const f8 c0 = plane(t.ex2, t.ey2, t.ez2, t.ed2, p.x0, p.y0, p.z0), c1 = plane(t.ex2, t.ey2, t.ez2, t.ed2, p.x1, p.y1, p.z1);
+  const f8 R = splat(t.R);
+  const f8 above = vmin(d0, d1) - R, below = -vmax(d0, d1) - R;
+  const f8 out_a = -vmax(a0, a1) - R, out_b = -vmax(b0, b1) - R, out_c = -vmax(c0, c1) - R;
+  const f8 beyond = vmax(vmax(above, below), vmax(out_a, vmax(out_b, out_c)));
+  return ~mask(beyond > 0.0f) & 0xffu;
+}
+inline unsigned may_touch_moving8(const Planes& t, const Lanes& p) {
+  using namespace simd;
+  if (t.always) return 0xffu;
+  const f8 R = splat(t.R), mR = -R;
+  const f8 d = t.nx * p.x1 + t.ny * p.y1 + t.nz * p.z1 - t.nd;
+  const f8 a = t.ex0 * p.x1 + t.ey0 * p.y1 + t.ez0 * p.z1 - t.ed0;
+  const f8 b = t.ex1 * p.x1 + t.ey1 * p.y1 + t.ez1 * p.z1 - t.ed1;
+  const f8 c = t.ex2 * p.x1 + t.ey2 * p.y1 + t.ez2 * p.z1 - t.ed2;
+  return mask((vabs(d) <= R) & (a >= mR) & (b >= mR) & (c >= mR));
+}
+
+/// Closest points of eight positions on a static, well-shaped triangle.
+struct Closest8 {
+  simd::f8 dist;            ///< distance
+  simd::f8 gx, gy, gz;      ///< position - closest point
+  simd::f8 b0, b1, b2;      ///< barycentric weights of the closest point
+};
+
+/// Distance from eight points to a static, well-shaped triangle, from its planes: the plane
+/// distance over its interior, else the nearest point of the edges whose planes the point lies
+/// outside (closest_by_planes, lane-wise). sd: the signed plane distance. With kRecord, also the
+/// closest points' offsets and weights.
+template <bool kRecord>
+inline simd::f8 distance8(const PreparedTriangle& pt, const simd::f8& x, const simd::f8& y, const simd::f8& z,
+                          simd::f8& sd, Closest8* rec = nullptr) {
+  using namespace simd;
+  sd = pt.nx * x + pt.ny * y + pt.nz * z - pt.nd;
+  f8 e[3];
+  for (int k = 0; k < 3; ++k) e[k] = pt.ex[k] * x + pt.ey[k] * y + pt.ez[k] * z - pt.ed[k];
+  f8 d2 = splat(3.0e38f), gx{}, gy{}, gz{}, bu{}, bk{};
+  for (int k = 0; k < 3; ++k) {
+    const int k1 = k == 2 ? 0 : k + 1;
+    const float Ex = pt.vx[k1] - pt.vx[k], Ey = pt.vy[k1] - pt.vy[k], Ez = pt.vz[k1] - pt.vz[k];
+    const f8 dx = x - pt.vx[k], dy = y - pt.vy[k], dz = z - pt.vz[k];
+    const f8 u = vmin(vmax((dx * Ex + dy * Ey + dz * Ez) * pt.inv_len2[k], splat(0.0f)), splat(1.0f));
+    const f8 qx = dx - u * Ex, qy = dy - u * Ey, qz = dz - u * Ez;
+    const f8 dk = qx * qx + qy * qy + qz * qz;
+    const auto better = (e[k] < 0.0f) & (dk < d2);
+    d2 = better ? dk : d2;
+    if constexpr (kRecord) {
+      gx = better ? qx : gx;
+      gy = better ? qy : gy;
+      gz = better ? qz : gz;
+      bu = better ? u : bu;
+      bk = better ? splat(static_cast<float>(k)) : bk;
+    }
+  }
+  const auto interior = (e[0] >= 0.0f) & (e[1] >= 0.0f) & (e[2] >= 0.0f);
+  const f8 dist = interior ? vabs(sd) : vsqrt(d2);
+  if constexpr (kRecord) {
+    rec->dist = dist;
+    rec->gx = interior ? sd * pt.nx : gx;
+    rec->gy = interior ? sd * pt.ny : gy;
+    rec->gz = interior ? sd * pt.nz : gz;
+    // Edge k runs from vertex k (weight 1 - u) to vertex k + 1 (weight u).
+    const f8 one_u = 1.0f - bu, zero{};
+    const auto k0 = bk == 0.0f, k1 = bk == 1.0f, k2 = bk == 2.0f;
+    rec->b0 = interior ? e[1] * pt.inv_alt[1] : (k0 ? one_u : (k2 ? bu : zero));
+    rec->b1 = interior ? e[2] * pt.inv_alt[2] : (k1 ? one_u : (k0 ? bu : zero));
+    rec->b2 = interior ? e[0] * pt.inv_alt[0] : (k2 ? one_u : (k1 ? bu : zero));
+  }
+  return dist;
+}
+
+/// For a static, well-shaped triangle: among the candidates `cand`, the lanes whose outcome the
+/// single-precision distances at both ends decide, the way exact_test decides them:
+/// `hit` = the end lies within r - margin and the path did not cross the plane (a contact; `end`
+/// holds its closest point); `clear` = no contact (the end is farther than r + the displacement
+/// bound, or both ends are clear and the path is too short to dip within r). The rest need
+/// exact_test.
+inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx, const Lanes& p, unsigned cand,
+                             unsigned& hit, unsigned& clear, Closest8& end) {
+  using namespace simd;
+  hit = clear = 0;
+  if (pt.moving || pt.always_test || cand == 0) return;
+  const float delta = ctx.float_margin, r = static_cast<float>(ctx.radius);
+  const float thr = r + delta + static_cast<float>(ctx.tolerance), Lm = ctx.max_disp;
+  const f8 dv = splat(delta), mdv = -dv, clr = splat(r + delta), th = splat(thr);
+  f8 sd1;
+  const f8 d1 = distance8<true>(pt, p.x1, p.y1, p.z1, sd1, &end);
+  const f8 sd0 = pt.nx * p.x0 + pt.ny * p.y0 + pt.nz * p.z0 - pt.nd;
+  const auto no_cross = ((sd0 > dv) & (sd1 > dv)) | ((sd0 < mdv) & (sd1 < mdv));
+  hit = mask((d1 < splat(r - delta)) & no_cross) & cand;
+  const auto end_clear = d1 > clr;
+  clear = mask(end_clear & (d1 - Lm > th)) & cand;
+  // Ends clear by less than the displacement bound. The distance from a point moving along a
+  // segment to a fixed triangle (a convex set) is convex in time, so it lies above its tangents
+  // at both ends, whose slopes are the offsets' projections on the motion: the lower of the two
+  // tangents' upper envelope bounds the whole step from below.
+  if (const unsigned open = mask(end_clear) & cand & ~clear; open != 0) {
+    f8 unused;
+    Closest8 start;
+    const f8 d0 = distance8<true>(pt, p.x0, p.y0, p.z0, unused, &start);
+    const f8 dx = p.x1 - p.x0, dy = p.y1 - p.y0, dz = p.z1 - p.z0;
+    const auto start_clear = d0 > clr;  // both distances positive in the lanes that matter
+    const f8 s0 = (start.gx * dx + start.gy * dy + start.gz * dz) / (start_clear ? d0 : splat(1.0f));
+    const f8 s1 = (end.gx * dx + end.gy * dy + end.gz * dz) / (end_clear ? d1 : splat(1.0f));
+    const auto crossing = (s0 < 0.0f) & (s1 > 0.0f);
+    const f8 t = vmin(vmax((d1 - s1 - d0) / (crossing ? s0 - s1 : splat(-1.0f)), splat(0.0f)), splat(1.0f));
+    const f8 low = s0 >= 0.0f ? d0 : (s1 <= 0.0f ? d1 : d0 + s0 * t);
+    clear |= mask(start_clear & (low > th)) & open;
+  }
+}
+
+/// The record of a contact with a static, well-shaped triangle whose end lies within r and whose
+/// path did not cross its plane (classify_static8's hits; exact_test's first branches).
+void static_contact_record(const TissueSurface& surface, const PreparedTriangle& pt, std::uint32_t tri,
+                           const Vec3f& p0, const Vec3f& p1, Contact& c);
 
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c
 /// (particle field left for the caller) and returns true.

@@ -36,6 +36,7 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
     previous_.assign(previous.begin(), previous.end());
   impulses_.assign(current_.size(), Vec3f::Zero());
   classify();
+  sort_spatially();
   ++topology_version_;
   ++geometry_version_;
   return {};
@@ -53,6 +54,35 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
   current_.assign(current.begin(), current.end());
   classify();
   return {};
+}
+
+void TissueSurface::sort_spatially() {
+  const std::size_t m = triangles_.size();
+  Aabb box;
+  for (const Vec3f& v : current_) box.extend(v);
+  const Vec3f extent = (box.hi - box.lo).cwiseMax(Vec3f::Constant(1e-30f));
+  // 10 bits per axis, interleaved: a 30-bit Morton code of the centroid in the mesh's box.
+  auto spread = [](std::uint32_t v) {
+    v &= 0x3ff;
+    v = (v | (v << 16)) & 0x030000ff;
+    v = (v | (v << 8)) & 0x0300f00f;
+    v = (v | (v << 4)) & 0x030c30c3;
+    v = (v | (v << 2)) & 0x09249249;
+    return v;
+  };
+  std::vector<std::uint64_t> keys(m);
+  for (std::size_t t = 0; t < m; ++t) {
+    const Triangle& f = triangles_[t];
+    const Vec3f c = (current_[f[0]] + current_[f[1]] + current_[f[2]]) / 3.0f;
+    std::uint32_t q[3];
+    for (int a = 0; a < 3; ++a)
+      q[a] = static_cast<std::uint32_t>(std::clamp((c[a] - box.lo[a]) / extent[a], 0.0f, 1.0f) * 1023.0f);
+    const std::uint64_t code = spread(q[0]) | (spread(q[1]) << 1) | (spread(q[2]) << 2);
+    keys[t] = (code << 32) | t;  // ties keep the input order
+  }
+  std::sort(keys.begin(), keys.end());
+  spatial_order_.resize(m);
+  for (std::size_t t = 0; t < m; ++t) spatial_order_[t] = static_cast<std::uint32_t>(keys[t] & 0xffffffffu);
 }
 
 void TissueSurface::clear_impulses() { std::fill(impulses_.begin(), impulses_.end(), Vec3f::Zero()); }

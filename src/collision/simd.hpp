@@ -1,0 +1,44 @@
+#pragma once
+// Internal: eight-lane float vectors for the narrow phase's reject tests, written with the GCC /
+// Clang vector extension so that the same code compiles to one AVX register (x86-64-v3) or two
+// SSE registers (x86-64-v2) without run-time dispatch.
+#include <cstdint>
+#include <cstring>
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
+
+namespace hemo::detail::simd {
+
+typedef float f8 __attribute__((vector_size(32)));
+typedef std::int32_t i8 __attribute__((vector_size(32)));
+
+inline f8 load(const float* p) {
+  f8 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline f8 splat(float s) { return f8{s, s, s, s, s, s, s, s}; }
+inline f8 vmin(f8 a, f8 b) { return a < b ? a : b; }
+inline f8 vmax(f8 a, f8 b) { return a > b ? a : b; }
+inline f8 vabs(f8 a) { return a < 0.0f ? -a : a; }
+inline f8 vsqrt(f8 a) {
+#if defined(__AVX__)
+  return reinterpret_cast<f8>(_mm256_sqrt_ps(reinterpret_cast<__m256>(a)));
+#else
+  for (int k = 0; k < 8; ++k) a[k] = __builtin_sqrtf(a[k]);
+  return a;
+#endif
+}
+/// Bit k set where lane k of the comparison result m is true (all ones).
+inline unsigned mask(i8 m) {
+#if defined(__AVX__)
+  return static_cast<unsigned>(_mm256_movemask_ps(reinterpret_cast<__m256>(m)));
+#else
+  unsigned r = 0;
+  for (int k = 0; k < 8; ++k) r |= static_cast<unsigned>(m[k] != 0) << k;
+  return r;
+#endif
+}
+
+}  // namespace hemo::detail::simd
