@@ -1,6 +1,6 @@
 // Google Benchmark: one detection call per iteration, every detector, the paper's largest case
-// (8,100 particles on the 13,070-triangle liver) and the smallest. `hemo bench collision` prints
-// the full tables with the paper's figures.
+// (8,100 particles on the 13,070-triangle liver) and the smallest, and a million particles on the
+// full liver. `hemo bench collision` prints the full tables with the paper's figures.
 #include <benchmark/benchmark.h>
 
 #include "contact_query.hpp"
@@ -11,7 +11,9 @@ namespace {
 void BM_Detect(benchmark::State& state) {
   const auto kind = static_cast<hemo::DetectorKind>(state.range(0));
   const auto n = static_cast<std::size_t>(state.range(1));
-  const char* mesh_file = state.range(2) == 13070 ? "liver_openhelp_13070.stl" : "liver_openhelp_2052.stl";
+  const char* mesh_file = state.range(2) == 13070   ? "liver_openhelp_13070.stl"
+                          : state.range(2) == 30726 ? "liver_openhelp.stl"
+                                                    : "liver_openhelp_2052.stl";
   hemo::SurfaceMesh mesh;
   if (!hemo::apps::load_data_mesh(mesh_file, mesh)) {
     state.SkipWithError("mesh not found");
@@ -40,4 +42,7 @@ BENCHMARK(BM_Detect)
     ->ArgsProduct({{0, 1, 2}, {2200, 8100}, {2052, 13070}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+// The scaling goal: a million particles against the full 30,726-triangle liver (grid built once,
+// outside the timed loop).
+BENCHMARK(BM_Detect)->Args({0, 1000000, 30726})->Args({2, 1000000, 30726})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

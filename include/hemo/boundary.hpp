@@ -13,6 +13,7 @@
 
 #include "hemo/grid.hpp"
 #include "hemo/kernels.hpp"
+#include "hemo/parallel.hpp"
 #include "hemo/status.hpp"
 #include "hemo/surface.hpp"
 
@@ -85,7 +86,7 @@ class BoundarySamples {
   Vec3i pad_dims_{Vec3i::Zero()};
   int pad_ = 0;
   int threads_ = 0;  // the last bind's thread request, for set_velocities
-  std::vector<std::vector<std::uint32_t>> local_lists_;  // per thread, during bind
+  std::vector<CacheAligned<std::vector<std::uint32_t>>> local_lists_;  // per thread, during bind
   std::vector<std::uint16_t> list_owner_;                // per fluid particle: thread of its list
   std::vector<std::uint32_t> list_start_;                // and where it starts there
   std::vector<std::uint32_t> start_;

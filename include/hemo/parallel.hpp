@@ -16,6 +16,11 @@ namespace hemo {
 /// split further.
 inline constexpr std::size_t kMinWorkPerThread = 1024;
 
+/// A per-thread object (e.g. a growing output vector) on cache lines of its own: two threads'
+/// vector headers in one line would bounce it between cores at every push_back.
+template <class T>
+struct alignas(64) CacheAligned : T {};
+
 /// Threads for a request: requested if > 0, else the default described above.
 int resolve_threads(int requested);
 

@@ -18,7 +18,7 @@ using detail::PreparedTriangle;
 
 /// Thread-local contact buffers, merged and sorted at the end.
 struct Collector {
-  std::vector<std::vector<Contact>> per_thread;
+  std::vector<CacheAligned<std::vector<Contact>>> per_thread;
   std::vector<std::size_t> candidates, capped;
   void reset(int threads) {
     per_thread.resize(threads);

@@ -8,6 +8,12 @@
 #include <immintrin.h>
 #endif
 
+// Without AVX, GCC notes that returning a 32-byte vector would change the ABI: these are inline
+// functions of one library built with one set of flags, so no such call crosses an ABI boundary.
+#if defined(__GNUC__) && !defined(__clang__) && !defined(__AVX__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+
 namespace hemo::detail::simd {
 
 typedef float f8 __attribute__((vector_size(32)));
