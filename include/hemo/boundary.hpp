@@ -1,12 +1,14 @@
 #pragma once
 /// Tissue as an SPH boundary (Akinci et al. 2012): samples at fixed barycentric coordinates on
 /// the triangles of a TissueSurface, moved with its vertices every step, with volumes
-/// V_b = 1 / sum_k W(x_b - x_k) over the neighbouring samples (recomputed when the shape changes).
+/// V_b = 1 / sum_k W(x_b - x_k) over the neighbouring samples.
 ///
-/// Samples are binned in the frame of the fluid's NNPS grid (same origin and cell length), so the
-/// fluid-boundary neighbours of a particle are read from the cells around the particle's own grid
-/// cell: no second particle binning, no hierarchy. Only samples within reach of the fluid are kept
-/// per step; a cut (new triangle list) resamples the surface on the next step.
+/// On a deforming surface the volumes are not summed again every step: a sample's last exact
+/// volume is carried over, scaled by its triangle's area ratio (the samples' areal density, which
+/// V_b follows to first order: V_b ~ spacing^2), while its triangle has stretched by at most
+/// kVolumeStrainTolerance along every edge and turned by at most kVolumeTurnTolerance, for at
+/// most kVolumeRefreshShapes shapes (what it cannot see, the neighbouring surface bending towards
+/// it, is bounded by the age); otherwise it is summed again.
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -23,12 +25,20 @@ struct BoundaryStats {
   std::size_t samples = 0;  ///< all samples on the surface
   std::size_t binned = 0;   ///< samples near the fluid's grid this step
   std::size_t active = 0;   ///< samples within the support of some particle
-  std::size_t volumes_computed = 0;  ///< volumes recomputed this step (0 for a static surface)
+  std::size_t volumes_computed = 0;  ///< volumes summed exactly this step (0 for a static surface)
+  std::size_t volumes_scaled = 0;    ///< volumes taken from an earlier exact one by the area ratio
   double ms = 0.0;
 };
 
 class BoundarySamples {
  public:
+  /// Relative change of any edge length of a triangle beyond which its samples' volumes are summed again.
+  static constexpr float kVolumeStrainTolerance = 0.005f;
+  /// Cosine of the turn of a triangle's normal beyond which likewise (1 degree).
+  static constexpr float kVolumeTurnTolerance = 0.99985f;
+  /// Shapes (moving steps) after which a volume is summed again whatever its area did.
+  static constexpr std::uint64_t kVolumeRefreshShapes = 8;
+
   /// Resamples if the surface's topology or the spacing changed, and sets the shape the samples
   /// take: the surface's current vertices (or its previous ones: at_previous); velocities = the
   /// surface's motion (current - previous) / dt, zero for dt <= 0. Positions are computed by bind,
@@ -38,6 +48,9 @@ class BoundarySamples {
   /// the surface's motion over a step of length dt (positions stay where bind put them). For a
   /// host that sets the step's end positions after the neighbour search.
   void set_velocities(const TissueSurface& surface, float dt);
+
+  /// Off: every volume is summed exactly whenever the shape changed (default on, see above).
+  void set_carry_volumes(bool on) { carry_volumes_ = on; }
 
   /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
   /// particle the samples closer than `radius` (in grid order, deterministic), and computes the
@@ -75,8 +88,14 @@ class BoundarySamples {
   const TissueSurface* surface_ = nullptr;
   bool at_previous_ = false;
   float dt_ = 0.0f;
-  std::vector<float> cached_volume_;        // per sample, valid while volume_stamp_ == geometry
-  std::vector<std::uint64_t> volume_stamp_;
+  std::vector<float> cached_volume_;        // per sample: the last exact volume,
+  std::vector<std::uint64_t> volume_stamp_; // the geometry key it was summed at,
+  std::vector<std::uint64_t> volume_shape_; // the shape serial it was summed at,
+  std::vector<Vec3f> volume_edges_;         // and its triangle's squared edge lengths,
+  std::vector<Vec3f> volume_normal_;        // normal (length: twice the area) then
+  std::uint64_t shape_serial_ = 0;          // +1 whenever the placed shape changes
+  bool carry_volumes_ = true;
+  std::uint64_t last_geometry_ = ~std::uint64_t{0};
   // Binned samples of this step.
   std::vector<std::uint32_t> bsrc_;
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;

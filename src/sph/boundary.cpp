@@ -50,6 +50,9 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   pos_.assign(tri_.size(), Vec3f::Zero());
   cached_volume_.assign(tri_.size(), 0.0f);
   volume_stamp_.assign(tri_.size(), kNoKey);
+  volume_shape_.assign(tri_.size(), kNoKey);
+  volume_edges_.assign(tri_.size(), Vec3f::Zero());
+  volume_normal_.assign(tri_.size(), Vec3f::Zero());
   topology_ = surface.topology_version();
   spacing_ = spacing;
 }
@@ -61,6 +64,10 @@ void BoundarySamples::place(const TissueSurface& surface, float spacing, float d
   const auto prev = surface.previous_vertices();
   const bool still = std::equal(prev.begin(), prev.end(), surface.vertices().begin());
   geometry_ = (!at_previous || still) ? surface.geometry_version() : fresh_key_--;
+  if (geometry_ != last_geometry_) {
+    ++shape_serial_;
+    last_geometry_ = geometry_;
+  }
   // Positions are computed in bind, only for triangles near the fluid.
   surface_ = &surface;
   at_previous_ = at_previous;
@@ -297,10 +304,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
 
   set_velocities(*surface_, dt_);
 
-  // Akinci volumes of the samples that have fluid neighbours; cached while the shape is unchanged.
-  std::size_t active = 0, computed = 0;
+  // Akinci volumes of the samples that have fluid neighbours: cached while the shape is unchanged,
+  // scaled by the area ratio while the triangle has changed little (see the header), else summed.
+  std::size_t active = 0, computed = 0, scaled = 0;
   const std::int64_t nbi = static_cast<std::int64_t>(nb);
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled)
   for (std::int64_t b = 0; b < nbi; ++b) {
     if (!used_[b]) continue;
     ++active;
@@ -308,6 +316,23 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     if (volume_stamp_[src] == geometry_) {
       bvol_[b] = cached_volume_[src];
       continue;
+    }
+    const Triangle& f = tris[tri_[src]];
+    const Vec3f e0 = verts[f[1]] - verts[f[0]], e1 = verts[f[2]] - verts[f[1]], e2 = verts[f[0]] - verts[f[2]];
+    const Vec3f edges(e0.squaredNorm(), e1.squaredNorm(), e2.squaredNorm());
+    const Vec3f normal = e0.cross(-e2);  // length: twice the area
+    if (carry_volumes_ && volume_shape_[src] != kNoKey && shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
+      const Vec3f& edges0 = volume_edges_[src];
+      const Vec3f& normal0 = volume_normal_[src];
+      const float a = normal.norm(), a0 = normal0.norm();
+      // Squared lengths within (1 +- tol)^2 ~ 1 +- 2 tol; the normals' angle within the turn.
+      const bool small = ((edges - edges0).cwiseAbs().array() <= 2.0f * kVolumeStrainTolerance * edges0.array()).all() &&
+                         normal.dot(normal0) >= kVolumeTurnTolerance * a * a0;
+      if (small) {
+        ++scaled;
+        bvol_[b] = cached_volume_[src] * (a / a0);
+        continue;
+      }
     }
     ++computed;
     const Vec3f pb(bx_[b], by_[b], bz_[b]);
@@ -327,9 +352,13 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
     cached_volume_[src] = bvol_[b];
     volume_stamp_[src] = geometry_;
+    volume_shape_[src] = shape_serial_;
+    volume_edges_[src] = edges;
+    volume_normal_[src] = normal;
   }
   stats.active = active;
   stats.volumes_computed = computed;
+  stats.volumes_scaled = scaled;
   stats.ms += 1e3 * (omp_get_wtime() - t0);
   return {};
 }

@@ -129,17 +129,39 @@ TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
   EXPECT_EQ(b.stats.volumes_computed, 0u);
   EXPECT_FLOAT_EQ(boundary_density(b, 0, pts[b.grid.order()[0]], h), before);
-  // Moved (lifted 0.5 mm): volumes recomputed, samples moved with the vertices, velocity known.
+  // Moved (lifted 0.5 mm, a rigid motion: areas unchanged): volumes carried over by the area
+  // ratio, samples moved with the vertices, velocity known.
   std::vector<Vec3f> lifted(floor.vertices().begin(), floor.vertices().end());
   for (Vec3f& v : lifted) v.z() += 0.0005f;
   ASSERT_TRUE(floor.set_positions(lifted).ok());
   b.stats = {};
   b.samples.place(floor, d, 0.001f);
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
-  EXPECT_GT(b.stats.volumes_computed, 0u);
+  EXPECT_EQ(b.stats.volumes_computed, 0u);
+  EXPECT_GT(b.stats.volumes_scaled, 0u);
   // Every sample a fluid particle reads moves with the vertices.
   ASSERT_FALSE(b.samples.indices().empty());
   for (std::uint32_t q : b.samples.indices()) ASSERT_NEAR(b.samples.vz()[q], 0.5f, 1e-3f);
+  // Still rigid, but kVolumeRefreshShapes shapes after the exact sums: summed again.
+  for (std::uint64_t k = 1; k < BoundarySamples::kVolumeRefreshShapes; ++k) {
+    for (Vec3f& v : lifted) v.z() += 0.0001f;
+    ASSERT_TRUE(floor.set_positions(lifted).ok());
+    b.stats = {};
+    b.samples.place(floor, d, 0.001f);
+    ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+    if (k + 1 < BoundarySamples::kVolumeRefreshShapes) {
+      EXPECT_EQ(b.stats.volumes_computed, 0u) << k;
+    }
+  }
+  EXPECT_GT(b.stats.volumes_computed, 0u);
+  EXPECT_EQ(b.stats.volumes_scaled, 0u);
+  // Stretched by 2% in x (beyond the strain tolerance): summed again at once.
+  for (Vec3f& v : lifted) v.x() *= 1.02f;
+  ASSERT_TRUE(floor.set_positions(lifted).ok());
+  b.stats = {};
+  b.samples.place(floor, d, 0.001f);
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), 0, b.stats).ok());
+  EXPECT_GT(b.stats.volumes_computed, 0u);
   // Cut: a new triangle list (the floor only) is resampled on the next place.
   SurfaceMesh half;
   half.vertices.assign(floor.vertices().begin(), floor.vertices().end());
@@ -177,4 +199,48 @@ TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
     ASSERT_EQ(one.samples.vx()[q], two.samples.vx()[q]);
     ASSERT_NEAR(one.samples.vx()[q], 0.3f, 1e-3f);  // 0.3 mm over the 1 ms step
   }
+}
+
+TEST(Boundary, AreaScaledVolumesOnADeformingLiverStayWithinAPercentOfExactSums) {
+  // The demo's squash (12% at 3 Hz, vertex speeds up to ~0.4 m/s), stepped at the real-time
+  // bench's dt: volumes carried over by the area ratio between exact sums must stay close to
+  // those of the same samples summed exactly at every step.
+  apps::LiverPour scene;
+  ASSERT_TRUE(apps::make_liver_pour("liver_openhelp_2052.stl", 0.001f, 0.004f, 1000, scene).ok());
+  const float d = 0.002f, h = 2 * d, dt = 3.3e-4f;
+  const double t0 = 0.05;  // near the squash's fastest phase
+  SurfaceMesh start = scene.rest;
+  scene.deformed(t0, start.vertices);
+  TissueSurface liver;
+  ASSERT_TRUE(liver.set_mesh(start).ok());
+  // "Fluid" points over the whole liver, so that every sample near the surface is bound.
+  const std::vector<Vec3f> pts = random_points_in_box(scene.rest.vertices, 20000, 7);
+  Bound carried, exact;
+  exact.samples.set_carry_volumes(false);
+  bind_samples(pts, liver, d, h, carried);
+  bind_samples(pts, liver, d, h, exact);
+  std::vector<Vec3f> shape;
+  double worst = 0.0;
+  std::size_t scaled = 0, compared = 0;
+  for (int step = 1; step <= 24; ++step) {
+    scene.deformed(t0 + step * dt, shape);
+    ASSERT_TRUE(liver.set_positions(shape).ok());
+    for (Bound* b : {&carried, &exact}) {
+      b->stats = {};
+      b->samples.place(liver, d, dt);
+      ASSERT_TRUE(b->samples.bind(b->grid, CubicSplineKernel(h), 0, b->stats).ok());
+    }
+    scaled += carried.stats.volumes_scaled;
+    EXPECT_EQ(exact.stats.volumes_scaled, 0u);
+    ASSERT_EQ(exact.samples.binned_count(), carried.samples.binned_count());
+    for (std::size_t q = 0; q < exact.samples.binned_count(); ++q) {
+      if (exact.samples.volume()[q] <= 0.0f) continue;  // not read by the fluid
+      const double e = std::abs(double(carried.samples.volume()[q]) / exact.samples.volume()[q] - 1.0);
+      worst = std::max(worst, e);
+      ++compared;
+    }
+  }
+  EXPECT_GT(scaled, compared / 2) << "most volumes should have been carried over";
+  EXPECT_LT(worst, 0.01) << "carried-over volumes drifted from the exact sums";
+  std::cout << "[ volumes ] " << compared << " compared, " << scaled << " carried over, worst " << 100 * worst << "%\n";
 }
