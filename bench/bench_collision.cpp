@@ -43,6 +43,12 @@ BENCHMARK(BM_Detect)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 // The scaling goal: a million particles against the full 30,726-triangle liver (grid built once,
-// outside the timed loop).
-BENCHMARK(BM_Detect)->Args({0, 1000000, 30726})->Args({2, 1000000, 30726})->Unit(benchmark::kMillisecond)->UseRealTime();
+// outside the timed loop), after a warm-up: the first calls grow the detectors' buffers, which a
+// simulation pays once.
+BENCHMARK(BM_Detect)
+    ->Args({0, 1000000, 30726})
+    ->Args({2, 1000000, 30726})
+    ->MinWarmUpTime(1.0)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_MAIN();
