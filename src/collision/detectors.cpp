@@ -141,9 +141,9 @@ struct TriangleTester {
 
   void test(std::uint32_t b, std::uint32_t e) const {
     // Runs are short (a row of cells holds ~10 particles): blocks of eight lanes, rejected
-    // together; lanes past the run's end are masked off. The survivors whose contact the planes
-    // decide (end over the interior, within r, not crossing) are recorded at once, the rest get
-    // the exact test.
+    // together; lanes past the run's end are masked off. For a static triangle the survivors'
+    // outcome is mostly decided in the same lanes (classify_static8: contacts recorded at once,
+    // clear pairs dropped); the rest get the exact test.
     constexpr std::uint32_t kLanes = 8;
     const std::uint32_t n = static_cast<std::uint32_t>(paths.count);
     detail::Lanes L;

@@ -95,37 +95,14 @@ struct Planes {
         ed2(t.ed[2]), R(t.reach), always(t.always_test) {}
 };
 
-/// Cheap reject; true = candidate for the exact test.
-inline bool may_touch_moving(const Planes& t, float x, float y, float z) {
-  const float d = t.nx * x + t.ny * y + t.nz * z - t.nd;
-  const bool ok = (std::fabs(d) <= t.R) & ((t.ex0 * x + t.ey0 * y + t.ez0 * z - t.ed0) >= -t.R) &
-                  ((t.ex1 * x + t.ey1 * y + t.ez1 * z - t.ed1) >= -t.R) &
-                  ((t.ex2 * x + t.ey2 * y + t.ez2 * z - t.ed2) >= -t.R);
-  return ok | t.always;
-}
-inline bool may_touch_static(const Planes& t, float x0, float y0, float z0, float x1, float y1, float z1) {
-  // Both ends beyond one of the five planes: the largest of the five "beyond" margins, taken as
-  // the smaller over the two ends, must be positive. Written with min/max so it vectorises.
-  const float R = t.R;
-  const float d0 = t.nx * x0 + t.ny * y0 + t.nz * z0 - t.nd;
-  const float d1 = t.nx * x1 + t.ny * y1 + t.nz * z1 - t.nd;
-  const float a0 = t.ex0 * x0 + t.ey0 * y0 + t.ez0 * z0 - t.ed0, a1 = t.ex0 * x1 + t.ey0 * y1 + t.ez0 * z1 - t.ed0;
-  const float b0 = t.ex1 * x0 + t.ey1 * y0 + t.ez1 * z0 - t.ed1, b1 = t.ex1 * x1 + t.ey1 * y1 + t.ez1 * z1 - t.ed1;
-  const float c0 = t.ex2 * x0 + t.ey2 * y0 + t.ez2 * z0 - t.ed2, c1 = t.ex2 * x1 + t.ey2 * y1 + t.ez2 * z1 - t.ed2;
-  const float above = std::min(d0, d1) - R;      // > 0: both ends above the slab
-  const float below = -std::max(d0, d1) - R;     // > 0: both ends below it
-  const float out_a = -std::max(a0, a1) - R;     // > 0: both ends outside edge plane 0
-  const float out_b = -std::max(b0, b1) - R;
-  const float out_c = -std::max(c0, c1) - R;
-  const float beyond = std::max(std::max(above, below), std::max(out_a, std::max(out_b, out_c)));
-  return !(beyond > 0.0f) | t.always;
-}
-
-/// The cheap rejects on eight particles at once (lanes of start / end positions): bit k set =
-/// lane k is a candidate for the exact test. Same decisions as may_touch_static / may_touch_moving.
+/// Eight particles' start and end positions, one lane each.
 struct Lanes {
   simd::f8 x0, y0, z0, x1, y1, z1;
 };
+/// The cheap rejects on eight particles at once: bit k set = lane k is a candidate for the exact
+/// test. Static triangle: rejected when both ends lie beyond the same one of the five planes
+/// (slab faces, edge planes) pushed out by R, i.e. the largest of the five "beyond" margins, each
+/// the smaller over the two ends, is positive.
 inline unsigned may_touch_static8(const Planes& t, const Lanes& p) {
   using namespace simd;
   if (t.always) return 0xffu;
@@ -142,6 +119,7 @@ inline unsigned may_touch_static8(const Planes& t, const Lanes& p) {
   const f8 beyond = vmax(vmax(above, below), vmax(out_a, vmax(out_b, out_c)));
   return ~mask(beyond > 0.0f) & 0xffu;
 }
+/// Moving triangle: the end position must lie within R of the end-state slab and edge planes.
 inline unsigned may_touch_moving8(const Planes& t, const Lanes& p) {
   using namespace simd;
   if (t.always) return 0xffu;
