@@ -36,8 +36,39 @@ void BM_Detect(benchmark::State& state) {
   state.counters["contacts"] = static_cast<double>(contacts.size());
 }
 
+/// The same film on the 13,070-triangle liver while it is squashed (the demo's scripted squash
+/// at its fastest, one step of 0.33 ms): every triangle moves, so the continuous test matters.
+void BM_DetectMoving(benchmark::State& state) {
+  const auto kind = static_cast<hemo::DetectorKind>(state.range(0));
+  hemo::apps::LiverPour scene;
+  if (!hemo::apps::make_liver_pour("liver_openhelp_13070.stl", 0.001f, 0.004f, 1000, scene)) {
+    state.SkipWithError("mesh not found");
+    return;
+  }
+  hemo::SurfaceMesh start = scene.rest, end = scene.rest;
+  scene.deformed(0.05, start.vertices);
+  scene.deformed(0.05 + 3.3e-4, end.vertices);
+  hemo::TissueSurface surface;
+  (void)surface.set_mesh(start);
+  (void)surface.set_positions(end.vertices);
+  const auto p = hemo::apps::blood_on_organ(end, 8100, 0.001f);
+  hemo::apps::ContactQuery q;
+  (void)q.build_grid(p, surface, 0.004f, kind);
+  hemo::DetectSettings ds;
+  ds.radius = 0.001f;
+  ds.max_displacement = 0.0002f;
+  std::vector<hemo::Contact> contacts;
+  for (auto _ : state) {
+    hemo::DetectStats st;
+    (void)q.detect(kind, surface, ds, contacts, st);
+    benchmark::DoNotOptimize(contacts.data());
+  }
+  state.counters["contacts"] = static_cast<double>(contacts.size());
+}
+
 }  // namespace
 
+BENCHMARK(BM_DetectMoving)->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Detect)
     ->ArgsProduct({{0, 1, 2}, {2200, 8100}, {2052, 13070}})
     ->Unit(benchmark::kMillisecond)
