@@ -201,16 +201,17 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   dense_ = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (tri_.size() + nf));
   keys_.clear();
   if (dense_) {
-    start_.assign(cells + 1, 0);
+    // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
+    // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
+    // the start of cell c at [c + 1] and keeps the sampling order within a cell.
+    start_.assign(cells + 2, 0);
     for (std::int64_t k = 0; k < ns; ++k)
       if (scratch_keys_[k] != kNoKey) ++start_[scratch_keys_[k] + 1];
     for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+    start_[cells + 1] = start_[cells];
     bsrc_.resize(start_[cells]);
-    std::vector<std::uint32_t>& fill = indices_;  // reused as the scatter cursor
-    fill.assign(start_.begin(), start_.end() - 1);
-    for (std::int64_t k = 0; k < ns; ++k)
-      if (scratch_keys_[k] != kNoKey) bsrc_[fill[scratch_keys_[k]]++] = static_cast<std::uint32_t>(k);
-    fill.clear();
+    for (std::int64_t k = ns - 1; k >= 0; --k)
+      if (scratch_keys_[k] != kNoKey) bsrc_[--start_[scratch_keys_[k] + 1]] = static_cast<std::uint32_t>(k);
   } else {
     for (std::int64_t k = 0; k < ns; ++k)
       if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
@@ -237,8 +238,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     }
     const std::uint64_t base = ex * (static_cast<std::uint64_t>(j) + ey * static_cast<std::uint64_t>(k));
     if (dense_) {
-      s = start_[base + i0];
-      e = start_[base + i1 + 1];
+      s = start_[base + i0 + 1];  // the start of cell c is at [c + 1]
+      e = start_[base + i1 + 2];
     } else {
       s = static_cast<std::uint32_t>(std::lower_bound(keys_.begin(), keys_.end(), base + i0) - keys_.begin());
       e = static_cast<std::uint32_t>(std::lower_bound(keys_.begin() + s, keys_.end(), base + i1 + 1) - keys_.begin());
