@@ -84,8 +84,8 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
              p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
 }
 
-/// Plane coefficients copied out of a PreparedTriangle, so the reject loops keep them in
-/// registers (writes to a byte mask may alias any memory, which forbids hoisting loads).
+/// Plane coefficients copied out of a PreparedTriangle: the rejects below broadcast them once per
+/// triangle and keep them in registers over its particle runs.
 struct Planes {
   float nx, ny, nz, nd, ex0, ey0, ez0, ed0, ex1, ey1, ez1, ed1, ex2, ey2, ez2, ed2, R;
   bool always;
