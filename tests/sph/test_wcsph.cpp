@@ -55,7 +55,21 @@ struct ColumnRun {
   double time = 0;
   float max_speed = 0;
   std::size_t lost = 0;
+  /// Largest (kinetic + gravitational energy) / the initial energy over the run, both measured
+  /// from the floor (equal masses, so per unit mass).
+  double max_energy_ratio = 0;
+  float sound_speed = 0;  ///< the solver's speed of sound
 };
+
+/// Kinetic plus gravitational energy per unit particle mass, from the plane z = 0.
+double mechanical_energy(const ParticleSet& ps, const Vec3f& g) {
+  double e = 0.0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f x(ps.get(Field::X, i), ps.get(Field::Y, i), ps.get(Field::Z, i));
+    e += 0.5 * ps.velocity(i).squaredNorm() - g.dot(x);
+  }
+  return e;
+}
 
 ColumnRun run_column(double seconds, int threads) {
   ColumnRun r;
@@ -63,12 +77,15 @@ ColumnRun run_column(double seconds, int threads) {
   s.threads = threads;
   EXPECT_TRUE(s.validate().ok());
   WcsphSolver solver(s);
+  const double e0 = mechanical_energy(r.ps, s.gravity);
   while (r.time < seconds) {
     StepStats st;
     EXPECT_TRUE(solver.step(r.ps, 1.0f, st).ok());
     r.time += st.dt;
     ++r.steps;
     r.max_speed = std::max(r.max_speed, st.max_speed);
+    r.max_energy_ratio = std::max(r.max_energy_ratio, mechanical_energy(r.ps, s.gravity) / e0);
+    r.sound_speed = solver.speed_of_sound();
     r.lost += st.removed_non_finite + st.removed_out_of_domain;
   }
   return r;
@@ -81,8 +98,15 @@ TEST(Wcsph, CollapsingColumnTwoSecondsStaysFiniteBoundedAndComplete) {
   const std::size_t n0 = 16 * 8 * 8;
   ASSERT_EQ(r.ps.size(), n0);
   EXPECT_EQ(r.lost, 0u);
-  // Free fall from the column's top bounds the speed: sqrt(2 g H) = 1.25 m/s; allow splashes.
-  EXPECT_LT(r.max_speed, 2.0f * std::sqrt(2.0f * 9.81f * 0.08f));
+  // No energy from nowhere: kinetic plus gravitational energy never exceeds the column's
+  // initial potential energy (viscosity dissipates, compression stores some); measured 0.999998.
+  EXPECT_LT(r.max_energy_ratio, 1.0 + 1e-3);
+  // No particle beyond Mach 0.3 of the solver's own speed of sound (10 sqrt(2 g H)), where weak
+  // compressibility stops holding. (Free fall from the top gives sqrt(2 g H) = 1.25 m/s; the jet
+  // where the surge hits the far wall reaches ~2x that, 2.43 m/s on an x86-64-v3 build and 2.52
+  // on x86-64-v2: which particle gets it depends on rounding, so it is no sharper a bound.)
+  EXPECT_GT(r.sound_speed, 0.0f);
+  EXPECT_LT(r.max_speed, 0.3f * r.sound_speed);
   Aabb box;
   box.lo = Vec3f::Zero();
   box.hi = Vec3f(0.16f, 0.04f, 0.12f);
