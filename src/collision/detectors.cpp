@@ -341,6 +341,7 @@ class ReusedDetector final : public DetectorBase {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
       const auto F = surface.triangles();
+      // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
 #pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
@@ -370,7 +371,7 @@ class ReusedDetector final : public DetectorBase {
           const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
           const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
           if ((a.array() > b.array()).any() || !occupancy_.any(a, b)) continue;
-          detail::compute_planes(surface, ctx_, t, p);
+          detail::compute_planes(surface, t, p);
           const TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
           visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
         }

@@ -31,9 +31,8 @@ void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const
   ctx.reach_bounds.hi += Vec3f::Constant(disp);
   const Aabb& pb = ctx.reach_bounds;
   const float extent = paths.count ? std::max(pb.lo.cwiseAbs().maxCoeff(), pb.hi.cwiseAbs().maxCoeff()) : 1.0f;
-  // Float rounding margin of the reject tests, relative to the size of the coordinates.
-  ctx.margin = 1e-5f * (extent + s.radius) + 1e-4f * (s.radius + disp) + 2.0f * static_cast<float>(ctx.tolerance);
-  ctx.float_margin = 64.0f * std::numeric_limits<float>::epsilon() * (extent + s.radius + disp);
+  // Margins for the largest coordinates of the step (each triangle takes its own, smaller ones).
+  ctx.margins(extent, ctx.margin, ctx.float_margin);
   ctx.skipped_degenerate = 0;
 }
 
@@ -64,7 +63,7 @@ void set_inverse_altitudes(std::span<const Vec3f> V, const Triangle& f, Prepared
 }
 }  // namespace
 
-void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
+void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
   if (p.planes_ready) return;
   p.planes_ready = true;
   const Triangle& f = surface.triangles()[t];
@@ -80,7 +79,7 @@ void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::u
     const float nlen2 = n.squaredNorm();
     const float scale = std::max({len2[0], len2[1], len2[2]});
     // Plane error ~ 1.2e-5 of the longest edge (2e-5 sqrt(scale)): must stay well inside the margin.
-    if (nlen2 > 1e-4f * scale * scale && 4e-10f * scale < 0.0625f * ctx.margin * ctx.margin) {
+    if (nlen2 > 1e-4f * scale * scale && 4e-10f * scale < 0.0625f * p.margin * p.margin) {
       const float inv_nlen = 1.0f / std::sqrt(nlen2);
       const Vec3f u = n * inv_nlen;
       p.always_test = false;
@@ -140,7 +139,7 @@ namespace {
 /// Closest point on a well-shaped triangle from its planes (its interior: the projection; else
 /// the nearest point on the edges whose planes p lies outside, which for a convex polygon holds
 /// the closest point). Cheaper than the general search; accurate to the planes' rounding, far
-/// inside the float_margin that decisions keep from the threshold.
+/// inside the delta that decisions keep from the threshold.
 ClosestPointT<float> closest_by_planes(const PreparedTriangle& pt, std::span<const Vec3f> V, const Triangle& f,
                                        const Vec3f& p) {
   const float sd = pt.nx * p.x() + pt.ny * p.y() + pt.nz * p.z() - pt.nd;
@@ -204,9 +203,9 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   const Vec3f p1(paths.x1[s], paths.y1[s], paths.z1[s]);
   capped = false;
   c.triangle = tri;
-  // Single precision decides whenever it is farther than float_margin from the threshold
+  // Single precision decides whenever it is farther than delta from the threshold
   // (its rounding error is far below that); the double-precision continuous test does the rest.
-  const float r = static_cast<float>(ctx.radius), delta = ctx.float_margin;
+  const float r = static_cast<float>(ctx.radius), delta = pt.delta;
   if (!pt.moving && !pt.always_test) {
     // Static triangle, end position over its interior (all three edge planes clear by delta):
     // the distance is the plane distance, no closest-point search needed.

@@ -1,6 +1,7 @@
 #pragma once
 // Internal: per-triangle data of one detection call and the pair test shared by all detectors.
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "hemo/collision.hpp"
@@ -24,6 +25,8 @@ struct PreparedTriangle {
   float inv_len2[3];                 ///< 1 / squared length of edge k
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
   Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
+  float margin;                      ///< float rounding margin of its reject tests (m)
+  float delta;                       ///< its single-precision decisions are trusted this far (m) from r
   bool active;                       ///< false: degenerate, or cannot reach any particle this call
   bool moving;                       ///< some vertex moved during the step
   bool planes_ready;
@@ -33,8 +36,15 @@ struct PreparedTriangle {
 struct CallContext {
   double radius, tolerance;
   float max_disp;
-  float margin;                ///< float rounding margin of the reject tests (m)
-  float float_margin;          ///< single-precision decisions are trusted only this far (m) from r
+  float margin;                ///< margin (below) for the largest coordinates of the step
+  float float_margin;          ///< delta (below) likewise
+  /// Float rounding margin of the reject tests and the distance within which single-precision
+  /// decisions are not trusted, for positions of magnitude up to `extent` (m).
+  void margins(float extent, float& reject_margin, float& decision_delta) const {
+    const float r = static_cast<float>(radius);
+    reject_margin = 1e-5f * (extent + r) + 1e-4f * (r + max_disp) + 2.0f * static_cast<float>(tolerance);
+    decision_delta = 64.0f * std::numeric_limits<float>::epsilon() * (extent + r + max_disp);
+  }
   std::vector<PreparedTriangle> tris;
   std::size_t skipped_degenerate = 0;
   Aabb reach_bounds;           ///< every particle position of the step lies in here
@@ -52,9 +62,9 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
 void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aabb& particle_bounds,
              const DetectSettings& s, int threads, CallContext& ctx);
 /// Planes of triangle t (idempotent).
-void compute_planes(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p);
+void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p);
 inline void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
-  compute_planes(surface, ctx, t, ctx.tris[t]);
+  compute_planes(surface, t, ctx.tris[t]);
 }
 
 inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
@@ -67,18 +77,24 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
   const Vec3f* V1 = surface.vertices().data();
   const Vec3f* V0 = surface.previous_vertices().data();
   const float r = static_cast<float>(ctx.radius);
-  const float grow = r + ctx.max_disp + ctx.margin;
-  float tri_disp = 0.0f;
+  float tri_disp = 0.0f, extent = 0.0f;
   for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
     const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
     const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
-    p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2)) - grow;
-    p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2)) + grow;
+    p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2));
+    p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2));
+    extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
     tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
   }
+  // Rounding margins from the size of the coordinates here, not of the whole scene: every
+  // position that can touch this triangle lies within r + the displacement bounds of its box.
+  ctx.margins(extent + r + ctx.max_disp + 1.7320509f * tri_disp, p.margin, p.delta);
+  const float grow = r + ctx.max_disp + p.margin;
+  p.lo -= Vec3f::Constant(grow);
+  p.hi += Vec3f::Constant(grow);
   p.moving = tri_disp > 0.0f;
   // sqrt(3) * the largest per-axis motion bounds every vertex's displacement.
-  p.reach = p.moving ? r + ctx.max_disp + 1.7320509f * tri_disp + ctx.margin : r + ctx.margin;
+  p.reach = p.moving ? r + ctx.max_disp + 1.7320509f * tri_disp + p.margin : r + p.margin;
   const Aabb& pb = ctx.reach_bounds;
   p.active = p.lo.x() <= pb.hi.x() && p.lo.y() <= pb.hi.y() && p.lo.z() <= pb.hi.z() && p.hi.x() >= pb.lo.x() &&
              p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
@@ -195,7 +211,7 @@ inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx,
   using namespace simd;
   hit = clear = 0;
   if (pt.moving || pt.always_test || cand == 0) return;
-  const float delta = ctx.float_margin, r = static_cast<float>(ctx.radius);
+  const float delta = pt.delta, r = static_cast<float>(ctx.radius);
   const float thr = r + delta + static_cast<float>(ctx.tolerance), Lm = ctx.max_disp;
   const f8 dv = splat(delta), mdv = -dv, clr = splat(r + delta), th = splat(thr);
   f8 sd1;

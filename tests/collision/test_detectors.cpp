@@ -272,10 +272,13 @@ TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
   // reject and no shortcut: a pair whose true closest approach is below r must be reported, and
   // a reported pair must come within r + tolerance. Static and moving triangles, at scales from
   // a tenth of r to ten r, and particles placed near the threshold: at r (1 +- 1e-3), grazing
-  // edges and vertices, and crossing planes.
+  // edges and vertices, and crossing planes. The last two scenes lie 23 m from the origin (float
+  // spacing there ~2 micrometres), the last with a particle flung 600 m away: rounding margins
+  // must follow the coordinates' size where the triangles are.
   const float r = 0.001f, h = 0.004f;
   const double tol = 1e-4 * r;  // DetectSettings' default
-  for (std::uint32_t seed = 11; seed <= 16; ++seed) {
+  for (std::uint32_t seed = 11; seed <= 18; ++seed) {
+    const Vec3f offset = seed >= 17 ? Vec3f(20.0f, -10.0f, 5.0f) : Vec3f::Zero();
     std::mt19937 rng(seed);
     std::uniform_real_distribution<float> u01(0.0f, 1.0f);
     auto uvec = [&](float a) -> Vec3f { return Vec3f(u01(rng), u01(rng), u01(rng)) * a; };
@@ -283,7 +286,7 @@ TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
     std::vector<Vec3f> prev;
     const int tris = 120;
     for (int t = 0; t < tris; ++t) {
-      const Vec3f c = uvec(0.03f);
+      const Vec3f c = offset + uvec(0.03f);
       const float size = r * (0.1f + 10.0f * u01(rng));
       const bool moving = t % 2 == 1;
       for (int k = 0; k < 3; ++k) {
@@ -319,9 +322,10 @@ TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
       }
     }
     for (int i = 0; i < 500; ++i) {  // scattered, some far from every triangle
-      const Vec3f e = uvec(0.032f);
+      const Vec3f e = offset + uvec(0.032f);
       add(p, e, e + random_dir() * (0.5f * r * u01(rng)));
     }
+    if (seed == 18) add(p, Vec3f(500.0f, 300.0f, -80.0f), Vec3f(500.0f, 300.0f, -80.0f));
     const TissueSurface s = surface_of(m, &prev);
     const Result brute = run(DetectorKind::Brute, p, s, r, h);
     const Result reused = run(DetectorKind::Reused, p, s, r, h);
