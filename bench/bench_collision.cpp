@@ -8,6 +8,24 @@
 
 namespace {
 
+/// The timed loop: the NNPS grid built once over the particles (r = 1 mm, h = 4 mm, moved
+/// 0.2 mm over the step), then one detection call per iteration.
+void time_detection(benchmark::State& state, hemo::DetectorKind kind, const hemo::TissueSurface& surface,
+                    const hemo::apps::ParticleArrays& p) {
+  hemo::apps::ContactQuery q;
+  (void)q.build_grid(p, surface, 0.004f, kind);
+  hemo::DetectSettings ds;
+  ds.radius = 0.001f;
+  ds.max_displacement = 0.0002f;
+  std::vector<hemo::Contact> contacts;
+  for (auto _ : state) {
+    hemo::DetectStats st;
+    (void)q.detect(kind, surface, ds, contacts, st);
+    benchmark::DoNotOptimize(contacts.data());
+  }
+  state.counters["contacts"] = static_cast<double>(contacts.size());
+}
+
 void BM_Detect(benchmark::State& state) {
   const auto kind = static_cast<hemo::DetectorKind>(state.range(0));
   const auto n = static_cast<std::size_t>(state.range(1));
@@ -21,19 +39,7 @@ void BM_Detect(benchmark::State& state) {
   }
   hemo::TissueSurface surface;
   (void)surface.set_mesh(mesh);
-  const auto p = hemo::apps::blood_on_organ(mesh, n, 0.001f);
-  hemo::apps::ContactQuery q;
-  (void)q.build_grid(p, surface, 0.004f, kind);
-  hemo::DetectSettings ds;
-  ds.radius = 0.001f;
-  ds.max_displacement = 0.0002f;
-  std::vector<hemo::Contact> contacts;
-  for (auto _ : state) {
-    hemo::DetectStats st;
-    (void)q.detect(kind, surface, ds, contacts, st);
-    benchmark::DoNotOptimize(contacts.data());
-  }
-  state.counters["contacts"] = static_cast<double>(contacts.size());
+  time_detection(state, kind, surface, hemo::apps::blood_on_organ(mesh, n, 0.001f));
 }
 
 /// The same film on the 13,070-triangle liver while it is squashed (the demo's scripted squash
@@ -51,19 +57,7 @@ void BM_DetectMoving(benchmark::State& state) {
   hemo::TissueSurface surface;
   (void)surface.set_mesh(start);
   (void)surface.set_positions(end.vertices);
-  const auto p = hemo::apps::blood_on_organ(end, 8100, 0.001f);
-  hemo::apps::ContactQuery q;
-  (void)q.build_grid(p, surface, 0.004f, kind);
-  hemo::DetectSettings ds;
-  ds.radius = 0.001f;
-  ds.max_displacement = 0.0002f;
-  std::vector<hemo::Contact> contacts;
-  for (auto _ : state) {
-    hemo::DetectStats st;
-    (void)q.detect(kind, surface, ds, contacts, st);
-    benchmark::DoNotOptimize(contacts.data());
-  }
-  state.counters["contacts"] = static_cast<double>(contacts.size());
+  time_detection(state, kind, surface, hemo::apps::blood_on_organ(end, 8100, 0.001f));
 }
 
 }  // namespace

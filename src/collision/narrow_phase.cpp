@@ -47,8 +47,9 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
 }
 
 namespace {
-/// From the edge planes: the vertex opposite edge k lies at its altitude from it.
-void set_inverse_altitudes(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle& p) {
+/// Per-edge data of the double-precision branch: vertices, inverse squared edge lengths, and
+/// from the edge planes the inverse altitudes (the vertex opposite edge k lies at its altitude).
+void set_edge_data(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle& p) {
   for (int k = 0; k < 3; ++k) {
     const Vec3f& a = V[f[k]];
     p.vx[k] = a.x();
@@ -131,7 +132,7 @@ void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTrian
     p.ez[k] = static_cast<float>(in.z());
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
-  set_inverse_altitudes(V1, f, p);
+  set_edge_data(V1, f, p);
 }
 
 namespace {
@@ -185,15 +186,6 @@ void set_direction(const ClosestPointT<float>& cp, const Vec3f& p, Contact& c) {
 
 }  // namespace
 
-void static_contact_record(const TissueSurface& surface, const PreparedTriangle& pt, std::uint32_t tri,
-                           const Vec3f& p0, const Vec3f& p1, Contact& c) {
-  c.triangle = tri;
-  const auto end = closest_by_planes(pt, surface.vertices(), surface.triangles()[tri], p1);
-  c.distance = end.distance;
-  c.time = p0 == p1 ? 0.0f : 1.0f;
-  set_direction(end, p1, c);
-}
-
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,
                 std::uint32_t s, std::uint32_t tri, const PreparedTriangle& pt, Contact& c, bool& capped) {
   const auto V1 = surface.vertices();
@@ -206,21 +198,6 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   // Single precision decides whenever it is farther than delta from the threshold
   // (its rounding error is far below that); the double-precision continuous test does the rest.
   const float r = static_cast<float>(ctx.radius), delta = pt.delta;
-  if (!pt.moving && !pt.always_test) {
-    // Static triangle, end position over its interior (all three edge planes clear by delta):
-    // the distance is the plane distance, no closest-point search needed.
-    const float e0 = pt.ex[0] * p1.x() + pt.ey[0] * p1.y() + pt.ez[0] * p1.z() - pt.ed[0];
-    const float e1 = pt.ex[1] * p1.x() + pt.ey[1] * p1.y() + pt.ez[1] * p1.z() - pt.ed[1];
-    const float e2 = pt.ex[2] * p1.x() + pt.ey[2] * p1.y() + pt.ez[2] * p1.z() - pt.ed[2];
-    const float sd1 = pt.nx * p1.x() + pt.ny * p1.y() + pt.nz * p1.z() - pt.nd;
-    if (e0 > delta && e1 > delta && e2 > delta && std::fabs(sd1) < r - delta) {
-      const float sd0 = pt.nx * p0.x() + pt.ny * p0.y() + pt.nz * p0.z() - pt.nd;
-      if ((sd0 > delta && sd1 > delta) || (sd0 < -delta && sd1 < -delta)) {  // did not cross the plane
-        static_contact_record(surface, pt, tri, p0, p1, c);
-        return true;
-      }
-    }
-  }
   auto end = !pt.moving && !pt.always_test ? closest_by_planes(pt, V1, f, p1)
                                            : closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
   bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
@@ -236,19 +213,14 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
     if (e.distance <= ctx.radius + ctx.tolerance) end_hit = true;
     else end_clear = true;
   }
+  const Vec3f dp = p1 - p0;
+  float L = 0.0f;  // Lipschitz constant of the distance in t; needed only when the end is clear
   if (end_clear) {
     // d is L-Lipschitz in t: if the end is farther than r + L, no time of the step was within r.
-    const Vec3f dp = p1 - p0;
-    const float L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
-                              (dp - (V1[f[2]] - V0[f[2]])).norm()});
+    L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
+                  (dp - (V1[f[2]] - V0[f[2]])).norm()});
     if (end.distance - L > r + delta + static_cast<float>(ctx.tolerance)) return false;
   }
-  auto set_from = [&](const ClosestPointT<float>& cp, const Vec3f& p) {
-    c.bary = cp.bary;
-    const Vec3f d = p - cp.point;
-    const float n = d.norm();
-    c.direction = n > 0.0f ? Vec3f(d / n) : Vec3f::Zero();
-  };
   if (end_hit && !pt.moving && !pt.always_test) {
     // Static triangle, end within r: a contact. If the path did not cross the triangle's plane,
     // the particle came from the side it ends on, and the end state gives the direction.
@@ -257,7 +229,7 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
     if ((sd0 > delta && sd1 > delta) || (sd0 < -delta && sd1 < -delta)) {
       c.distance = end.distance;
       c.time = p0 == p1 ? 0.0f : 1.0f;
-      set_from(end, p1);
+      set_direction(end, p1, c);
       return true;
     }
   }
@@ -267,14 +239,14 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       if (!end_hit) return false;
       c.distance = end.distance;
       c.time = 0.0f;
-      set_from(end, p1);
+      set_direction(end, p1, c);
       return true;
     }
     const auto start = closest_point_on_triangle_f(p0, V0[f[0]], V0[f[1]], V0[f[2]]);
     if (start.distance < r - delta) {
       c.distance = end.distance;
       c.time = 0.0f;
-      set_from(start, p0);
+      set_direction(start, p0, c);
       return true;
     }
     if (end_hit && start.distance > r + delta) {
@@ -288,9 +260,6 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       return true;
     }
     if (end_clear && start.distance > r + delta) {
-      const Vec3f dp = p1 - p0;
-      const float L = std::max({(dp - (V1[f[0]] - V0[f[0]])).norm(), (dp - (V1[f[1]] - V0[f[1]])).norm(),
-                                (dp - (V1[f[2]] - V0[f[2]])).norm()});
       const float prune = r + delta + static_cast<float>(ctx.tolerance);
       if (0.5f * (start.distance + end.distance - L) > prune) return false;
       if (!pt.moving) {

@@ -240,11 +240,6 @@ inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx,
   }
 }
 
-/// The record of a contact with a static, well-shaped triangle whose end lies within r and whose
-/// path did not cross its plane (classify_static8's hits; exact_test's first branches).
-void static_contact_record(const TissueSurface& surface, const PreparedTriangle& pt, std::uint32_t tri,
-                           const Vec3f& p0, const Vec3f& p1, Contact& c);
-
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c
 /// (particle field left for the caller) and returns true.
 bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const CallContext& ctx,

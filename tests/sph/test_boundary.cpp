@@ -33,6 +33,12 @@ void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, f
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), threads, b.stats).ok());
 }
 
+// One of the project's meshes (m) as a tissue surface.
+void load_surface(const char* file, SurfaceMesh& mesh, TissueSurface& surface) {
+  ASSERT_TRUE(apps::load_data_mesh(file, mesh).ok()) << file;
+  ASSERT_TRUE(surface.set_mesh(mesh).ok());
+}
+
 // count points uniformly at random in the bounding box of `vertices`.
 std::vector<Vec3f> random_points_in_box(std::span<const Vec3f> vertices, int count, unsigned seed) {
   Aabb box;
@@ -83,9 +89,8 @@ TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
 TEST(Boundary, NeighboursThroughTheFluidGridEqualBruteForce) {
   const float d = 0.002f, h = 2 * d;
   SurfaceMesh mesh;
-  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", mesh).ok());
   TissueSurface liver;
-  ASSERT_TRUE(liver.set_mesh(mesh).ok());
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_2052.stl", mesh, liver));
   const std::vector<Vec3f> pts = random_points_in_box(mesh.vertices, 3000, 7);
   Bound b;
   bind_samples(pts, liver, d, h, b);
@@ -177,9 +182,8 @@ TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
 TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
   const float d = 0.002f, h = 2 * d;
   SurfaceMesh mesh;
-  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", mesh).ok());
   TissueSurface liver;
-  ASSERT_TRUE(liver.set_mesh(mesh).ok());
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_13070.stl", mesh, liver));
   // A moving surface (every vertex 0.3 mm along x over the step): velocities are computed.
   std::vector<Vec3f> moved = mesh.vertices;
   for (Vec3f& v : moved) v.x() += 0.0003f;
