@@ -30,6 +30,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     return 2;
   }
   s.fluid.threads = o.threads;
+  if (o.cfl > 0.0f) s.fluid.cfl = o.cfl;
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
@@ -94,6 +95,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   nlohmann::json row{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
                      {"viscosity_model", o.viscosity},
+                     {"cfl", s.fluid.cfl},
                      {"squash_amplitude", o.squash},
                      {"particles", sim.particles().size()},
                      {"triangles", sim.tissue().triangle_count()},

@@ -34,6 +34,7 @@ struct ValidateOptions {
   bool overwrite = false;
   bool quick = false;  ///< smaller resolutions (test-suite size)
   int threads = 0;
+  float dfsph_cfl = 0.0f;  ///< > 0: the implicit solver's CFL number (else FluidSettings' default)
 };
 /// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);
@@ -58,6 +59,7 @@ struct RealtimeBenchOptions {
   bool boundary = true;  ///< tissue as SPH boundary (else collision response alone)
   float squash = 0.12f;  ///< relative amplitude of the liver's 3 Hz squash (0: still)
   std::string viscosity = "newtonian";  ///< newtonian (3.5 mPa s) or carreau
+  float cfl = 0.0f;      ///< > 0: FluidSettings::cfl (else the solver's default)
   bool json = false;
   int threads = 0;
 };

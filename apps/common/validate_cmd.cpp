@@ -37,7 +37,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   hydro_plot.x_max = 0.0f;
   for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
     const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, o.quick ? 1.5 : 2.5,
-                                                 k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads);
+                                                 k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl);
     if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
     const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
                     hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
@@ -84,7 +84,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   int run_index = 0;
   const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32}};
   for (const auto& [k, per_a] : runs) {
-    const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads);
+    const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, o.dfsph_cfl);
     if (!db.cost.error.empty()) err << "dam break: " << db.cost.error << "\n";
     bool ok = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
     if (k == SolverKind::Dfsph) {
@@ -117,6 +117,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   // Runs a plate case on the command's threads; a run that stopped early is reported.
   auto plate = [&](TiltedPlateCase c, const char* what) {
     c.threads = o.threads;
+    c.dfsph_cfl = o.dfsph_cfl;
     const TiltedPlateResult tp = run_tilted_plate(c);
     if (!tp.cost.error.empty()) err << what << ": " << tp.cost.error << "\n";
     return tp;

@@ -49,9 +49,11 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   return {};
 }
 
-SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads) {
+SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
+                                 float dfsph_cfl) {
   SimulationSettings s;
   s.fluid.solver = solver;
+  if (solver == SolverKind::Dfsph && dfsph_cfl > 0.0f) s.fluid.cfl = dfsph_cfl;
   s.fluid.particle_radius = r;
   s.fluid.threads = threads;
   s.fluid.domain.enabled = true;  // a last guard; the tank's boundary samples hold the fluid
@@ -87,11 +89,12 @@ SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
   return m;
 }
 
-HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, double t_end, float numerical_viscosity, int threads) {
+HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, double t_end, float numerical_viscosity, int threads,
+                                  float dfsph_cfl) {
   HydrostaticResult res;
   const float d = 2.0f * r, w = nx * d, h0 = nz * d;
   const Vec3f lo = Vec3f::Zero(), hi(w, w, 1.6f * h0);
-  SimulationSettings s = tank_settings(solver, r, lo, hi, threads);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl);
   s.fluid.numerical_viscosity = numerical_viscosity;
   Simulation sim(s);
   if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
@@ -157,12 +160,13 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
   return data;
 }
 
-DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads) {
+DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads,
+                              float dfsph_cfl) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
   const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
-  SimulationSettings s = tank_settings(solver, r, lo, hi, threads);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl);
   // The experiment is water.
   s.fluid.rest_density = 1000.0f;
   s.fluid.dynamic_viscosity = 1e-3f;
@@ -234,6 +238,7 @@ TiltedPlateResult run_tilted_plate(const TiltedPlateCase& tc) {
   s.fluid.solver = tc.solver;
   s.fluid.particle_radius = r;
   s.fluid.threads = tc.threads;
+  if (tc.solver == SolverKind::Dfsph && tc.dfsph_cfl > 0.0f) s.fluid.cfl = tc.dfsph_cfl;
   s.fluid.surface_tension = tc.surface_tension;
   s.fluid.adhesion = tc.adhesion;
   s.fluid.viscosity_model = tc.viscosity;

@@ -36,9 +36,10 @@ struct HydrostaticResult {
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };
-/// numerical_viscosity (m^2/s) damps the settling.
+/// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH run
+/// (the other validation runs take it too; else the default).
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
-                                  int threads = 0);
+                                  int threads = 0, float dfsph_cfl = 0.0f);
 
 /// Dam break of a square column a x a (Martin & Moyce 1952, n^2 = 1) in a tank 6a long, a thin
 /// slab of `depth_layers` particles between side walls. Surge front Z = x_front / a against
@@ -53,7 +54,8 @@ struct DamBreakResult {
 };
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
-DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0);
+DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0,
+                              float dfsph_cfl = 0.0f);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {
@@ -76,6 +78,7 @@ struct TiltedPlateCase {
   float numerical_viscosity = -1.0f;  ///< FluidSettings::numerical_viscosity (< 0: automatic)
   /// > 0: instead of a drop, a square film this many particles thick and 2 * drop radius wide.
   int film_layers = 0;
+  float dfsph_cfl = 0.0f;  ///< > 0: FluidSettings::cfl of a DFSPH run (else the default)
 };
 TiltedPlateResult run_tilted_plate(const TiltedPlateCase& c);
 

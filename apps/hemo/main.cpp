@@ -54,6 +54,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 0.3))->capture_default_str();
   bool rt_no_boundary = false;
   rt_cmd->add_flag("--no-boundary", rt_no_boundary, "Collision response only (tissue not an SPH boundary)");
+  rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (default 0.4; DFSPH stays stable well above 1)")
+      ->check(CLI::Range(0.01, 4.0));
   rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");
   rt_cmd->add_option("--threads", rt.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
@@ -74,6 +76,8 @@ int main(int argc, char** argv) {
   val_cmd->add_option("--out", val.out_dir, "Output folder")->capture_default_str();
   val_cmd->add_flag("--overwrite", val.overwrite, "Replace files in a non-empty output folder");
   val_cmd->add_flag("--quick", val.quick, "Smaller resolutions");
+  val_cmd->add_option("--dfsph-cfl", val.dfsph_cfl, "CFL number of every DFSPH run (default 0.4)")
+      ->check(CLI::Range(0.01, 4.0));
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   CLI11_PARSE(app, argc, argv);

@@ -98,7 +98,10 @@ Status FluidSettings::validate() const {
     return bad("tait_exponent", tait_exponent, "1..7");
   if (!finite3(gravity) || gravity.norm() > 1e4f)
     return Status::error("fluid setting 'gravity' must be finite and below 1e4 m/s^2");
-  if (!(cfl > 0.0f && cfl <= 1.0f)) return bad("cfl", cfl, "0 < cfl <= 1");
+  // DFSPH's neighbourhoods are those of the step's start: beyond 4 particle diameters per step
+  // (two supports) they would miss most new neighbours.
+  if (solver == SolverKind::Dfsph ? !(cfl > 0.0f && cfl <= 4.0f) : !(cfl > 0.0f && cfl <= 1.0f))
+    return bad("cfl", cfl, solver == SolverKind::Dfsph ? "0 < cfl <= 4 for DFSPH" : "0 < cfl <= 1 for WCSPH");
   if (!(max_time_step > 0.0f && max_time_step <= 1.0f))
     return bad("max_time_step", max_time_step, "0 < dt <= 1 s");
   if (!(density_tolerance >= 1e-6f && density_tolerance <= 0.1f))

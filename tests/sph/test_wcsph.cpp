@@ -43,7 +43,12 @@ TEST(Wcsph, SettingsValidationNamesTheProblem) {
   s.domain.enabled = true;  // empty box
   EXPECT_NE(s.validate().message().find("domain"), std::string::npos);
   s = FluidSettings{};
-  s.cfl = 2.0f;
+  s.solver = SolverKind::Wcsph;
+  s.cfl = 2.0f;  // WCSPH's step is bounded by the speed of sound: at most 1
+  EXPECT_NE(s.validate().message().find("cfl"), std::string::npos);
+  s.solver = SolverKind::Dfsph;  // DFSPH's by the particles' own motion: up to 4 diameters
+  EXPECT_TRUE(s.validate().ok());
+  s.cfl = 4.5f;
   EXPECT_NE(s.validate().message().find("cfl"), std::string::npos);
 }
 
