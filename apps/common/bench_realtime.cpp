@@ -118,6 +118,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
                      {"boundary_samples_active", f.boundary.active},
+                     {"boundary_samples_binned", f.boundary.binned},
+                     {"boundary_samples", f.boundary.samples},
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
@@ -125,17 +127,18 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     out << nlohmann::json::array({row}).dump(2) << "\n";
     return 0;
   }
-  out << "| solver | particles | triangles | simulated s | wall s | real-time factor | dt ms | ms/step | "
+  out << "| solver | cfl | particles | triangles | simulated s | wall s | real-time factor | dt ms | ms/step | "
          "grid | neighbours | boundary | density | forces | pressure | integrate | collision | response | "
-         "pressure it. | inside | lost |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+         "pressure it. | inside | lost |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   auto ms = [&](const char* k) { return row[k].get<double>(); };
   out.precision(3);
-  out << "| " << o.solver << " | " << row["particles"] << " | " << row["triangles"] << " | " << simulated << " | "
+  out << "| " << o.solver << " | " << ms("cfl") << " | " << row["particles"] << " | " << row["triangles"] << " | " << simulated << " | "
       << wall << " | " << ms("realtime_factor") << " | " << ms("mean_dt_ms") << " | " << ms("ms_per_step") << " | "
       << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
       << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
-      << "\nmax speed " << ms("max_speed") << " m/s, active boundary samples " << row["boundary_samples_active"] << "\n";
+      << "\nmax speed " << ms("max_speed") << " m/s, boundary samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
+      << ", active " << row["boundary_samples_active"] << " (largest per step)\n";
   return 0;
 }
 

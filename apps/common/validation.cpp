@@ -101,9 +101,27 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   // Particle centres one spacing from the walls: the boundary samples' own density (Akinci et al.
   // 2012, one layer) would over-compress a first layer at d/2.
   add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(w - r, w - r, h0 + r));
-  if (!run(sim, t_end, s.fluid.max_time_step, res.cost, [](const Simulation&) {}).ok()) return res;
+  // The pressure a step reports is its impulse over dt, and the density solver's impulse varies
+  // from step to step (single end-of-run readings of the floor pressure ranged from +6% to +28% as
+  // the step history changed): like a gauge, each particle's pressure is averaged over the last
+  // fifth of the run.
+  std::vector<double> p_sum(sim.particles().size(), 0.0);
+  std::size_t samples = 0;
+  const double window_start = 0.8 * t_end;
+  auto gauge = [&](const Simulation& sm) {
+    if (sm.time() < window_start) return;
+    const ParticleSet& q = sm.particles();
+    for (std::size_t i = 0; i < q.size(); ++i) p_sum[q.ids()[i]] += q.get(Field::Pressure, i);
+    ++samples;
+  };
+  if (!run(sim, t_end, s.fluid.max_time_step, res.cost, gauge).ok()) return res;
   const ParticleSet& ps = sim.particles();
   const std::size_t n = ps.size();
+  if (ps.size() != p_sum.size()) {
+    res.cost.error = "particles were lost from the tank";
+    return res;
+  }
+  auto pressure_of = [&](std::size_t i) { return static_cast<float>(p_sum[ps.ids()[i]] / std::max<std::size_t>(samples, 1)); };
   // Height of the free surface: the top layer's particles (highest 1/nz of them) plus a radius.
   std::vector<float> zs(n);
   for (std::size_t i = 0; i < n; ++i) zs[i] = ps.get(Field::Z, i);
@@ -125,7 +143,7 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   // edges (visible in the plot of all particles, kept in the CSV).
   const float hh = s.fluid.support();
   for (std::size_t i = 0; i < n; ++i) {
-    const float z = ps.get(Field::Z, i), p = ps.get(Field::Pressure, i);
+    const float z = ps.get(Field::Z, i), p = pressure_of(i);
     res.max_speed = std::max(res.max_speed, ps.velocity(i).norm());
     const float x = ps.get(Field::X, i), y = ps.get(Field::Y, i);
     if (x < hh || y < hh || x > w - hh || y > w - hh) continue;
