@@ -26,13 +26,20 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   cost.particles = sim.particles().size();
   double dt_sum = 0.0, it_sum = 0.0;
   const double t0 = omp_get_wtime();
+  float last_dt = max_dt;
   while (sim.time() < t_end - 1e-9) {
     SimulationStepStats st;
-    if (Status s = sim.step(std::min<float>(max_dt, static_cast<float>(t_end - sim.time()) + 1e-7f), st); !s) {
+    // Within two steps of the end, the rest in two equal halves: a sliver of a last step asks the
+    // implicit solver to undo the residual compression within microseconds (measured: the tank's
+    // speeds jumped 5x and its floor reading by 8%).
+    const double left = t_end - sim.time();
+    const float cap = left < 2.0 * last_dt && left > last_dt ? static_cast<float>(0.5 * left) : static_cast<float>(left) + 1e-7f;
+    if (Status s = sim.step(std::min(max_dt, cap), st); !s) {
       cost.error = s.message();
       return s;
     }
     ++cost.steps;
+    last_dt = st.fluid.dt;
     dt_sum += st.fluid.dt;
     it_sum += st.fluid.pressure_iterations;
     cost.max_density_error = std::max(cost.max_density_error, st.fluid.density_error);

@@ -2,6 +2,7 @@
 // a tissue boundary. `hemo validate` runs these and the hydrostatic tank, with both solvers.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <iostream>
 
 #include "validation.hpp"
@@ -24,6 +25,24 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
     EXPECT_LE(r.cost.max_density_error, 0.0015f);
     previous = r.max_rel_error;
   }
+}
+
+// The tank itself fails its goals (see the README); what is tested here is its gauge: a DFSPH
+// step's pressure is its impulse over dt, which varies from step to step, so a single end-of-run
+// snapshot read anywhere from +6% to +28% at the floor depending on where the run ended, and a
+// sliver of a last step (t_end = 0.8015 s here) shook the tank. The reading, averaged over the
+// run's last fifth with the end split into equal steps, must not depend on that.
+TEST(Validation, TankFloorReadingDoesNotDependOnWhereTheRunEnds) {
+  const HydrostaticResult a = run_hydrostatic(SolverKind::Dfsph, 0.001f, 8, 12, 0.8, -1.0f);
+  const HydrostaticResult b = run_hydrostatic(SolverKind::Dfsph, 0.001f, 8, 12, 0.8015, -1.0f);
+  ASSERT_TRUE(a.cost.error.empty()) << a.cost.error;
+  ASSERT_TRUE(b.cost.error.empty()) << b.cost.error;
+  std::cout << "[ tank 8 x 8 x 12 dfsph ] floor " << a.bottom_pressure << " / " << b.bottom_pressure << " Pa at t = 0.8 / 0.8015 s, rho g H "
+            << a.rho_g_h << " Pa, layer RMS " << a.profile_rms << " / " << b.profile_rms << "\n";
+  ASSERT_GT(a.rho_g_h, 0.0f);
+  EXPECT_TRUE(std::isfinite(a.bottom_pressure) && a.bottom_pressure > 0.0f);
+  EXPECT_LT(std::abs(a.bottom_pressure - b.bottom_pressure), 0.01f * a.rho_g_h);
+  EXPECT_LT(std::abs(a.profile_rms - b.profile_rms), 0.01f);
 }
 
 TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
