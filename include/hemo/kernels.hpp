@@ -24,6 +24,21 @@ class CubicSplineKernel {
   }
   float value_at_zero() const { return k_; }
 
+  /// value(r) and gradient_factor(r) in one go (one branch), for loops that need both.
+  void value_and_gradient(float r, float& w, float& g) const {
+    const float q = r * inv_h_;
+    if (q >= 1.0f) {
+      w = g = 0.0f;
+    } else if (q <= 0.5f) {
+      w = k_ * (6.0f * q * q * (q - 1.0f) + 1.0f);
+      g = k_ * inv_h_ * inv_h_ * (18.0f * q - 12.0f);
+    } else {
+      const float a = 1.0f - q;
+      w = 2.0f * k_ * a * a * a;
+      g = -6.0f * k_ * inv_h_ * a * a / r;
+    }
+  }
+
   /// Scalar g(r) with grad W(x_i - x_j) = g * (x_i - x_j) (unit: 1/m^5). Finite at r = 0.
   float gradient_factor(float r) const {
     const float q = r * inv_h_;

@@ -221,7 +221,9 @@ class DfsphSolver final : public FluidSolver {
   void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
 
  private:
-  void compute_gradients_and_factors(const ParticleSet& ps);
+  /// Densities (as FluidSolver::compute_density), the kernel gradients of every pair and the
+  /// solver's factors alpha, in one pass over the neighbours.
+  void compute_density_gradients_and_factors(ParticleSet& ps);
   /// Mean (over particles) of the clamped error for the current velocities, per particle in err:
   /// density = true: predicted compression after dt; false: density change rate (1/s).
   float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;

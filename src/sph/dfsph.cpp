@@ -34,15 +34,16 @@ constexpr float kWarmStart = 0.5f;
 
 DfsphSolver::DfsphSolver(const FluidSettings& settings) : FluidSolver(settings) {}
 
-void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
+void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   const float* m = ps.data(Field::Mass);
+  float* rho = ps.data(Field::Density);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
   const CubicSplineKernel W = kernel_;
-  const float inv_rho0 = 1.0f / settings_.rest_density;
+  const float rho0 = settings_.rest_density, inv_rho0 = 1.0f / rho0;
   const std::size_t pairs = neighbors_.total();
   gx_.resize(pairs), gy_.resize(pairs), gz_.resize(pairs);
   alpha_.resize(n), volume_.resize(n);
@@ -55,10 +56,14 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     float sx = 0, sy = 0, sz = 0, sq = 0, bsx = 0, bsy = 0, bsz = 0;
+    // The density (FluidSolver::compute_density's sums, in the same order) in the same pass.
+    float density = m[i] * W.value_at_zero();
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
       const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-      const float gw = W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+      float w, gw;
+      W.value_and_gradient(std::sqrt(dx * dx + dy * dy + dz * dz), w, gw);
+      density += m[j] * w;
       gx_[k] = gw * dx, gy_[k] = gw * dy, gz_[k] = gw * dz;
       const float c = V[j] * gw;
       sx += c * dx, sy += c * dy, sz += c * dz;
@@ -68,15 +73,20 @@ void DfsphSolver::compute_gradients_and_factors(const ParticleSet& ps) {
       const std::uint32_t* bo = bd->offsets().data();
       const std::uint32_t* bi = bd->indices().data();
       const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+      float bsum = 0.0f;
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
-        const float gw = W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+        float w, gw;
+        W.value_and_gradient(std::sqrt(dx * dx + dy * dy + dz * dz), w, gw);
+        bsum += bv[b] * w;
         bgx_[k] = gw * dx, bgy_[k] = gw * dy, bgz_[k] = gw * dz;
         const float c = bv[b] * gw;
         bsx += c * dx, bsy += c * dy, bsz += c * dz;
       }
+      density += rho0 * bsum;
     }
+    rho[i] = density;
     const float tx = sx + bsx, ty = sy + bsy, tz = sz + bsz;
     const float denom = tx * tx + ty * ty + tz * tz + sq;
     // A particle whose kernel-gradient sums are small (few neighbours, or at the edge of a
@@ -175,8 +185,7 @@ void DfsphSolver::apply_kappa(ParticleSet& ps, bool sum) {
 Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
   if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
   const double t0 = omp_get_wtime();
-  compute_density(ps);
-  compute_gradients_and_factors(ps);
+  compute_density_gradients_and_factors(ps);
   const double t1 = omp_get_wtime();
   // Divergence solver: the velocities the step starts with do not compress the fluid.
   const float dt_ref = last_dt_ > 0.0f ? last_dt_ : settings_.max_time_step;
