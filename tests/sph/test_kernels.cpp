@@ -62,3 +62,16 @@ TEST(CubicSpline, GradientSumVanishesOnASymmetricLattice) {
       }
   EXPECT_LT(sum.norm(), 1e-3 * W.value_at_zero() / h);
 }
+
+TEST(CubicSpline, ValueAndGradientInOneCallEqualTheSeparateOnes) {
+  const float h = 0.004f;
+  const CubicSplineKernel W(h);
+  // Across both pieces, at the joint q = 0.5, at r = 0 and beyond the support.
+  for (int k = 0; k <= 1100; ++k) {
+    const float r = h * 1.1f * static_cast<float>(k) / 1100.0f;
+    float w = -1.0f, g = -1.0f;
+    W.value_and_gradient(r, w, g);
+    EXPECT_EQ(w, W.value(r)) << "r = " << r;
+    EXPECT_EQ(g, W.gradient_factor(r)) << "r = " << r;
+  }
+}
