@@ -71,7 +71,7 @@ struct FluidSettings {
   float speed_of_sound = 0.0f;        ///< m/s; 0 = 10 sqrt(2 |g| H), H = domain or fluid height
   float tait_exponent = 7.0f;
   Vec3f gravity{0.0f, 0.0f, -9.81f};  ///< m/s^2
-  float cfl = 0.4f;                   ///< WCSPH: dt <= cfl d / (c + v_max); DFSPH: dt <= cfl d / v_max
+  float cfl = 0.4f;                   ///< WCSPH: dt <= cfl d / (c + v_max), cfl <= 1; DFSPH: dt <= cfl d / v_max, cfl <= 4
   float max_time_step = 0.002f;       ///< s
   // Implicit solver (DFSPH).
   float density_tolerance = 0.001f;    ///< stop when the mean compression is below this (0.1%)
