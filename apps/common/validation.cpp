@@ -56,11 +56,16 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   return {};
 }
 
+/// The validation runs' --dfsph-cfl: > 0 sets a DFSPH run's CFL number (WCSPH keeps its own).
+void set_dfsph_cfl(FluidSettings& f, float dfsph_cfl) {
+  if (f.solver == SolverKind::Dfsph && dfsph_cfl > 0.0f) f.cfl = dfsph_cfl;
+}
+
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
                                  float dfsph_cfl) {
   SimulationSettings s;
   s.fluid.solver = solver;
-  if (solver == SolverKind::Dfsph && dfsph_cfl > 0.0f) s.fluid.cfl = dfsph_cfl;
+  set_dfsph_cfl(s.fluid, dfsph_cfl);
   s.fluid.particle_radius = r;
   s.fluid.threads = threads;
   s.fluid.domain.enabled = true;  // a last guard; the tank's boundary samples hold the fluid
@@ -263,7 +268,7 @@ TiltedPlateResult run_tilted_plate(const TiltedPlateCase& tc) {
   s.fluid.solver = tc.solver;
   s.fluid.particle_radius = r;
   s.fluid.threads = tc.threads;
-  if (tc.solver == SolverKind::Dfsph && tc.dfsph_cfl > 0.0f) s.fluid.cfl = tc.dfsph_cfl;
+  set_dfsph_cfl(s.fluid, tc.dfsph_cfl);
   s.fluid.surface_tension = tc.surface_tension;
   s.fluid.adhesion = tc.adhesion;
   s.fluid.viscosity_model = tc.viscosity;

@@ -37,7 +37,7 @@ struct HydrostaticResult {
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };
 /// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH run
-/// (the other validation runs take it too; else the default).
+/// (else the default; run_dam_break and TiltedPlateCase take it the same way).
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
                                   int threads = 0, float dfsph_cfl = 0.0f);
 

@@ -251,6 +251,12 @@ struct CoarseOccupancy {
   std::size_t index(int i, int j, int k) const {
     return static_cast<std::size_t>(i) + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
   }
+  /// Whether the box lo..hi touches an occupied block; a..b: its cells, clamped to the grid.
+  bool any_in_box(const UniformGrid& g, const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
+    a = g.cell_of(lo).cwiseMax(Vec3i::Zero());
+    b = g.cell_of(hi).cwiseMin(g.dims() - Vec3i::Ones());
+    return (a.array() <= b.array()).all() && any(a, b);
+  }
   /// Cells a..b (already clamped to the grid).
   bool any(const Vec3i& a, const Vec3i& b) const {
     if (!enabled) return true;
@@ -358,9 +364,8 @@ class ReusedDetector final : public DetectorBase {
         hi += Vec3f::Constant(grow);
         const Aabb& pb = ctx_.reach_bounds;
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
-        const Vec3i ca = grid.cell_of(lo).cwiseMax(Vec3i::Zero());
-        const Vec3i cb = grid.cell_of(hi).cwiseMin(grid.dims() - Vec3i::Ones());
-        if ((ca.array() > cb.array()).any() || !occupancy_.any(ca, cb)) continue;
+        Vec3i a, b;
+        if (!occupancy_.any_in_box(grid, lo, hi, a, b)) continue;
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -368,9 +373,7 @@ class ReusedDetector final : public DetectorBase {
           if (!p.active) continue;
           // Cells of the grown box; only triangles whose box holds an occupied block of 2^3
           // cells matter.
-          const Vec3i a = grid.cell_of(p.lo).cwiseMax(Vec3i::Zero());
-          const Vec3i b = grid.cell_of(p.hi).cwiseMin(grid.dims() - Vec3i::Ones());
-          if ((a.array() > b.array()).any() || !occupancy_.any(a, b)) continue;
+          if (!occupancy_.any_in_box(grid, p.lo, p.hi, a, b)) continue;
           detail::compute_planes(surface, t, p);
           const TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
           visit_triangle(grid, p, a, b, ctx_.max_disp, tester);

@@ -31,8 +31,10 @@ void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const
   ctx.reach_bounds.hi += Vec3f::Constant(disp);
   const Aabb& pb = ctx.reach_bounds;
   const float extent = paths.count ? std::max(pb.lo.cwiseAbs().maxCoeff(), pb.hi.cwiseAbs().maxCoeff()) : 1.0f;
-  // Margins for the largest coordinates of the step (each triangle takes its own, smaller ones).
-  ctx.margins(extent, ctx.margin, ctx.float_margin);
+  // The reject margin for the largest coordinates of the step (each triangle takes its own,
+  // smaller one, and its own decision delta).
+  float unused_delta;
+  ctx.margins(extent, ctx.margin, unused_delta);
   ctx.skipped_degenerate = 0;
 }
 

@@ -36,8 +36,7 @@ struct PreparedTriangle {
 struct CallContext {
   double radius, tolerance;
   float max_disp;
-  float margin;                ///< margin (below) for the largest coordinates of the step
-  float float_margin;          ///< delta (below) likewise
+  float margin;                ///< reject margin (below) for the largest coordinates of the step
   /// Float rounding margin of the reject tests and the distance within which single-precision
   /// decisions are not trusted, for positions of magnitude up to `extent` (m).
   void margins(float extent, float& reject_margin, float& decision_delta) const {
