@@ -63,6 +63,13 @@ class TissueSurface {
   /// together, so a run of them has a small box); nothing's correctness depends on it, so it is
   /// not recomputed when vertices move, only with a new triangle list.
   std::span<const std::uint32_t> spatial_order() const { return spatial_order_; }
+  /// Triangles per chunk of spatial_order(): chunk c holds spatial_order()[c * kChunk ...].
+  static constexpr std::size_t kChunk = 16;
+  /// The distinct vertices of chunk c's triangles (about a quarter of their 48 corners), so that a
+  /// chunk's box costs a few loads: chunk_vertices()[chunk_vertex_start()[c] ..
+  /// chunk_vertex_start()[c + 1]). Rebuilt with the triangle list, like spatial_order().
+  std::span<const std::uint32_t> chunk_vertex_start() const { return chunk_vertex_start_; }
+  std::span<const std::uint32_t> chunk_vertices() const { return chunk_vertices_; }
 
   /// Triangles with repeated vertices or zero area at both ends of the step; detectors skip them.
   std::size_t degenerate_count() const { return degenerate_count_; }
@@ -85,6 +92,7 @@ class TissueSurface {
   std::vector<std::uint8_t> degenerate_;
   std::vector<std::uint8_t> flat_;  // per triangle: zero area in the current shape
   std::vector<std::uint32_t> spatial_order_;
+  std::vector<std::uint32_t> chunk_vertex_start_, chunk_vertices_;
   std::size_t degenerate_count_ = 0;
   std::vector<Vec3f> impulses_;
   std::uint64_t topology_version_ = 0;

@@ -134,13 +134,14 @@ struct TriangleTester {
         L = {detail::simd::load(buf[0]), detail::simd::load(buf[1]), detail::simd::load(buf[2]),
              detail::simd::load(buf[3]), detail::simd::load(buf[4]), detail::simd::load(buf[5])};
       }
-      unsigned cand = moving ? detail::may_touch_moving8(planes, L) : detail::may_touch_static8(planes, L);
+      detail::PlaneDistances pd;
+      unsigned cand = moving ? detail::may_touch_moving8(planes, L) : detail::may_touch_static8(planes, L, pd);
       cand &= (1u << len) - 1u;
       if (cand == 0) continue;
       candidates += static_cast<std::size_t>(__builtin_popcount(cand));
       unsigned hit = 0, clear = 0;
       detail::Closest8 end;
-      detail::classify_static8(pt, ctx, L, cand, hit, clear, end);
+      if (!moving) detail::classify_static8(pt, ctx, L, pd, cand, hit, clear, end);
       if (hit != 0) {
         using detail::simd::f8;
         const f8 inv = end.dist > 0.0f ? 1.0f / end.dist : f8{};
@@ -309,11 +310,13 @@ class ReusedDetector final : public DetectorBase {
     const auto order = grid.order();
     const auto tri_order = surface.spatial_order();
     const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
-    // Triangles in their spatial order, in chunks: a chunk's box (all its corners at both ends of
-    // the step) is small, and most chunks of an organ lie far from the blood and are skipped
+    // Triangles in their spatial order, in chunks: a chunk's box (its distinct vertices at both
+    // ends of the step) is small, and most chunks of an organ lie far from the blood and are skipped
     // whole before any per-triangle work.
-    constexpr std::int64_t kChunk = 16;
+    constexpr std::int64_t kChunk = TissueSurface::kChunk;
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
+    const auto chunk_start = surface.chunk_vertex_start();
+    const auto chunk_verts = surface.chunk_vertices();
     auto setup = [&] {
       occupancy_.build(grid);
       return Status{};
@@ -321,22 +324,26 @@ class ReusedDetector final : public DetectorBase {
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
-      const auto F = surface.triangles();
+      const bool still = surface.still();
       // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
 #pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
-        Vec3f lo = Vec3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
-        for (std::int64_t k = ch * kChunk; k < e; ++k) {
-          const Triangle& f = F[tri_order[k]];
-          for (int c = 0; c < 3; ++c) {
-            lo = lo.cwiseMin(V1[f[c]]).cwiseMin(V0[f[c]]);
-            hi = hi.cwiseMax(V1[f[c]]).cwiseMax(V0[f[c]]);
-          }
+        // The chunk's box: its distinct vertices at both ends of the step.
+        float lx = std::numeric_limits<float>::max(), ly = lx, lz = lx, hx = -lx, hy = -lx, hz = -lx;
+        for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
+          const Vec3f& v = V1[chunk_verts[q]];
+          lx = std::min(lx, v.x()), ly = std::min(ly, v.y()), lz = std::min(lz, v.z());
+          hx = std::max(hx, v.x()), hy = std::max(hy, v.y()), hz = std::max(hz, v.z());
         }
-        lo -= Vec3f::Constant(grow);
-        hi += Vec3f::Constant(grow);
+        if (!still)
+          for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
+            const Vec3f& v = V0[chunk_verts[q]];
+            lx = std::min(lx, v.x()), ly = std::min(ly, v.y()), lz = std::min(lz, v.z());
+            hx = std::max(hx, v.x()), hy = std::max(hy, v.y()), hz = std::max(hz, v.z());
+          }
+        const Vec3f lo = Vec3f(lx, ly, lz) - Vec3f::Constant(grow), hi = Vec3f(hx, hy, hz) + Vec3f::Constant(grow);
         const Aabb& pb = ctx_.reach_bounds;
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;

@@ -77,13 +77,22 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
   const Vec3f* V0 = surface.previous_vertices().data();
   const float r = static_cast<float>(ctx.radius);
   float tri_disp = 0.0f, extent = 0.0f;
-  for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
-    const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
-    const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
-    p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2));
-    p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2));
-    extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
-    tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
+  if (surface.still()) {  // the three corners only; no motion
+    for (int a = 0; a < 3; ++a) {
+      const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
+      p.lo[a] = std::min(std::min(c0, c1), c2);
+      p.hi[a] = std::max(std::max(c0, c1), c2);
+      extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
+    }
+  } else {
+    for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
+      const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
+      const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
+      p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2));
+      p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2));
+      extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
+      tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
+    }
   }
   // Rounding margins from the size of the coordinates here, not of the whole scene: every
   // position that can touch this triangle lies within r + the displacement bounds of its box.
@@ -114,13 +123,22 @@ struct Planes {
 struct Lanes {
   simd::f8 x0, y0, z0, x1, y1, z1;
 };
+/// Signed distances of the lanes' start (0) and end (1) positions from a triangle's plane (sd)
+/// and its three inward edge planes (e[k]): computed once by the reject, reused by the closest
+/// point of classify_static8.
+struct PlaneDistances {
+  simd::f8 sd0, sd1, e0[3], e1[3];
+};
 /// The cheap rejects on eight particles at once: bit k set = lane k is a candidate for the exact
 /// test. Static triangle: rejected when both ends lie beyond the same one of the five planes
 /// (slab faces, edge planes) pushed out by R, i.e. the largest of the five "beyond" margins, each
-/// the smaller over the two ends, is positive.
-inline unsigned may_touch_static8(const Planes& t, const Lanes& p) {
+/// the smaller over the two ends, is positive. Fills pd (unless the triangle is always tested).
+inline unsigned may_touch_static8(const Planes& t, const Lanes& p, PlaneDistances& pd) {
   using namespace simd;
-  if (t.always) return 0xffu;
+  if (t.always) {
+    pd = PlaneDistances{};
+    return 0xffu;
+  }
   auto plane = [&](float a, float b, float c, float d, const f8& x, const f8& y, const f8& z) {
     return a * x + b * y + c * z - d;
   };
@@ -128,6 +146,7 @@ inline unsigned may_touch_static8(const Planes& t, const Lanes& p) {
   const f8 a0 = plane(t.ex0, t.ey0, t.ez0, t.ed0, p.x0, p.y0, p.z0), a1 = plane(t.ex0, t.ey0, t.ez0, t.ed0, p.x1, p.y1, p.z1);
   const f8 b0 = plane(t.ex1, t.ey1, t.ez1, t.ed1, p.x0, p.y0, p.z0), b1 = plane(t.ex1, t.ey1, t.ez1, t.ed1, p.x1, p.y1, p.z1);
   const f8 c0 = plane(t.ex2, t.ey2, t.ez2, t.ed2, p.x0, p.y0, p.z0), c1 = plane(t.ex2, t.ey2, t.ez2, t.ed2, p.x1, p.y1, p.z1);
+  pd = {d0, d1, {a0, b0, c0}, {a1, b1, c1}};
   const f8 R = splat(t.R);
   const f8 above = vmin(d0, d1) - R, below = -vmax(d0, d1) - R;
   const f8 out_a = -vmax(a0, a1) - R, out_b = -vmax(b0, b1) - R, out_c = -vmax(c0, c1) - R;
@@ -153,26 +172,26 @@ struct Closest8 {
   simd::f8 b0, b1, b2;      ///< barycentric weights of the closest point
 };
 
-/// Distance from eight points to a static, well-shaped triangle, from its planes: the plane
-/// distance over its interior, else the nearest point of the edges whose planes the point lies
-/// outside (closest_by_planes, lane-wise). sd: the signed plane distance. With kRecord, also the
-/// closest points' offsets and weights.
+/// Distance from eight points to a static, well-shaped triangle, from their plane distances sd
+/// and edge-plane distances e (as the reject computed them): the plane distance over its
+/// interior, else the nearest point of the edges whose planes the point lies outside
+/// (closest_by_planes, lane-wise). Only the lanes in `lanes` matter: an edge none of them lies
+/// outside is not searched. With kRecord, also the closest points' offsets and weights.
 template <bool kRecord>
 inline simd::f8 distance8(const PreparedTriangle& pt, const simd::f8& x, const simd::f8& y, const simd::f8& z,
-                          simd::f8& sd, Closest8* rec = nullptr) {
+                          const simd::f8& sd, const simd::f8 (&e)[3], unsigned lanes, Closest8* rec = nullptr) {
   using namespace simd;
-  sd = pt.nx * x + pt.ny * y + pt.nz * z - pt.nd;
-  f8 e[3];
-  for (int k = 0; k < 3; ++k) e[k] = pt.ex[k] * x + pt.ey[k] * y + pt.ez[k] * z - pt.ed[k];
   f8 d2 = splat(3.0e38f), gx{}, gy{}, gz{}, bu{}, bk{};
   for (int k = 0; k < 3; ++k) {
+    const auto outside = e[k] < 0.0f;
+    if ((mask(outside) & lanes) == 0) continue;
     const int k1 = k == 2 ? 0 : k + 1;
     const float Ex = pt.vx[k1] - pt.vx[k], Ey = pt.vy[k1] - pt.vy[k], Ez = pt.vz[k1] - pt.vz[k];
     const f8 dx = x - pt.vx[k], dy = y - pt.vy[k], dz = z - pt.vz[k];
     const f8 u = vmin(vmax((dx * Ex + dy * Ey + dz * Ez) * pt.inv_len2[k], splat(0.0f)), splat(1.0f));
     const f8 qx = dx - u * Ex, qy = dy - u * Ey, qz = dz - u * Ez;
     const f8 dk = qx * qx + qy * qy + qz * qz;
-    const auto better = (e[k] < 0.0f) & (dk < d2);
+    const auto better = outside & (dk < d2);
     d2 = better ? dk : d2;
     if constexpr (kRecord) {
       gx = better ? qx : gx;
@@ -205,17 +224,16 @@ inline simd::f8 distance8(const PreparedTriangle& pt, const simd::f8& x, const s
 /// holds its closest point); `clear` = no contact (the end is farther than r + the displacement
 /// bound, or both ends are clear and the path is too short to dip within r). The rest need
 /// exact_test.
-inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx, const Lanes& p, unsigned cand,
-                             unsigned& hit, unsigned& clear, Closest8& end) {
+inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx, const Lanes& p,
+                             const PlaneDistances& pd, unsigned cand, unsigned& hit, unsigned& clear, Closest8& end) {
   using namespace simd;
   hit = clear = 0;
   if (pt.moving || pt.always_test || cand == 0) return;
   const float delta = pt.delta, r = static_cast<float>(ctx.radius);
   const float thr = r + delta + static_cast<float>(ctx.tolerance), Lm = ctx.max_disp;
   const f8 dv = splat(delta), mdv = -dv, clr = splat(r + delta), th = splat(thr);
-  f8 sd1;
-  const f8 d1 = distance8<true>(pt, p.x1, p.y1, p.z1, sd1, &end);
-  const f8 sd0 = pt.nx * p.x0 + pt.ny * p.y0 + pt.nz * p.z0 - pt.nd;
+  const f8 &sd0 = pd.sd0, &sd1 = pd.sd1;
+  const f8 d1 = distance8<true>(pt, p.x1, p.y1, p.z1, sd1, pd.e1, cand, &end);
   const auto no_cross = ((sd0 > dv) & (sd1 > dv)) | ((sd0 < mdv) & (sd1 < mdv));
   hit = mask((d1 < splat(r - delta)) & no_cross) & cand;
   const auto end_clear = d1 > clr;
@@ -225,9 +243,8 @@ inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx,
   // at both ends, whose slopes are the offsets' projections on the motion: the lower of the two
   // tangents' upper envelope bounds the whole step from below.
   if (const unsigned open = mask(end_clear) & cand & ~clear; open != 0) {
-    f8 unused;
     Closest8 start;
-    const f8 d0 = distance8<true>(pt, p.x0, p.y0, p.z0, unused, &start);
+    const f8 d0 = distance8<true>(pt, p.x0, p.y0, p.z0, sd0, pd.e0, open, &start);
     const f8 dx = p.x1 - p.x0, dy = p.y1 - p.y0, dz = p.z1 - p.z0;
     const auto start_clear = d0 > clr;  // both distances positive in the lanes that matter
     const f8 s0 = (start.gx * dx + start.gy * dy + start.gz * dz) / (start_clear ? d0 : splat(1.0f));

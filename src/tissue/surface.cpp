@@ -86,6 +86,18 @@ void TissueSurface::sort_spatially() {
   std::sort(keys.begin(), keys.end());
   spatial_order_.resize(m);
   for (std::size_t t = 0; t < m; ++t) spatial_order_[t] = static_cast<std::uint32_t>(keys[t] & 0xffffffffu);
+  const std::size_t chunks = (m + kChunk - 1) / kChunk;
+  chunk_vertex_start_.assign(chunks + 1, 0);
+  chunk_vertices_.clear();
+  chunk_vertices_.reserve(m);  // about 0.6 distinct vertices per triangle on a closed organ
+  for (std::size_t c = 0; c < chunks; ++c) {
+    const std::size_t first = chunk_vertices_.size();
+    for (std::size_t k = c * kChunk; k < std::min(m, (c + 1) * kChunk); ++k)
+      for (std::uint32_t v : triangles_[spatial_order_[k]])
+        if (std::find(chunk_vertices_.begin() + first, chunk_vertices_.end(), v) == chunk_vertices_.end())
+          chunk_vertices_.push_back(v);
+    chunk_vertex_start_[c + 1] = static_cast<std::uint32_t>(chunk_vertices_.size());
+  }
 }
 
 void TissueSurface::clear_impulses() { std::fill(impulses_.begin(), impulses_.end(), Vec3f::Zero()); }

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <cstring>
@@ -194,6 +195,44 @@ TEST(TissueSurface, PositionUpdatesAndTopologyChanges) {
   EXPECT_EQ(s.previous_vertices()[4].z(), 0.9f);
   cut.triangles.push_back({0, 1, 5});
   EXPECT_NE(s.set_mesh(cut).message().find("refers to vertex 5"), std::string::npos);
+}
+
+// Each chunk of the spatial order lists exactly the distinct vertices of its triangles (the
+// detector's chunk boxes are built from them), and the lists follow a new triangle list.
+TEST(TissueSurface, ChunkVertexListsAreTheDistinctCornersOfEachChunk) {
+  SurfaceMesh liver;
+  ASSERT_TRUE(load_mesh(data("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
+  TissueSurface s;
+  auto check = [&](const char* when) {
+    SCOPED_TRACE(when);
+    const std::size_t m = s.triangle_count(), K = TissueSurface::kChunk, chunks = (m + K - 1) / K;
+    ASSERT_EQ(s.chunk_vertex_start().size(), chunks + 1);
+    ASSERT_EQ(s.chunk_vertex_start().back(), s.chunk_vertices().size());
+    std::size_t listed = 0;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      std::vector<std::uint32_t> corners;
+      for (std::size_t k = c * K; k < std::min(m, (c + 1) * K); ++k)
+        for (std::uint32_t v : s.triangles()[s.spatial_order()[k]]) corners.push_back(v);
+      std::sort(corners.begin(), corners.end());
+      corners.erase(std::unique(corners.begin(), corners.end()), corners.end());
+      std::vector<std::uint32_t> got(s.chunk_vertices().begin() + s.chunk_vertex_start()[c],
+                                     s.chunk_vertices().begin() + s.chunk_vertex_start()[c + 1]);
+      std::sort(got.begin(), got.end());
+      ASSERT_EQ(got, corners) << "chunk " << c;
+      listed += got.size();
+    }
+    // Sharing: far fewer entries than corners (a chunk of a closed organ is a compact patch).
+    EXPECT_LT(listed, 3 * m / 2);
+  };
+  ASSERT_TRUE(s.set_mesh(liver).ok());
+  check("first mesh");
+  // A cut: every third triangle removed and the list reversed, so chunks change entirely.
+  SurfaceMesh cut = liver;
+  cut.triangles.clear();
+  for (std::size_t t = 0; t < liver.triangles.size(); ++t)
+    if (t % 3 != 0) cut.triangles.push_back(liver.triangles[liver.triangles.size() - 1 - t]);
+  ASSERT_TRUE(s.set_mesh(cut).ok());
+  check("after a cut");
 }
 
 // A triangle is skipped as degenerate only while it has zero area at both ends of the step; the
