@@ -4,6 +4,7 @@ include(GoogleTest)
 set(HEMO_TEST_SOURCES
   core/test_particles.cpp
   core/test_parallel.cpp
+  core/test_radix_sort.cpp
   grid/test_grid.cpp
   sph/test_kernels.cpp
   sph/test_wcsph.cpp

@@ -34,7 +34,7 @@ struct Collector {
 
   /// Merges the thread buffers sorted by particle (counting sort over particle indices), then by
   /// triangle within each particle (short lists).
-  void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles) {
+  void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles, std::size_t triangles) {
     const double t0 = omp_get_wtime();
     std::size_t total = 0;
     for (auto& v : per_thread) total += v.size();
@@ -44,14 +44,17 @@ struct Collector {
       // both a pass over every particle and a comparison sort (about 1 ms for 15k contacts).
       keys.resize(total);
       perm.resize(total);
+      // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
+      const unsigned tri_bits = detail::bits_for(triangles > 0 ? triangles - 1 : 0);
+      const unsigned key_bits = tri_bits + detail::bits_for(particles > 0 ? particles - 1 : 0);
       std::size_t k = 0;
       for (auto& v : per_thread)
         for (const Contact& c : v) {
-          keys[k] = (std::uint64_t{c.particle} << 32) | c.triangle;
+          keys[k] = (std::uint64_t{c.particle} << tri_bits) | c.triangle;
           perm[k] = static_cast<std::uint32_t>(k);
           ++k;
         }
-      detail::radix_sort(keys, perm, keys2, perm2);
+      detail::radix_sort(keys, perm, keys2, perm2, key_bits);
       std::size_t base = 0;
       // perm holds indices into the concatenation of the thread buffers.
       offsets.clear();
@@ -290,7 +293,7 @@ class DetectorBase : public CollisionDetector {
       }
     }
     st.search_ms += 1e3 * (omp_get_wtime() - t1);
-    col_.finish(contacts, st, paths.count);
+    col_.finish(contacts, st, paths.count, surface.triangle_count());
     return {};
   }
   static Status no_setup() { return {}; }

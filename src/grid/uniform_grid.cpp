@@ -152,7 +152,7 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       sort_keys_[i] = cell_index(i);
       order_[i] = static_cast<std::uint32_t>(i);
     }
-    detail::radix_sort(sort_keys_, order_, cell_id_, thread_hist_);
+    detail::radix_sort(sort_keys_, order_, cell_id_, thread_hist_, detail::bits_for(ncells - 1));
     cell_start_.resize(ncells + 1);
     occupied_.clear();
     std::size_t next = 0;  // the first cell whose start is not yet written
