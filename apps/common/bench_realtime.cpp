@@ -120,6 +120,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},
+                     {"boundary_binnings_reused", f.boundary.binnings_reused},
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
@@ -138,7 +139,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
       << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
       << "\nmax speed " << ms("max_speed") << " m/s, boundary samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
-      << ", active " << row["boundary_samples_active"] << " (largest per step)\n";
+      << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
+      << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps\n";
   return 0;
 }
 

@@ -27,6 +27,7 @@ struct BoundaryStats {
   std::size_t active = 0;   ///< samples within the support of some particle
   std::size_t volumes_computed = 0;  ///< volumes summed exactly this step (0 for a static surface)
   std::size_t volumes_scaled = 0;    ///< volumes taken from an earlier exact one by the area ratio
+  std::size_t binnings_reused = 0;   ///< binds that reused the last binning (still surface, same frame)
   double ms = 0.0;
 };
 
@@ -57,7 +58,10 @@ class BoundarySamples {
 
   /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
   /// particle the samples closer than `radius` (in grid order, deterministic), and computes the
-  /// volumes of the samples that have fluid neighbours.
+  /// volumes of the samples that have fluid neighbours. A moving surface bins only the samples
+  /// of triangles near the fluid's cells; a still one bins every sample in the padded frame and
+  /// keeps that binning for the next bind with the same shape and the same grid frame (origin,
+  /// dims, cell size: see GridSettings::lattice_origin), which then only lists neighbours.
   Status bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads, BoundaryStats& stats);
 
   std::size_t sample_count() const { return tri_.size(); }
@@ -100,6 +104,19 @@ class BoundarySamples {
   bool carry_volumes_ = true;
   bool still_ = false;
   std::uint64_t last_geometry_ = ~std::uint64_t{0};
+  // What the binned samples were binned for: the placed shape and the grid's frame. Reused by
+  // the next bind when both are the same (binned_reusable_: binned on a still surface).
+  struct BinFrame {
+    Vec3f origin{Vec3f::Zero()};
+    Vec3i dims{Vec3i::Zero()};
+    float cell = 0.0f;
+    int pad = 0;
+    std::uint64_t geometry = 0;
+    bool at_previous = false;
+    bool operator==(const BinFrame&) const = default;
+  };
+  BinFrame binned_frame_;
+  bool binned_reusable_ = false;
   // Binned samples of this step.
   std::vector<std::uint32_t> bsrc_;
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;

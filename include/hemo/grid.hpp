@@ -30,6 +30,13 @@ struct GridSettings {
   /// OpenMP threads (0 = default). Builds of under ~50k particles run on one thread: measured
   /// faster here, the parallel counting sort does not pay at that size.
   int threads = 0;
+  /// Origin on the lattice of cell-size multiples (the largest lattice point at or below the
+  /// particles' minimum) instead of at the minimum itself: builds over a slowly changing fluid
+  /// then share their cells exactly (same origin and dims while the fluid stays in the same
+  /// lattice cells), which lets the boundary binning reuse its work on a still surface. Off: the
+  /// grid spans the fluid's min/max (the paper's frame). Ignored for coordinates beyond 2^22
+  /// cells from zero, where a float cannot hold the lattice point.
+  bool lattice_origin = false;
 };
 
 /// A run of particles in sorted order, [begin, end).
@@ -63,6 +70,8 @@ class UniformGrid {
   float cell_size() const { return cell_; }
   /// 1 / cell_size() exactly as the build used it (so other point sets can be binned in the same frame).
   float inverse_cell_size() const { return inv_cell_; }
+  /// The corner of cell (0, 0, 0): the particles' minimum, or with GridSettings::lattice_origin
+  /// the lattice point at or below it.
   Vec3f origin() const { return origin_; }
   /// Cells along each axis.
   Vec3i dims() const { return dims_; }

@@ -91,9 +91,17 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   origin_ = Vec3f(lo[0], lo[1], lo[2]);
   bounds_.lo = origin_;
   bounds_.hi = Vec3f(hi[0], hi[1], hi[2]);
+  if (settings.lattice_origin)
+    for (int a = 0; a < 3; ++a) {
+      const double q = std::floor(static_cast<double>(lo[a]) / cell_);
+      if (!(std::fabs(q) < 4194304.0)) continue;  // 2^22 cells: a float no longer holds the lattice
+      float o = static_cast<float>(q * cell_);
+      if (o > lo[a]) o = static_cast<float>((q - 1.0) * cell_);  // rounding: stay at or below
+      origin_[a] = o;
+    }
   std::uint64_t ncells = 1;
   for (int a = 0; a < 3; ++a) {
-    const double span = (static_cast<double>(hi[a]) - lo[a]) * inv_cell_;
+    const double span = (static_cast<double>(hi[a]) - origin_[a]) * inv_cell_;
     if (span >= static_cast<double>(kMaxCellsPerAxis)) {
       std::ostringstream msg;
       msg << "grid build: particles spread over " << span << " cells along axis " << "xyz"[a]
@@ -103,7 +111,7 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
       return Status::error(msg.str());
     }
     // +1: the cell of the maximum itself. Computed through cell_of's arithmetic.
-    dims_[a] = static_cast<int>(std::floor((hi[a] - lo[a]) * inv_cell_)) + 1;
+    dims_[a] = static_cast<int>(std::floor((hi[a] - origin_[a]) * inv_cell_)) + 1;
     ncells *= static_cast<std::uint64_t>(dims_[a]);
   }
   const std::uint64_t cap = settings.max_dense_cells

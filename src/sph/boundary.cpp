@@ -52,6 +52,7 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   }
   first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());
+  binned_reusable_ = false;
   cached_volume_.assign(tri_.size(), 0.0f);
   volume_stamp_.assign(tri_.size(), kNoKey);
   volume_shape_.assign(tri_.size(), kNoKey);
@@ -110,9 +111,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const std::size_t nf = grid.particle_count();
   offsets_.assign(nf + 1, 0);
   indices_.clear();
-  bsrc_.clear();
   stats.samples = tri_.size();
   if (nf == 0 || tri_.empty()) {
+    bsrc_.clear();
+    binned_reusable_ = false;
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
   }
@@ -128,115 +130,131 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const std::uint64_t ex = pad_dims_.x(), ey = pad_dims_.y();
   const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(pad_dims_.z());
 
-  // Key of every sample in the padded frame, or kNoKey when it is too far from the fluid.
-  // Triangles whose box misses the padded grid are skipped whole (their samples not even placed).
-  const std::int64_t ns = static_cast<std::int64_t>(tri_.size());
-  scratch_keys_.assign(ns, kNoKey);
   if (!surface_) return Status::error("boundary samples: bind before place");
   const auto verts = at_previous_ ? surface_->previous_vertices() : surface_->vertices();
   const auto tris = surface_->triangles();
-  const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
-  const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
-  // Coarse occupancy: blocks of kBlock^3 padded cells holding fluid, dilated by one block, so a
-  // triangle that touches no marked block has no sample within 2h of any particle (a sample's
-  // volume needs its own neighbours within h). A block is as long as the padding (2 reach cells):
-  // a sample within 2h of a particle lies in the particle's block or the next one. (Blocks of 4
-  // cells binned 79k samples in the realtime bench, blocks of 2 binned 56k: same lists.)
-  const int kBlock = pad_;
-  const Vec3i bdims = (pad_dims_ + Vec3i::Constant(kBlock - 1)) / kBlock;
-  const std::size_t nblocks = static_cast<std::size_t>(bdims.x()) * bdims.y() * bdims.z();
-  auto block_index = [&](int i, int j, int k) {
-    return static_cast<std::size_t>(i) + bdims.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(bdims.y()) * k);
-  };
-  block_seed_.assign(nblocks, 0);
-  for (const OccupiedCell& cell : grid.occupied_cells()) {
-    const Vec3i c = (cell.coords + Vec3i::Constant(pad_)) / kBlock;
-    block_seed_[block_index(c.x(), c.y(), c.z())] = 1;
-  }
-  block_near_.assign(nblocks, 0);
-  for (int k = 0; k < bdims.z(); ++k)
-    for (int j = 0; j < bdims.y(); ++j)
-      for (int i = 0; i < bdims.x(); ++i) {
-        if (!block_seed_[block_index(i, j, k)]) continue;
-        for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
-          for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
-            for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di) block_near_[block_index(di, dj, dk)] = 1;
+  const std::int64_t ns = static_cast<std::int64_t>(tri_.size());
+  // The binning below depends only on the placed shape and the grid's frame. On a still surface
+  // and a lattice-aligned grid (GridSettings::lattice_origin) the frame stays the same while the
+  // fluid stays within the same cells, so the last binning is reused as it is; it then keeps
+  // every sample of the padded frame (not only those near the fluid's blocks, which move).
+  const BinFrame frame{origin, dims, grid.cell_size(), pad_, geometry_, at_previous_};
+  const bool reuse = binned_reusable_ && frame == binned_frame_;
+  stats.binnings_reused += reuse;
+  if (!reuse) {
+    const bool keep_all = surface_->still();
+    // Key of every sample in the padded frame, or kNoKey when it is too far from the fluid.
+    // Triangles whose box misses the padded grid are skipped whole (their samples not even placed).
+    scratch_keys_.assign(ns, kNoKey);
+    bsrc_.clear();
+    const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
+    const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
+    // Coarse occupancy: blocks of kBlock^3 padded cells holding fluid, dilated by one block, so a
+    // triangle that touches no marked block has no sample within 2h of any particle (a sample's
+    // volume needs its own neighbours within h). A block is as long as the padding (2 reach cells):
+    // a sample within 2h of a particle lies in the particle's block or the next one. (Blocks of 4
+    // cells binned 79k samples in the realtime bench, blocks of 2 binned 56k: same lists.)
+    const int kBlock = pad_;
+    const Vec3i bdims = (pad_dims_ + Vec3i::Constant(kBlock - 1)) / kBlock;
+    const std::size_t nblocks = static_cast<std::size_t>(bdims.x()) * bdims.y() * bdims.z();
+    auto block_index = [&](int i, int j, int k) {
+      return static_cast<std::size_t>(i) + bdims.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(bdims.y()) * k);
+    };
+    block_seed_.assign(nblocks, 0);
+    block_near_.assign(nblocks, 0);
+    if (!keep_all) {
+      for (const OccupiedCell& cell : grid.occupied_cells()) {
+        const Vec3i c = (cell.coords + Vec3i::Constant(pad_)) / kBlock;
+        block_seed_[block_index(c.x(), c.y(), c.z())] = 1;
       }
-  const float block_len = kBlock * grid.cell_size();
-  const std::int64_t nt = static_cast<std::int64_t>(tris.size());
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
-  for (std::int64_t t = 0; t < nt; ++t) {
-    if (first_[t] == first_[t + 1]) continue;
-    const Vec3f& a = verts[tris[t][0]];
-    const Vec3f& b = verts[tris[t][1]];
-    const Vec3f& c = verts[tris[t][2]];
-    const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
-    if ((hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any()) continue;
-    {
-      Vec3i b0, b1;
-      for (int ax = 0; ax < 3; ++ax) {
-        b0[ax] = std::clamp(static_cast<int>(std::floor((lo[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
-        b1[ax] = std::clamp(static_cast<int>(std::floor((hi[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
-      }
-      bool near = false;
-      for (int k = b0.z(); k <= b1.z() && !near; ++k)
-        for (int j = b0.y(); j <= b1.y() && !near; ++j)
-          for (int i = b0.x(); i <= b1.x() && !near; ++i) near = block_near_[block_index(i, j, k)] != 0;
-      if (!near) continue;
     }
-    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
-      const Vec3f& w = bary_[k];
-      const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
-      pos_[k] = p;
-      std::uint64_t key = 0, stride = 1;
-      for (int ax = 0; ax < 3; ++ax) {
-        // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
-        const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
-        if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
-          key = kNoKey;
-          break;
+    for (int k = 0; k < bdims.z(); ++k)
+      for (int j = 0; j < bdims.y(); ++j)
+        for (int i = 0; i < bdims.x(); ++i) {
+          if (!block_seed_[block_index(i, j, k)]) continue;
+          for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
+            for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
+              for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di) block_near_[block_index(di, dj, dk)] = 1;
         }
-        key += stride * static_cast<std::uint64_t>(q);
-        stride *= static_cast<std::uint64_t>(pad_dims_[ax]);
+    const float block_len = kBlock * grid.cell_size();
+    const std::int64_t nt = static_cast<std::int64_t>(tris.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
+    for (std::int64_t t = 0; t < nt; ++t) {
+      if (first_[t] == first_[t + 1]) continue;
+      const Vec3f& a = verts[tris[t][0]];
+      const Vec3f& b = verts[tris[t][1]];
+      const Vec3f& c = verts[tris[t][2]];
+      const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+      if ((hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any()) continue;
+      if (!keep_all) {
+        Vec3i b0, b1;
+        for (int ax = 0; ax < 3; ++ax) {
+          b0[ax] = std::clamp(static_cast<int>(std::floor((lo[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
+          b1[ax] = std::clamp(static_cast<int>(std::floor((hi[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
+        }
+        bool near = false;
+        for (int k = b0.z(); k <= b1.z() && !near; ++k)
+          for (int j = b0.y(); j <= b1.y() && !near; ++j)
+            for (int i = b0.x(); i <= b1.x() && !near; ++i) near = block_near_[block_index(i, j, k)] != 0;
+        if (!near) continue;
       }
-      scratch_keys_[k] = key;
+      for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
+        const Vec3f& w = bary_[k];
+        const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
+        pos_[k] = p;
+        std::uint64_t key = 0, stride = 1;
+        for (int ax = 0; ax < 3; ++ax) {
+          // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
+          const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+          if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
+            key = kNoKey;
+            break;
+          }
+          key += stride * static_cast<std::uint64_t>(q);
+          stride *= static_cast<std::uint64_t>(pad_dims_[ax]);
+        }
+        scratch_keys_[k] = key;
+      }
     }
-  }
 
-  // Sort the kept samples by cell (stable: sampling order within a cell).
-  dense_ = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (tri_.size() + nf));
-  keys_.clear();
-  if (dense_) {
-    // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
-    // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
-    // the start of cell c at [c + 1] and keeps the sampling order within a cell.
-    start_.assign(cells + 2, 0);
-    for (std::int64_t k = 0; k < ns; ++k)
-      if (scratch_keys_[k] != kNoKey) ++start_[scratch_keys_[k] + 1];
-    for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-    start_[cells + 1] = start_[cells];
-    bsrc_.resize(start_[cells]);
-    for (std::int64_t k = ns - 1; k >= 0; --k)
-      if (scratch_keys_[k] != kNoKey) bsrc_[--start_[scratch_keys_[k] + 1]] = static_cast<std::uint32_t>(k);
-  } else {
-    for (std::int64_t k = 0; k < ns; ++k)
-      if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
-    std::stable_sort(bsrc_.begin(), bsrc_.end(),
-                     [&](std::uint32_t a, std::uint32_t b) { return scratch_keys_[a] < scratch_keys_[b]; });
-    keys_.resize(bsrc_.size());
-    for (std::size_t b = 0; b < bsrc_.size(); ++b) keys_[b] = scratch_keys_[bsrc_[b]];
+    // Sort the kept samples by cell (stable: sampling order within a cell).
+    dense_ = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (tri_.size() + nf));
+    keys_.clear();
+    if (dense_) {
+      // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
+      // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
+      // the start of cell c at [c + 1] and keeps the sampling order within a cell.
+      start_.assign(cells + 2, 0);
+      for (std::int64_t k = 0; k < ns; ++k)
+        if (scratch_keys_[k] != kNoKey) ++start_[scratch_keys_[k] + 1];
+      for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+      start_[cells + 1] = start_[cells];
+      bsrc_.resize(start_[cells]);
+      for (std::int64_t k = ns - 1; k >= 0; --k)
+        if (scratch_keys_[k] != kNoKey) bsrc_[--start_[scratch_keys_[k] + 1]] = static_cast<std::uint32_t>(k);
+    } else {
+      for (std::int64_t k = 0; k < ns; ++k)
+        if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
+      std::stable_sort(bsrc_.begin(), bsrc_.end(),
+                       [&](std::uint32_t a, std::uint32_t b) { return scratch_keys_[a] < scratch_keys_[b]; });
+      keys_.resize(bsrc_.size());
+      for (std::size_t b = 0; b < bsrc_.size(); ++b) keys_[b] = scratch_keys_[bsrc_[b]];
+    }
+    const std::size_t nb = bsrc_.size();
+    bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
+    std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
+    std::fill(by_.begin() + nb, by_.end(), 1e30f);
+    std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
+    bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
+    for (std::size_t b = 0; b < nb; ++b) {
+      const Vec3f& p = pos_[bsrc_[b]];
+      bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
+    }
+    binned_frame_ = frame;
+    binned_reusable_ = keep_all;
   }
   const std::size_t nb = bsrc_.size();
-  bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
-  std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
-  std::fill(by_.begin() + nb, by_.end(), 1e30f);
-  std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
-  bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
   bvol_.assign(nb, 0.0f);
-  for (std::size_t b = 0; b < nb; ++b) {
-    const Vec3f& p = pos_[bsrc_[b]];
-    bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
-  }
   stats.binned = nb;
   // Samples of padded cells (i0..i1, j, k), as a range of binned indices.
   auto row = [&](int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) {

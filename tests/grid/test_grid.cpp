@@ -33,12 +33,13 @@ Cloud random_cloud(std::size_t n, float extent, std::uint32_t seed) {
 /// Neighbour sets from the grid, mapped back to the caller's indices and sorted.
 std::vector<std::vector<std::uint32_t>> grid_neighbors(const Cloud& c, float cell, float radius,
                                                        std::uint64_t max_dense = 0, int threads = 0,
-                                                       bool* dense = nullptr) {
+                                                       bool* dense = nullptr, bool lattice = false) {
   UniformGrid g;
   GridSettings s;
   s.cell_size = cell;
   s.max_dense_cells = max_dense;
   s.threads = threads;
+  s.lattice_origin = lattice;
   EXPECT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
   if (dense) *dense = g.dense();
   NeighborList nl;
@@ -201,4 +202,54 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
     EXPECT_GT(expected, 10u);
     for (const Vec3i& v : got) EXPECT_TRUE((v.array() >= a.array()).all() && (v.array() <= b.array()).all());
   }
+}
+
+// A lattice origin: a multiple of the cell size at or below the minimum (within one cell), dims
+// that still cover every particle, the same neighbours, and the same frame for a cloud that moved
+// within its cells. Coordinates too large for a float to hold the lattice point keep the minimum.
+TEST(Grid, LatticeOriginIsAMultipleOfTheCellBelowTheMinimum) {
+  const float h = 0.004f;
+  for (float shift : {0.0f, -0.0371f, 1.2345f, -3.0f * h}) {
+    Cloud c = random_cloud(2000, 0.05f, 9);
+    for (auto* v : {&c.x, &c.y, &c.z})
+      for (float& q : *v) q += shift;
+    UniformGrid g;
+    GridSettings s;
+    s.cell_size = h;
+    s.lattice_origin = true;
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+    const Aabb& b = g.particle_bounds();
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_LE(g.origin()[a], b.lo[a]);
+      EXPECT_GT(g.origin()[a], b.lo[a] - 1.0001f * h);
+      const double q = static_cast<double>(g.origin()[a]) / h;
+      EXPECT_NEAR(q, std::round(q), 1e-3) << "axis " << a << ", shift " << shift;
+    }
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      const Vec3i cell = g.cell_of(Vec3f(c.x[i], c.y[i], c.z[i]));
+      ASSERT_TRUE((cell.array() >= 0).all() && (cell.array() < g.dims().array()).all()) << "particle " << i;
+    }
+    std::vector<std::vector<std::uint32_t>> brute;
+    brute_force_neighbors(c.x.data(), c.y.data(), c.z.data(), c.size(), h, brute);
+    EXPECT_EQ(grid_neighbors(c, h, h, 0, 0, nullptr, true), brute);
+  }
+  // Particles moved within their cells (away from the box faces): same origin and dims.
+  Cloud c = random_cloud(500, 0.05f, 4), c2 = c;
+  for (std::size_t i = 0; i < c.size(); ++i) c2.x[i] = 0.025f + 0.9f * (c.x[i] - 0.025f);
+  c2.add(c.x[0], c.y[0], c.z[0]);
+  UniformGrid g1, g2;
+  GridSettings s{h, 0, 0, true};
+  const auto xmin = std::min_element(c.x.begin(), c.x.end()), xmax = std::max_element(c.x.begin(), c.x.end());
+  c2.add(*xmin, c.y[0], c.z[0]);
+  c2.add(*xmax, c.y[0], c.z[0]);
+  ASSERT_TRUE(g1.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+  ASSERT_TRUE(g2.build(c2.x.data(), c2.y.data(), c2.z.data(), c2.size(), s).ok());
+  EXPECT_EQ(g1.origin(), g2.origin());
+  EXPECT_EQ(g1.dims(), g2.dims());
+  // Far from zero (beyond 2^22 cells): the minimum itself.
+  Cloud far = random_cloud(100, 0.05f, 2);
+  for (float& q : far.x) q += 3.0e4f;
+  UniformGrid gf;
+  ASSERT_TRUE(gf.build(far.x.data(), far.y.data(), far.z.data(), far.size(), s).ok());
+  EXPECT_EQ(gf.origin().x(), *std::min_element(far.x.begin(), far.x.end()));
 }

@@ -127,6 +127,10 @@ TEST(Boundary, SkippingFarTrianglesLosesNoNeighbourAndNoVolume) {
   SurfaceMesh mesh;
   TissueSurface liver;
   ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_13070.stl", mesh, liver));
+  // A moving surface (a still one bins every sample of the frame, to reuse the binning).
+  std::vector<Vec3f> moved = mesh.vertices;
+  for (Vec3f& v : moved) v.z() += 1e-5f;
+  ASSERT_TRUE(liver.set_positions(moved).ok());
   // Particles near the surface: vertices pushed off by up to h along a random direction.
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1, 1);
@@ -166,6 +170,109 @@ TEST(Boundary, SkippingFarTrianglesLosesNoNeighbourAndNoVolume) {
     pairs += a.size();
   }
   EXPECT_GT(pairs, 500u);
+}
+
+// On a still surface the binning is reused while the grid's frame stays the same (lattice-aligned
+// grids over a fluid that moved within its cells), and redone when the frame or the shape changes;
+// every bind gives exactly what a fresh BoundarySamples gives for the same grid.
+TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  TissueSurface liver;
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_2052.stl", mesh, liver));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<Vec3f> pts;
+  for (std::size_t v = 0; v < mesh.vertices.size(); v += 7)
+    pts.push_back(mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  const CubicSplineKernel W(h);
+  GridSettings gs;
+  gs.cell_size = h;
+  gs.lattice_origin = true;
+  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) {
+    std::vector<float> x, y, z;
+    for (const Vec3f& q : p) x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
+    ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), p.size(), gs).ok());
+  };
+  // What a fresh BoundarySamples binds for the same shape and grid: lists, positions, volumes.
+  auto expect_same_as_fresh = [&](const BoundarySamples& s, const UniformGrid& g, const char* when,
+                                  bool exact_volumes = true) {
+    SCOPED_TRACE(when);
+    BoundarySamples fresh;
+    fresh.place(liver, d, 0.001f);
+    BoundaryStats st;
+    ASSERT_TRUE(fresh.bind(g, W, 0, st).ok());
+    ASSERT_EQ(st.binnings_reused, 0u);
+    ASSERT_EQ(s.binned_count(), fresh.binned_count());
+    ASSERT_TRUE(std::equal(s.offsets().begin(), s.offsets().end(), fresh.offsets().begin(), fresh.offsets().end()));
+    ASSERT_TRUE(std::equal(s.indices().begin(), s.indices().end(), fresh.indices().begin(), fresh.indices().end()));
+    std::size_t active = 0;
+    for (std::uint32_t q : s.indices()) {
+      ASSERT_EQ(s.x()[q], fresh.x()[q]);
+      ASSERT_EQ(s.z()[q], fresh.z()[q]);
+      if (exact_volumes)
+        ASSERT_EQ(s.volume()[q], fresh.volume()[q]);
+      else
+        ASSERT_NEAR(s.volume()[q], fresh.volume()[q], 1e-5f * fresh.volume()[q]);
+      ++active;
+    }
+    EXPECT_GT(active, 1000u);
+  };
+  UniformGrid g;
+  build(g, pts);
+  BoundarySamples s;
+  BoundaryStats st;
+  s.place(liver, d, 0.001f);
+  ASSERT_TRUE(s.bind(g, W, 0, st).ok());
+  EXPECT_EQ(st.binnings_reused, 0u);
+  // The fluid moves a little, within its cells' frame: the first point holds the minimum and the
+  // last the maximum, so moving the others inwards keeps origin and dims.
+  std::vector<Vec3f> moved = pts;
+  Aabb box;
+  for (const Vec3f& p : pts) box.extend(p);
+  const Vec3f mid = 0.5f * (box.lo + box.hi);
+  for (Vec3f& p : moved)
+    if ((p.array() > box.lo.array()).all() && (p.array() < box.hi.array()).all()) p += 0.02f * (mid - p);
+  UniformGrid g2;
+  build(g2, moved);
+  ASSERT_EQ(g2.origin(), g.origin());
+  ASSERT_EQ(g2.dims(), g.dims());
+  s.place(liver, d, 0.001f);
+  st = {};
+  ASSERT_TRUE(s.bind(g2, W, 0, st).ok());
+  EXPECT_EQ(st.binnings_reused, 1u) << "same shape, same frame";
+  expect_same_as_fresh(s, g2, "reused");
+  // A particle farther out: the frame grows, the binning is redone.
+  moved.push_back(box.hi + Vec3f::Constant(3 * h));
+  UniformGrid g3;
+  build(g3, moved);
+  s.place(liver, d, 0.001f);
+  st = {};
+  ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
+  EXPECT_EQ(st.binnings_reused, 0u) << "another frame";
+  expect_same_as_fresh(s, g3, "new frame");
+  // The surface moves (same frame): redone, and not kept.
+  std::vector<Vec3f> verts = mesh.vertices;
+  for (Vec3f& v : verts) v.x() += 1e-4f;
+  ASSERT_TRUE(liver.set_positions(verts).ok());
+  for (int k = 0; k < 2; ++k) {
+    s.place(liver, d, 0.001f);
+    st = {};
+    ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
+    EXPECT_EQ(st.binnings_reused, 0u) << "a moving surface, bind " << k;
+  }
+  // Still again (same positions once more): binned once, then reused.
+  ASSERT_TRUE(liver.set_positions(verts).ok());
+  s.place(liver, d, 0.001f);
+  st = {};
+  ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
+  EXPECT_EQ(st.binnings_reused, 0u);
+  s.place(liver, d, 0.001f);
+  ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
+  EXPECT_EQ(st.binnings_reused, 1u);
+  // Its volumes were summed while it moved (another binned order) and are cached for this shape:
+  // equal to rounding.
+  expect_same_as_fresh(s, g3, "still again", false);
 }
 
 TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
