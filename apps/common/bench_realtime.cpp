@@ -121,6 +121,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},
                      {"boundary_binnings_reused", f.boundary.binnings_reused},
+                     {"boundary_volumes_summed_per_step", f.boundary.volumes_computed / steps},
+                     {"boundary_volumes_scaled_per_step", f.boundary.volumes_scaled / steps},
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
@@ -140,7 +142,9 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
       << "\nmax speed " << ms("max_speed") << " m/s, boundary samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
       << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
-      << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps\n";
+      << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
+      << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")
+      << " scaled by their triangle's area\n";
   return 0;
 }
 

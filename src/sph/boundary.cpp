@@ -342,6 +342,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // scaled by the area ratio while the triangle has changed little (see the header), else summed.
   std::size_t active = 0, computed = 0, scaled = 0;
   const std::int64_t nbi = static_cast<std::int64_t>(nb);
+  const float inv_h = 1.0f / h, kw = kernel.value_at_zero();  // as in CubicSplineKernel
+  const detail::simd::f8 h2v = detail::simd::splat(h2);
+  const detail::simd::i8 lane_index{0, 1, 2, 3, 4, 5, 6, 7};
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled)
   for (std::int64_t b = 0; b < nbi; ++b) {
     if (!used_[b]) continue;
@@ -372,17 +375,28 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const Vec3f pb(bx_[b], by_[b], bz_[b]);
     Vec3i c;
     for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
-    float sum = 0.0f;
+    // Eight neighbours at a time: W(r) lane-wise, with the same arithmetic as
+    // CubicSplineKernel::value, over lanes within h and inside the row.
+    using namespace detail::simd;
+    const f8 px = splat(bx_[b]), py = splat(by_[b]), pz = splat(bz_[b]);
+    f8 acc{};
     for (int k = c.z() - reach; k <= c.z() + reach; ++k)
       for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
         std::uint32_t s = 0, e = 0;
         row(c.x() - reach, c.x() + reach, j, k, s, e);
-        for (std::uint32_t q = s; q < e; ++q) {
-          const float dx = bx_[b] - bx_[q], dy = by_[b] - by_[q], dz = bz_[b] - bz_[q];
-          const float r2 = dx * dx + dy * dy + dz * dz;
-          if (r2 < h2) sum += kernel.value(std::sqrt(r2));
+        for (std::uint32_t q = s; q < e; q += 8) {
+          const f8 dx = px - load(bx_.data() + q), dy = py - load(by_.data() + q), dz = pz - load(bz_.data() + q);
+          const f8 r2 = dx * dx + dy * dy + dz * dz;
+          const auto in = (r2 < h2v) & (lane_index + static_cast<std::int32_t>(q) < static_cast<std::int32_t>(e));
+          const f8 qq = vsqrt(r2) * inv_h;
+          const f8 a = 1.0f - qq;
+          const f8 inner = kw * (6.0f * qq * qq * (qq - 1.0f) + 1.0f), outer = 2.0f * kw * a * a * a;
+          const f8 w = qq <= 0.5f ? inner : outer;
+          acc += in ? w : f8{};
         }
       }
+    float sum = 0.0f;
+    for (int k = 0; k < 8; ++k) sum += acc[k];
     bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
     cached_volume_[src] = bvol_[b];
     volume_stamp_[src] = geometry_;

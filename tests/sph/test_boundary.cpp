@@ -116,6 +116,22 @@ TEST(Boundary, NeighboursThroughTheFluidGridEqualBruteForce) {
     pairs += got.size();
   }
   EXPECT_GT(pairs, 1000u);
+  // Every listed sample's volume is Akinci's 1 / sum_k W(x_b - x_k) over all binned samples
+  // (brute force, double precision, scalar kernel): to float rounding.
+  const CubicSplineKernel W(h);
+  std::vector<std::uint8_t> listed(b.samples.binned_count(), 0);
+  for (std::uint32_t q : b.samples.indices()) listed[q] = 1;
+  std::size_t checked = 0;
+  for (std::size_t q = 0; q < listed.size(); ++q) {
+    if (!listed[q]) continue;
+    const Vec3f pq(b.samples.x()[q], b.samples.y()[q], b.samples.z()[q]);
+    double sum = 0.0;
+    for (std::size_t k = 0; k < b.samples.binned_count(); ++k)
+      sum += W.value((Vec3f(b.samples.x()[k], b.samples.y()[k], b.samples.z()[k]) - pq).norm());
+    ASSERT_NEAR(b.samples.volume()[q], 1.0 / sum, 1e-5 / sum) << "sample " << q;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
 }
 
 // Binning skips the triangles far from the fluid (coarse blocks of the fluid's grid). A few
