@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstring>
 #include <limits>
 
@@ -28,9 +29,15 @@ struct Collector {
     capped.assign(threads, 0);
   }
   std::vector<std::uint32_t> start;
-  std::vector<std::uint64_t> keys, keys2;
-  std::vector<std::uint32_t> perm, perm2;
-  std::vector<std::size_t> offsets;
+  /// Per thread: its contacts' keys sorted with their positions in its buffer, then the contacts
+  /// in that order.
+  struct Sorted {
+    std::vector<std::uint64_t> keys, keys2;
+    std::vector<std::uint32_t> perm, perm2;
+    std::vector<Contact> contacts;
+  };
+  std::vector<CacheAligned<Sorted>> sorted;
+  std::vector<std::size_t> head;  // merge position in each thread's sorted run
 
   /// Merges the thread buffers sorted by particle (counting sort over particle indices), then by
   /// triangle within each particle (short lists).
@@ -41,31 +48,40 @@ struct Collector {
     out.resize(total);
     if (total > 0 && total * 8 < particles) {
       // Few contacts among many particles: a radix sort of the (particle, triangle) keys beats
-      // both a pass over every particle and a comparison sort (about 1 ms for 15k contacts).
-      keys.resize(total);
-      perm.resize(total);
+      // both a pass over every particle and a comparison sort. Every thread sorts its own
+      // contacts (in its own cache), then the sorted runs are merged by key: streams, where one
+      // sort of all contacts gathered them at random from the other threads' buffers.
       // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
       const unsigned tri_bits = detail::bits_for(triangles > 0 ? triangles - 1 : 0);
       const unsigned key_bits = tri_bits + detail::bits_for(particles > 0 ? particles - 1 : 0);
-      std::size_t k = 0;
-      for (auto& v : per_thread)
-        for (const Contact& c : v) {
-          keys[k] = (std::uint64_t{c.particle} << tri_bits) | c.triangle;
-          perm[k] = static_cast<std::uint32_t>(k);
-          ++k;
+      const int T = static_cast<int>(per_thread.size());
+      sorted.resize(T);
+#pragma omp parallel for num_threads(T) schedule(static, 1) if (T > 1 && total > 4096)
+      for (int t = 0; t < T; ++t) {
+        const std::vector<Contact>& v = per_thread[t];
+        Sorted& so = sorted[t];
+        so.keys.resize(v.size());
+        so.perm.resize(v.size());
+        for (std::size_t k = 0; k < v.size(); ++k) {
+          so.keys[k] = (std::uint64_t{v[k].particle} << tri_bits) | v[k].triangle;
+          so.perm[k] = static_cast<std::uint32_t>(k);
         }
-      detail::radix_sort(keys, perm, keys2, perm2, key_bits);
-      std::size_t base = 0;
-      // perm holds indices into the concatenation of the thread buffers.
-      offsets.clear();
-      for (auto& v : per_thread) {
-        offsets.push_back(base);
-        base += v.size();
+        detail::radix_sort(so.keys, so.perm, so.keys2, so.perm2, key_bits);
+        so.contacts.resize(v.size());
+        for (std::size_t k = 0; k < v.size(); ++k) so.contacts[k] = v[so.perm[k]];
       }
+      // Merge: a (particle, triangle) pair is found by one thread only, so keys are distinct and
+      // the result does not depend on the thread count.
+      head.assign(T, 0);
       for (std::size_t i = 0; i < total; ++i) {
-        std::size_t src = perm[i], t = 0;
-        while (t + 1 < per_thread.size() && src >= offsets[t + 1]) ++t;
-        out[i] = per_thread[t][src - offsets[t]];
+        int best = -1;
+        std::uint64_t best_key = ~std::uint64_t{0};
+        for (int t = 0; t < T; ++t)
+          if (head[t] < sorted[t].keys.size() && (best < 0 || sorted[t].keys[head[t]] < best_key)) {
+            best = t;
+            best_key = sorted[t].keys[head[t]];
+          }
+        out[i] = sorted[best].contacts[head[best]++];
       }
     } else if (total > 0) {
       start.assign(particles + 1, 0);
@@ -219,13 +235,25 @@ struct CoarseOccupancy {
   Vec3i dims{0, 0, 0};
   std::vector<std::uint8_t> bits;
   bool enabled = false;  // dense grids only: a sparse grid's dims can be huge
-  void build(const UniformGrid& g) {
+  /// Clears the blocks (serial: a memset).
+  void reset(const UniformGrid& g) {
     enabled = g.dense() && g.particle_count() > 0;
     if (!enabled) return;
     dims = (g.dims().array() + ((1 << kShift) - 1)) / (1 << kShift);
     bits.assign(static_cast<std::size_t>(dims.x()) * dims.y() * dims.z(), 0);
-    for (const OccupiedCell& c : g.occupied_cells())
-      bits[index(c.coords.x() >> kShift, c.coords.y() >> kShift, c.coords.z() >> kShift)] = 1;
+  }
+  /// Marks the occupied blocks; called by every thread of a parallel region (a work-shared loop
+  /// ending in its barrier). Threads may mark the same block: relaxed atomic stores of 1.
+  void fill(const UniformGrid& g) {
+    if (!enabled) return;
+    const auto cells = g.occupied_cells();
+    const std::int64_t n = static_cast<std::int64_t>(cells.size());
+#pragma omp for schedule(static)
+    for (std::int64_t q = 0; q < n; ++q) {
+      const Vec3i& c = cells[q].coords;
+      std::atomic_ref<std::uint8_t>(bits[index(c.x() >> kShift, c.y() >> kShift, c.z() >> kShift)])
+          .store(1, std::memory_order_relaxed);
+    }
   }
   std::size_t index(int i, int j, int k) const {
     return static_cast<std::size_t>(i) + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
@@ -321,10 +349,11 @@ class ReusedDetector final : public DetectorBase {
     const auto chunk_start = surface.chunk_vertex_start();
     const auto chunk_verts = surface.chunk_vertices();
     auto setup = [&] {
-      occupancy_.build(grid);
+      occupancy_.reset(grid);
       return Status{};
     };
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
+      occupancy_.fill(grid);  // shared by the threads: ends in a barrier
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
       const bool still = surface.still();
