@@ -246,6 +246,53 @@ TEST(Detectors, FarOutlierParticleSparseGridSameContacts) {
   expect_identical(p, s, 0.002f, 0.008f, 100);
 }
 
+// Few contacts among many particles (the contacts are merged by per-thread radix sorts): the
+// same sorted records, field for field, for 1, 2 and 3 threads and every conservative detector.
+TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", m).ok());
+  ParticleArrays p = apps::blood_on_organ(m, 3000, 0.001f);
+  // Many particles far above the liver: no contacts, but more than 8 per contact.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.0f, 0.05f);
+  Aabb box;
+  for (const Vec3f& v : m.vertices) box.extend(v);
+  for (int k = 0; k < 60000; ++k) {
+    const Vec3f q = Vec3f(box.lo.x(), box.lo.y(), box.hi.z() + 0.02f) + Vec3f(u(rng), u(rng), u(rng));
+    add(p, q, q - Vec3f(0.0f, 0.0f, 1e-4f));
+  }
+  const TissueSurface s = surface_of(m);
+  for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
+    std::vector<Contact> first;
+    for (int threads : {1, 2, 3}) {
+      ContactQuery q;
+      ASSERT_TRUE(q.build_grid(p, s, 0.004f, kind, threads).ok());
+      DetectSettings ds;
+      ds.radius = 0.001f;
+      ds.threads = threads;
+      std::vector<Contact> c;
+      DetectStats st;
+      ASSERT_TRUE(q.detect(kind, s, ds, c, st).ok());
+      ASSERT_GT(c.size(), 500u);
+      ASSERT_LT(8 * c.size(), p.size()) << "the case must take the few-contacts merge";
+      if (first.empty()) {
+        first = c;
+        for (std::size_t k = 1; k < c.size(); ++k)
+          ASSERT_TRUE(c[k - 1].particle < c[k].particle ||
+                      (c[k - 1].particle == c[k].particle && c[k - 1].triangle < c[k].triangle));
+        continue;
+      }
+      ASSERT_EQ(c.size(), first.size()) << detector_name(kind) << ", " << threads << " threads";
+      for (std::size_t k = 0; k < c.size(); ++k) {
+        ASSERT_EQ(c[k].particle, first[k].particle);
+        ASSERT_EQ(c[k].triangle, first[k].triangle);
+        ASSERT_EQ(c[k].distance, first[k].distance);
+        ASSERT_EQ(c[k].direction, first[k].direction);
+      }
+    }
+  }
+}
+
 TEST(Detectors, RealOrganMeshesAllConservativeDetectorsAgree) {
   // Every organ mesh of the project, with a moving film of blood on its upper surface.
   for (const char* file : {"liver_openhelp_2052.stl", "liver_openhelp_4410.stl", "liver_openhelp_13070.stl",
