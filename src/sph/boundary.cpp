@@ -246,7 +246,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     std::fill(by_.begin() + nb, by_.end(), 1e30f);
     std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
     bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
-    for (std::size_t b = 0; b < nb; ++b) {
+    const std::int64_t nbi = static_cast<std::int64_t>(nb);
+#pragma omp parallel for num_threads(threads) schedule(static) if (nb > 20000)
+    for (std::int64_t b = 0; b < nbi; ++b) {
       const Vec3f& p = pos_[bsrc_[b]];
       bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
     }
