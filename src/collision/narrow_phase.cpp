@@ -200,8 +200,9 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
   // Single precision decides whenever it is farther than delta from the threshold
   // (its rounding error is far below that); the double-precision continuous test does the rest.
   const float r = static_cast<float>(ctx.radius), delta = pt.delta;
-  auto end = !pt.moving && !pt.always_test ? closest_by_planes(pt, V1, f, p1)
-                                           : closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
+  // The planes are the end-state triangle's (moving or not): they give the end's closest point.
+  auto end = !pt.always_test ? closest_by_planes(pt, V1, f, p1)
+                             : closest_point_on_triangle_f(p1, V1[f[0]], V1[f[1]], V1[f[2]]);
   bool end_clear = end.distance > r + delta, end_hit = end.distance < r - delta;
   if (!end_clear && !end_hit && !pt.moving) {
     // The end lies at r to within float rounding, as resting blood does (the response puts it
