@@ -160,22 +160,23 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     auto block_index = [&](int i, int j, int k) {
       return static_cast<std::size_t>(i) + bdims.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(bdims.y()) * k);
     };
-    block_seed_.assign(nblocks, 0);
-    block_near_.assign(nblocks, 0);
-    if (!keep_all) {
+    if (!keep_all) {  // keep_all bins every sample of the frame: no blocks needed
+      block_seed_.assign(nblocks, 0);
       for (const OccupiedCell& cell : grid.occupied_cells()) {
         const Vec3i c = (cell.coords + Vec3i::Constant(pad_)) / kBlock;
         block_seed_[block_index(c.x(), c.y(), c.z())] = 1;
       }
+      block_near_.assign(nblocks, 0);
+      for (int k = 0; k < bdims.z(); ++k)
+        for (int j = 0; j < bdims.y(); ++j)
+          for (int i = 0; i < bdims.x(); ++i) {
+            if (!block_seed_[block_index(i, j, k)]) continue;
+            for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
+              for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
+                for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di)
+                  block_near_[block_index(di, dj, dk)] = 1;
+          }
     }
-    for (int k = 0; k < bdims.z(); ++k)
-      for (int j = 0; j < bdims.y(); ++j)
-        for (int i = 0; i < bdims.x(); ++i) {
-          if (!block_seed_[block_index(i, j, k)]) continue;
-          for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
-            for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
-              for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di) block_near_[block_index(di, dj, dk)] = 1;
-        }
     const float block_len = kBlock * grid.cell_size();
     const std::int64_t nt = static_cast<std::int64_t>(tris.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
