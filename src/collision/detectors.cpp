@@ -39,8 +39,9 @@ struct Collector {
   std::vector<CacheAligned<Sorted>> sorted;
   std::vector<std::size_t> head;  // merge position in each thread's sorted run
 
-  /// Merges the thread buffers sorted by particle (counting sort over particle indices), then by
-  /// triangle within each particle (short lists).
+  /// Merges the thread buffers into `out`, sorted by particle then triangle: for few contacts
+  /// among many particles by per-thread radix sorts and a merge, else by a counting sort over
+  /// particle indices and an insertion sort of each particle's (short) list.
   void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles, std::size_t triangles) {
     const double t0 = omp_get_wtime();
     std::size_t total = 0;
