@@ -132,6 +132,7 @@ class BoundarySamples {
   std::vector<std::uint32_t> start_;
   std::vector<std::uint64_t> keys_;       // key of every binned sample (sorted)
   std::vector<std::uint64_t> scratch_keys_;
+  std::vector<std::uint32_t> part_end_;  // dense binning: samples in each thread's cells (prefix)
   std::vector<std::uint8_t> block_seed_, block_near_;  // coarse fluid occupancy of the padded frame
   std::vector<std::uint32_t> offsets_, indices_;
   std::uint64_t geometry_ = 0;

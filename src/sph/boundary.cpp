@@ -225,14 +225,38 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
       // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
       // the start of cell c at [c + 1] and keeps the sampling order within a cell.
-      start_.assign(cells + 2, 0);
-      for (std::int64_t k = 0; k < ns; ++k)
-        if (scratch_keys_[k] != kNoKey) ++start_[scratch_keys_[k] + 1];
-      for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-      start_[cells + 1] = start_[cells];
-      bsrc_.resize(start_[cells]);
-      for (std::int64_t k = ns - 1; k >= 0; --k)
-        if (scratch_keys_[k] != kNoKey) bsrc_[--start_[scratch_keys_[k] + 1]] = static_cast<std::uint32_t>(k);
+      // Each thread owns a contiguous range of cells (its part of the array: no sharing); every
+      // thread reads all keys, but counts, sums and scatters only its own.
+      start_.resize(cells + 2);
+      const int NT = ns > 20000 ? threads : 1;
+      part_end_.assign(NT + 1, 0);
+#pragma omp parallel num_threads(NT)
+      {
+        const int t = omp_get_thread_num();
+        const std::uint64_t c0 = cells * t / NT, c1 = cells * (t + 1) / NT;  // cells [c0, c1)
+        std::fill(start_.begin() + c0 + 1, start_.begin() + c1 + 1, 0u);
+        for (std::int64_t k = 0; k < ns; ++k) {
+          const std::uint64_t key = scratch_keys_[k];
+          if (key >= c0 && key < c1) ++start_[key + 1];  // kNoKey is never below c1
+        }
+        for (std::uint64_t c = c0 + 1; c < c1; ++c) start_[c + 1] += start_[c];
+        part_end_[t + 1] = c1 > c0 ? start_[c1] : 0;  // this part's count
+#pragma omp barrier
+#pragma omp single
+        {
+          for (int u = 0; u < NT; ++u) part_end_[u + 1] += part_end_[u];
+          start_[0] = 0;
+          start_[cells + 1] = part_end_[NT];
+          bsrc_.resize(part_end_[NT]);
+        }
+        const std::uint32_t offset = part_end_[t];
+        if (offset != 0)
+          for (std::uint64_t c = c0; c < c1; ++c) start_[c + 1] += offset;
+        for (std::int64_t k = ns - 1; k >= 0; --k) {
+          const std::uint64_t key = scratch_keys_[k];
+          if (key >= c0 && key < c1) bsrc_[--start_[key + 1]] = static_cast<std::uint32_t>(k);
+        }
+      }
     } else {
       for (std::int64_t k = 0; k < ns; ++k)
         if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
