@@ -18,11 +18,21 @@ class CubicSplineKernel {
   float value(float r) const {
     const float q = r * inv_h_;
     if (q >= 1.0f) return 0.0f;
-    if (q <= 0.5f) return k_ * (6.0f * q * q * (q - 1.0f) + 1.0f);
-    const float a = 1.0f - q;
-    return 2.0f * k_ * a * a * a;
+    return q <= 0.5f ? inner(q) : outer(q);
   }
   float value_at_zero() const { return k_; }
+  float inverse_support() const { return inv_h_; }
+  /// The two pieces of W in q = r / h, for q <= 1/2 and for 1/2 < q < 1, with the arithmetic of
+  /// value(): for any type with float arithmetic (e.g. eight SIMD lanes evaluated together).
+  template <class T>
+  T inner(const T& q) const {
+    return k_ * (6.0f * q * q * (q - 1.0f) + 1.0f);
+  }
+  template <class T>
+  T outer(const T& q) const {
+    const T a = 1.0f - q;
+    return 2.0f * k_ * a * a * a;
+  }
 
   /// value(r) and gradient_factor(r) in one go (one branch), for loops that need both.
   void value_and_gradient(float r, float& w, float& g) const {

@@ -158,10 +158,7 @@ class FluidSolver {
   /// many cells as cover h. Used by the `paper` detector's literal setting, whose grid then spans
   /// the fluid's min/max exactly; the default grid's origin lies on the lattice of h
   /// (GridSettings::lattice_origin), so that consecutive steps share cells.
-  void set_grid_cell_size(float cell) {
-    grid_cell_ = cell > 0.0f ? cell : kernel_.support();
-    lattice_origin_ = grid_cell_ == kernel_.support();
-  }
+  void set_grid_cell_size(float cell) { grid_cell_ = cell > 0.0f ? cell : kernel_.support(); }
   float grid_cell_size() const { return grid_cell_; }
 
  protected:
@@ -187,7 +184,6 @@ class FluidSolver {
   NeighborList neighbors_;
   BoundarySamples* boundary_ = nullptr;  // bound for the current step, or null
   float grid_cell_ = 0.0f;
-  bool lattice_origin_ = true;
   float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
   float max_body_accel_ = 0.0f;  // the same without the viscous terms
   float max_speed_ = 0.0f;

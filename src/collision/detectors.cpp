@@ -364,19 +364,12 @@ class ReusedDetector final : public DetectorBase {
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
         // The chunk's box: its distinct vertices at both ends of the step.
-        float lx = std::numeric_limits<float>::max(), ly = lx, lz = lx, hx = -lx, hy = -lx, hz = -lx;
+        Aabb box;
         for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
-          const Vec3f& v = V1[chunk_verts[q]];
-          lx = std::min(lx, v.x()), ly = std::min(ly, v.y()), lz = std::min(lz, v.z());
-          hx = std::max(hx, v.x()), hy = std::max(hy, v.y()), hz = std::max(hz, v.z());
+          box.extend(V1[chunk_verts[q]]);
+          if (!still) box.extend(V0[chunk_verts[q]]);
         }
-        if (!still)
-          for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
-            const Vec3f& v = V0[chunk_verts[q]];
-            lx = std::min(lx, v.x()), ly = std::min(ly, v.y()), lz = std::min(lz, v.z());
-            hx = std::max(hx, v.x()), hy = std::max(hy, v.y()), hz = std::max(hz, v.z());
-          }
-        const Vec3f lo = Vec3f(lx, ly, lz) - Vec3f::Constant(grow), hi = Vec3f(hx, hy, hz) + Vec3f::Constant(grow);
+        const Vec3f lo = box.lo - Vec3f::Constant(grow), hi = box.hi + Vec3f::Constant(grow);
         const Aabb& pb = ctx_.reach_bounds;
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;

@@ -369,7 +369,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // scaled by the area ratio while the triangle has changed little (see the header), else summed.
   std::size_t active = 0, computed = 0, scaled = 0;
   const std::int64_t nbi = static_cast<std::int64_t>(nb);
-  const float inv_h = 1.0f / h, kw = kernel.value_at_zero();  // as in CubicSplineKernel
+  const float inv_h = kernel.inverse_support();
   const detail::simd::f8 h2v = detail::simd::splat(h2);
   const detail::simd::i8 lane_index{0, 1, 2, 3, 4, 5, 6, 7};
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled)
@@ -402,8 +402,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const Vec3f pb(bx_[b], by_[b], bz_[b]);
     Vec3i c;
     for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
-    // Eight neighbours at a time: W(r) lane-wise, with the same arithmetic as
-    // CubicSplineKernel::value, over lanes within h and inside the row.
+    // Eight neighbours at a time: W(r) lane-wise (CubicSplineKernel's pieces), over lanes within
+    // h and inside the row.
     using namespace detail::simd;
     const f8 px = splat(bx_[b]), py = splat(by_[b]), pz = splat(bz_[b]);
     f8 acc{};
@@ -416,9 +416,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
           const f8 r2 = dx * dx + dy * dy + dz * dz;
           const auto in = (r2 < h2v) & (lane_index + static_cast<std::int32_t>(q) < static_cast<std::int32_t>(e));
           const f8 qq = vsqrt(r2) * inv_h;
-          const f8 a = 1.0f - qq;
-          const f8 inner = kw * (6.0f * qq * qq * (qq - 1.0f) + 1.0f), outer = 2.0f * kw * a * a * a;
-          const f8 w = qq <= 0.5f ? inner : outer;
+          const f8 w = qq <= 0.5f ? kernel.inner(qq) : kernel.outer(qq);
           acc += in ? w : f8{};
         }
       }

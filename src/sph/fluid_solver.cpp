@@ -146,7 +146,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   GridSettings gs;
   gs.cell_size = grid_cell_;
   gs.threads = settings_.threads;
-  gs.lattice_origin = lattice_origin_;
+  gs.lattice_origin = grid_cell_ == kernel_.support();  // not the paper's literal grid
   if (Status s = grid_.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), gs); !s) return s;
   ps.permute(grid_.order());
   grid_.relabel_identity();
