@@ -101,30 +101,46 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       }
     }
     if (!any) continue;
-    // Velocity relative to the surface, along the normal of the most constraining contact.
+    // Velocity relative to the surface, for every contact the particle now rests on (within a
+    // millionth of r of its plane; if none, the most constraining one): its approaching normal
+    // part removed (restitution on the first pass), Coulomb friction on the tangential part, by
+    // Gauss-Seidel passes like the positions, so that a particle in a crease or a corner keeps
+    // no velocity into any face it touches (one normal left it moving into the other, projected
+    // back every step: a speed it never moved with).
+    std::size_t resting[kMaxLocal];
+    Vec3d surface_velocity[kMaxLocal];
+    std::size_t nr = 0, closest = 0;
     double best = 1e300;
-    Vec3d nrm = Vec3d::Zero(), vs = Vec3d::Zero();
     for (std::size_t k = 0; k < nc; ++k) {
       const double gap = (p - anchor[k]).dot(normal[k]);
-      if (gap < best) {
-        best = gap;
-        nrm = normal[k];
-        const Contact& c = contacts[c0 + k];
-        const Triangle& f = F[c.triangle];
-        vs = Vec3d::Zero();
-        for (int q = 0; q < 3; ++q) vs += double(c.bary[q]) * ((V1[f[q]] - V0[f[q]]).cast<double>() * inv_dt);
+      if (gap < best) best = gap, closest = k;
+      if (gap - r <= 1e-6 * r) resting[nr++] = k;
+    }
+    if (nr == 0) resting[nr++] = closest;
+    for (std::size_t q = 0; q < nr; ++q) {
+      const Contact& c = contacts[c0 + resting[q]];
+      const Triangle& f = F[c.triangle];
+      Vec3d& vs = surface_velocity[q];
+      vs = Vec3d::Zero();
+      for (int j = 0; j < 3; ++j) vs += double(c.bary[j]) * ((V1[f[j]] - V0[f[j]]).cast<double>() * inv_dt);
+    }
+    for (int it = 0; it < rs.iterations; ++it) {
+      bool changed = false;
+      for (std::size_t q = 0; q < nr; ++q) {
+        const Vec3d& nrm = normal[resting[q]];
+        Vec3d vrel = v - surface_velocity[q];
+        const double vn = vrel.dot(nrm);
+        if (vn >= -1e-12) continue;
+        const double dvn = -(1.0 + (it == 0 ? rs.restitution : 0.0)) * vn;
+        vrel += dvn * nrm;
+        const Vec3d vt = vrel - vrel.dot(nrm) * nrm;
+        const double vtn = vt.norm();
+        if (vtn > 0.0) vrel -= vt * std::min(1.0, rs.friction * dvn / vtn);
+        v = surface_velocity[q] + vrel;
+        changed = true;
       }
+      if (!changed) break;
     }
-    Vec3d vrel = v - vs;
-    const double vn = vrel.dot(nrm);
-    if (vn < 0.0) {
-      const double dvn = -(1.0 + rs.restitution) * vn;
-      vrel += dvn * nrm;
-      Vec3d vt = vrel - vrel.dot(nrm) * nrm;
-      const double vtn = vt.norm();
-      if (vtn > 0.0) vrel -= vt * std::min(1.0, rs.friction * dvn / vtn);
-    }
-    v = vs + vrel;
     ps.set_position(i, p.cast<float>());
     ps.set_velocity(i, v.cast<float>());
     if (rs.accumulate_impulses) dv[g] = (v - v_in).cast<float>();

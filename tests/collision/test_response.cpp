@@ -91,6 +91,41 @@ TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
   }
 }
 
+TEST(Response, ParticlesInACreaseKeepNoVelocityTowardsAnyFaceTheyTouch) {
+  // The valley above: a particle touching both faces must not keep a velocity into either (it
+  // would be projected back every step and report a speed it never moves with).
+  SurfaceMesh m;
+  m.vertices = {Vec3f(-1, 0, 0), Vec3f(1, 0, 0), Vec3f(1, -1, 1), Vec3f(-1, -1, 1), Vec3f(1, 1, 1), Vec3f(-1, 1, 1)};
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 0, 5}, {1, 5, 4}};
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  const float r = 0.02f, dt = 0.01f;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3f start(u(rng), 0.3f * u(rng), 0.4f + 0.2f * u(rng));
+    const Vec3f end(start.x() + 0.1f * u(rng), 0.04f * u(rng), -0.3f + 0.2f * u(rng));
+    add_moving(ps, start, end, dt);
+  }
+  detect_and_resolve(ps, s, r, dt);
+  const Vec3f n_a = Vec3f(0, 1, 1).normalized(), n_b = Vec3f(0, -1, 1).normalized();  // into the valley
+  std::size_t both = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p = ps.position(i), v = ps.velocity(i);
+    bool touching_both = true;
+    for (const Vec3f& n : {n_a, n_b}) {
+      if (p.dot(n) > 1.001f * r) {
+        touching_both = false;
+        continue;
+      }
+      EXPECT_GE(v.dot(n), -1e-4f * v.norm()) << "particle " << i << " at " << p.transpose() << " moves into a face it touches";
+    }
+    both += touching_both;
+  }
+  EXPECT_GT(both, 10u) << "the case must put particles in the crease, touching both faces (21 of 200)";
+}
+
 TEST(Response, FrictionAndTwoWayImpulsesConserveMomentum) {
   SurfaceMesh m;
   m.vertices = {Vec3f(-1, -1, 0), Vec3f(2, -1, 0), Vec3f(-1, 2, 0)};
