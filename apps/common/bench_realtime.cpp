@@ -31,6 +31,10 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   s.fluid.threads = o.threads;
   if (o.cfl > 0.0f) s.fluid.cfl = o.cfl;
+  if (!parse_boundary_model(o.boundary_model, s.fluid.boundary_model)) {
+    err << "hemo bench realtime: unknown boundary model '" << o.boundary_model << "' (akinci or short)\n";
+    return 2;
+  }
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
@@ -94,6 +98,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   const StepStats& f = total.fluid;
   nlohmann::json row{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
+                     {"boundary_model", o.boundary_model},
                      {"viscosity_model", o.viscosity},
                      {"cfl", s.fluid.cfl},
                      {"squash_amplitude", o.squash},
@@ -140,7 +145,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
       << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
-      << "\nmax speed " << ms("max_speed") << " m/s, boundary samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
+      << "\nmax speed " << ms("max_speed") << " m/s, boundary model " << o.boundary_model << ", samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
       << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
       << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")

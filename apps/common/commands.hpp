@@ -59,6 +59,7 @@ struct RealtimeBenchOptions {
   bool boundary = true;  ///< tissue as SPH boundary (else collision response alone)
   float squash = 0.12f;  ///< relative amplitude of the liver's 3 Hz squash (0: still)
   std::string viscosity = "newtonian";  ///< newtonian (3.5 mPa s) or carreau
+  std::string boundary_model = "akinci";  ///< akinci or short (FluidSettings::boundary_model)
   float cfl = 0.0f;      ///< > 0: FluidSettings::cfl (else the solver's default)
   bool json = false;
   int threads = 0;

@@ -30,43 +30,50 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "Walls and plates are triangle meshes sampled as Akinci et al. (2012) boundary particles; the "
         "collision response stays as the guarantee.\n\n";
 
-  // Hydrostatic tank, both solvers.
-  md << "## Hydrostatic tank\n\n| solver | particles | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
-        "rho g H (Pa) | profile RMS | max speed (m/s) | limit | |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  // Hydrostatic tank, both solvers, both boundary models.
+  md << "## Hydrostatic tank\n\n| solver | boundary | particles | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
+        "rho g H (Pa) | profile RMS | max speed (m/s) | limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
   hydro_plot.x_max = 0.0f;
-  for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
-    const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, o.quick ? 1.5 : 2.5,
-                                                 k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl);
-    if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
-    const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
-                    hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
-    all_ok = all_ok && ok;
-    md << "| " << solver_name(k) << " | " << hs.cost.particles << " | " << hs.height << " | " << hs.cost.steps << " | "
-       << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure << " | " << hs.rho_g_h << " | "
-       << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.speed_limit << " | " << verdict(ok) << " |\n";
-    PlotSeries pts;
-    pts.markers = true;
-    pts.color = k == SolverKind::Wcsph ? std::array<unsigned char, 3>{0, 150, 0} : std::array<unsigned char, 3>{0, 70, 220};
-    for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
-    hydro_plot.series.push_back(pts);
-    hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
-    std::ofstream f(dir / ("hydrostatic_" + std::string(solver_name(k)) + ".csv"));
-    f << "depth,pressure,exact\n";
-    for (std::size_t i = 0; i < hs.depth.size(); ++i)
-      f << hs.depth[i] << "," << hs.pressure[i] << "," << 1060.0f * 9.81f * hs.depth[i] << "\n";
-  }
+  for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short})
+    for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
+      const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, o.quick ? 1.5 : 2.5,
+                                                   k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl, bm);
+      if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
+      const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
+                      hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
+      all_ok = all_ok && ok;
+      const std::string name = std::string(solver_name(k)) + "_" + std::string(boundary_model_name(bm));
+      md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << hs.height
+         << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
+         << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.speed_limit << " | "
+         << verdict(ok) << " |\n";
+      PlotSeries pts;
+      pts.markers = true;
+      const bool akinci = bm == BoundaryModel::Akinci;
+      pts.color = k == SolverKind::Wcsph ? (akinci ? std::array<unsigned char, 3>{150, 200, 150} : std::array<unsigned char, 3>{0, 150, 0})
+                                         : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
+      for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
+      hydro_plot.series.push_back(pts);
+      hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
+      std::ofstream f(dir / ("hydrostatic_" + name + ".csv"));
+      f << "depth,pressure,exact\n";
+      for (std::size_t i = 0; i < hs.depth.size(); ++i)
+        f << hs.depth[i] << "," << hs.pressure[i] << "," << 1060.0f * 9.81f * hs.depth[i] << "\n";
+    }
   hydro_plot.y_max = 1.5f * 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max;
   hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
   if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
   md << "\nGoals: bottom pressure within 2% of rho g H, layer-mean profile RMS below 3% of rho g H, speeds below "
-        "1e-3 sqrt(g H).\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
-        "third particle, WCSPH green, DFSPH blue; black line rho g depth.*\n\n";
+        "1e-3 sqrt(g H). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
+        "kernel; short, samples half a spacing apart with half the kernel support, calibrated to the fluid a wall "
+        "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
+        "third particle, WCSPH green, DFSPH blue (pale: akinci, dark: short); black line rho g depth.*\n\n";
 
   // Dam break: the implicit solver at two resolutions, WCSPH beside it for the wall time.
   md << "## Dam break (Martin & Moyce 1952, square column, a = 5 cm, 6 particles deep between side walls)\n\n"
-        "| solver | particles per a | particles | steps | mean dt (ms) | wall (s) | shift | max rel. error (T <= 3) | mean | |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+        "| solver | boundary | particles per a | particles | steps | mean dt (ms) | wall (s) | shift | max rel. error (T <= 3) | mean | |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   {
     std::ofstream f(dir / "martin_moyce.csv");
     f << "T,Z\n";
@@ -79,12 +86,14 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   PlotSeries experiment;
   experiment.markers = true;
   for (const auto& [T, Z] : martin_moyce_square()) experiment.points.emplace_back(T, Z);
-  float previous_error = 1e30f;
-  const std::array<unsigned char, 3> colors[] = {{0, 70, 220}, {220, 30, 30}, {0, 150, 0}};
+  const std::array<unsigned char, 3> colors[] = {{150, 170, 230}, {230, 150, 150}, {150, 200, 150},
+                                                  {0, 70, 220},    {220, 30, 30},   {0, 150, 0}};
   int run_index = 0;
   const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32}};
+  for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short}) {
+  float previous_error = 1e30f;
   for (const auto& [k, per_a] : runs) {
-    const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, o.dfsph_cfl);
+    const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, o.dfsph_cfl, bm);
     if (!db.cost.error.empty()) err << "dam break: " << db.cost.error << "\n";
     bool ok = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
     if (k == SolverKind::Dfsph) {
@@ -92,10 +101,11 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       previous_error = db.max_rel_error;
     }
     all_ok = all_ok && ok;
-    md << "| " << solver_name(k) << " | " << per_a << " | " << db.cost.particles << " | " << db.cost.steps << " | "
+    md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << per_a << " | " << db.cost.particles << " | " << db.cost.steps << " | "
        << db.cost.mean_dt_ms << " | " << db.cost.wall_s << " | " << db.shift << " | " << 100 * db.max_rel_error
        << "% | " << 100 * db.mean_rel_error << "% | " << verdict(ok) << " |\n";
-    std::ofstream f(dir / ("dam_break_" + std::string(solver_name(k)) + "_" + std::to_string(per_a) + ".csv"));
+    std::ofstream f(dir / ("dam_break_" + std::string(solver_name(k)) + "_" + std::string(boundary_model_name(bm)) + "_" +
+                           std::to_string(per_a) + ".csv"));
     f << "T,Z\n";
     for (std::size_t i = 0; i < db.T.size(); ++i) f << db.T[i] << "," << db.Z[i] << "\n";
     PlotSeries curve;
@@ -104,15 +114,16 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       if (db.T[i] + db.shift <= dam_plot.x_max) curve.points.emplace_back(db.T[i] + db.shift, std::min(db.Z[i], dam_plot.y_max));
     dam_plot.series.push_back(curve);
   }
+  }
   dam_plot.series.push_back(experiment);
   if (Status st = write_plot_png(dam_plot, dir / "dam_break.png"); !st) err << st.message() << "\n";
   md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, the finer run closer. "
         "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n![surge front](dam_break.png)\n\n"
         "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH 32 per a blue, "
-        "DFSPH 40 red, WCSPH 32 green; dots: Martin & Moyce 1952.*\n\n";
+        "DFSPH 40 red, WCSPH 32 green (pale: akinci boundary, dark: short); dots: Martin & Moyce 1952.*\n\n";
 
   // Drop on a tilted plate.
-  md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2)\n\n"
+  md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2, akinci boundary)\n\n"
         "| adhesion | attached | downhill travel (mm) |\n|---|---:|---:|\n";
   // Runs a plate case on the command's threads; a run that stopped early is reported.
   auto plate = [&](TiltedPlateCase c, const char* what) {
@@ -139,7 +150,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
 
   // A film on the underside: under an overhang (135 degrees) it should run along it, under a
   // horizontal plate (180) hang, with adhesion; without adhesion fall.
-  md << "\n## Film (one particle thick) on the underside of a plate, 0.5 s (DFSPH, surface tension 0.2)\n\n"
+  md << "\n## Film (one particle thick) on the underside of a plate, 0.5 s (DFSPH, surface tension 0.2, akinci boundary)\n\n"
         "| plate | adhesion | attached | travel along the plate (mm) |\n|---|---|---:|---:|\n";
   bool underside_ok = true;
   for (float angle : {135.0f, 180.0f}) {

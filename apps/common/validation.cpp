@@ -68,15 +68,21 @@ void set_dfsph_cfl(FluidSettings& f, float dfsph_cfl) {
 }
 
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
-                                 float dfsph_cfl) {
+                                 float dfsph_cfl, BoundaryModel boundary) {
   SimulationSettings s;
   s.fluid.solver = solver;
+  s.fluid.boundary_model = boundary;
   set_dfsph_cfl(s.fluid, dfsph_cfl);
   s.fluid.particle_radius = r;
   s.fluid.threads = threads;
-  s.fluid.domain.enabled = true;  // a last guard; the tank's boundary samples hold the fluid
-  s.fluid.domain.box.lo = lo;
-  s.fluid.domain.box.hi = hi;
+  // A last guard; the boundary samples and the collision response hold the fluid. The short
+  // model's first layer rests one radius from a wall, where the domain's clamp (r inside it)
+  // would fight them (measured: the settled tank's particles kept jittering at mm/s), so its
+  // guard lies a spacing outside the walls; akinci's fluid rests farther off.
+  const float guard = boundary == BoundaryModel::Short ? 2.0f * r : 0.0f;
+  s.fluid.domain.enabled = true;
+  s.fluid.domain.box.lo = lo - Vec3f::Constant(guard);
+  s.fluid.domain.box.hi = hi + Vec3f::Constant(guard);
   s.friction = 0.0f;
   s.tissue_boundary = true;
   return s;
@@ -108,16 +114,17 @@ SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
 }
 
 HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, double t_end, float numerical_viscosity, int threads,
-                                  float dfsph_cfl) {
+                                  float dfsph_cfl, BoundaryModel boundary) {
   HydrostaticResult res;
   const float d = 2.0f * r, w = nx * d, h0 = nz * d;
   const Vec3f lo = Vec3f::Zero(), hi(w, w, 1.6f * h0);
-  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl, boundary);
   s.fluid.numerical_viscosity = numerical_viscosity;
   Simulation sim(s);
   if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
-  // Particle centres one spacing from the walls: the boundary samples' own density (Akinci et al.
-  // 2012, one layer) would over-compress a first layer at d/2.
+  // Particle centres one spacing from the walls; the column settles to the boundary model's rest
+  // distance (short: r; Akinci's one layer: ~0.8 spacings, which a first layer at d/2 would
+  // over-compress).
   add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(w - r, w - r, h0 + r));
   // The pressure a step reports is its impulse over dt, and the density solver's impulse varies
   // from step to step (single end-of-run readings of the floor pressure ranged from +6% to +28% as
@@ -197,12 +204,12 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
 }
 
 DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads,
-                              float dfsph_cfl) {
+                              float dfsph_cfl, BoundaryModel boundary) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
   const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
-  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl);
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl, boundary);
   // The experiment is water.
   s.fluid.rest_density = 1000.0f;
   s.fluid.dynamic_viscosity = 1e-3f;

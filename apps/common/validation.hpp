@@ -39,7 +39,7 @@ struct HydrostaticResult {
 /// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH run
 /// (else the default; run_dam_break and TiltedPlateCase take it the same way).
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
-                                  int threads = 0, float dfsph_cfl = 0.0f);
+                                  int threads = 0, float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
 
 /// Dam break of a square column a x a (Martin & Moyce 1952, n^2 = 1) in a tank 6a long, a thin
 /// slab of `depth_layers` particles between side walls. Surge front Z = x_front / a against
@@ -55,7 +55,7 @@ struct DamBreakResult {
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
 DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0,
-                              float dfsph_cfl = 0.0f);
+                              float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {

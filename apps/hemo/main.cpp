@@ -54,6 +54,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 0.3))->capture_default_str();
   bool rt_no_boundary = false;
   rt_cmd->add_flag("--no-boundary", rt_no_boundary, "Collision response only (tissue not an SPH boundary)");
+  rt_cmd->add_option("--boundary-model", rt.boundary_model,
+                     "akinci (one layer of samples, the fluid's kernel) or short (hydrostatic walls, ~2x the boundary cost)")
+      ->check(CLI::IsMember({"akinci", "short"}))
+      ->capture_default_str();
   rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (default 0.4; DFSPH stays stable well above 1)")
       ->check(CLI::Range(0.01, 4.0));
   rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");

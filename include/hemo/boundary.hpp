@@ -21,6 +21,31 @@
 
 namespace hemo {
 
+/// How the samples enter the fluid's density and pressure (both solvers, FluidSettings::
+/// boundary_model): sample b stands for a volume s V_b (its Akinci volume times a strength s)
+/// with a kernel W_b, so a particle's density gains rho0 sum_b s V_b W_b(x_i - x_b), and the
+/// pressure term (the particle's own pressure against the wall, Akinci et al. 2012) uses
+/// grad W_b: the force stays the gradient of the density constraint, so the solvers and the
+/// dynamics share one energy.
+/// - akinci: W_b = the fluid's kernel, s = 1, samples a spacing apart. One layer of samples holds
+///   the first fluid layer ~0.8 spacings off the wall and pushes it, per unit of its pressure,
+///   ~0.65x as hard as the missing fluid would: that layer carries ~1.5x the hydrostatic pressure
+///   (tank at rest: floor layer +54%, bottom pressure +13%).
+/// - short: W_b of half the support, samples 0.4 spacings apart (at half a spacing our sampler's
+///   pattern left the wall's density 12% lumpy along a flat floor, at 0.4 0.6%), and s such that
+///   a particle one radius r from a flat wall gets the density of the fluid half-space the wall
+///   replaces (boundary_strength). The first layer then rests at about r, and the steeper kernel
+///   pushes it about as hard as the missing fluid's pressure would (measured on the tank at rest:
+///   floor layer within ~4%, bottom pressure +1.8..2.6%, against +54% and +13% for akinci).
+///   It has ~5.5x the samples: the real-time step costs ~2.5x.
+/// Viscosity (friction) and adhesion use V_b with the fluid's kernel in both.
+/// Boundary kernel support of the short model for a fluid support h.
+inline float boundary_kernel_support(float fluid_support) { return 0.5f * fluid_support; }
+/// The strength s of the short model: the density of the half-space beyond a plane at `distance`
+/// from a particle (fluid kernel) over that of a flat continuous sheet of samples with Akinci
+/// volumes (sheet kernel W_b, volumes normalised with the fluid kernel), by quadrature.
+float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel& sheet, float distance);
+
 struct BoundaryStats {
   std::size_t samples = 0;  ///< all samples on the surface
   std::size_t binned = 0;   ///< samples near the fluid's grid this step

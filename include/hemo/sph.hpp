@@ -48,6 +48,16 @@ std::string_view viscosity_model_name(ViscosityModel model);
 /// "newtonian" or "carreau"; false for anything else.
 bool parse_viscosity_model(std::string_view name, ViscosityModel& out);
 
+/// How tissue boundary samples enter the density and pressure (boundary.hpp).
+enum class BoundaryModel : std::uint8_t {
+  Akinci,  ///< one layer of samples a spacing apart with the fluid's kernel (Akinci et al. 2012)
+  Short,   ///< samples 0.4 spacings apart, kernel of half the support, strength calibrated to the
+           ///< fluid a wall replaces: near-hydrostatic pressure at walls, ~2.5x the step's cost
+};
+std::string_view boundary_model_name(BoundaryModel model);
+/// "akinci" or "short"; false for anything else.
+bool parse_boundary_model(std::string_view name, BoundaryModel& out);
+
 /// Carreau model; the defaults are Cho & Kensey's (1991) fit for human blood.
 struct CarreauParameters {
   float mu0 = 0.056f;       ///< Pa s, viscosity at zero shear
@@ -86,7 +96,8 @@ struct FluidSettings {
   float boundary_viscosity = -1.0f;
   float surface_tension = 0.0f;  ///< Akinci et al. 2013 gamma (cohesion + curvature), >= 0
   float adhesion = 0.0f;         ///< Akinci et al. 2013 beta (blood-tissue adhesion), >= 0
-  float boundary_spacing = 0.0f; ///< spacing of boundary samples on the tissue (m); 0 = particle spacing
+  BoundaryModel boundary_model = BoundaryModel::Akinci;
+  float boundary_spacing = 0.0f; ///< spacing of boundary samples on the tissue (m); 0 = the model's (akinci: the particle spacing; short: 0.4 of it)
   BoxDomain domain;
   /// Particles leaving this box are removed (a sink); empty box = no removal.
   Aabb kill_box;
@@ -96,6 +107,8 @@ struct FluidSettings {
   float support() const { return support_factor * particle_radius; }
   float particle_mass() const { return rest_density * spacing() * spacing() * spacing(); }
   float effective_numerical_viscosity() const;
+  /// boundary_spacing, or if 0 the boundary model's.
+  float effective_boundary_spacing() const;
   /// boundary_viscosity, or if < 0 the fluid's own: dynamic_viscosity (Carreau: each particle's)
   /// plus the numerical one.
   float effective_boundary_viscosity(float particle_viscosity) const;
@@ -133,6 +146,10 @@ class FluidSolver {
 
   const FluidSettings& settings() const { return settings_; }
   const CubicSplineKernel& kernel() const { return kernel_; }
+  /// Kernel and strength of the boundary samples' density and pressure terms (boundary.hpp):
+  /// Akinci: the fluid's kernel and 1; short: support h / 2 and boundary_strength(kernel, that, r).
+  const CubicSplineKernel& boundary_kernel() const { return boundary_kernel_; }
+  float boundary_strength() const { return boundary_strength_; }
 
   /// Grid, neighbours (and boundary neighbours, if a boundary is given: it must have been placed
   /// for this step and stay alive until integrate), density, and the accelerations known before
@@ -164,7 +181,7 @@ class FluidSolver {
  protected:
   /// Grid, reorder, neighbour lists, boundary binding.
   Status build_neighborhoods(ParticleSet& ps, BoundarySamples* boundary, StepStats& stats);
-  /// rho_i = sum_j m_j W_ij + sum_b rho0 V_b W_ib (including i itself).
+  /// rho_i = sum_j m_j W_ij + sum_b rho0 s V_b W_b(x_i - x_b) (including i itself).
   void compute_density(ParticleSet& ps);
   /// a = gravity + viscosity (fluid and boundary) + surface tension + adhesion; XSPH offsets.
   void compute_non_pressure(ParticleSet& ps);
@@ -180,6 +197,8 @@ class FluidSolver {
 
   FluidSettings settings_;
   CubicSplineKernel kernel_;
+  CubicSplineKernel boundary_kernel_;
+  float boundary_strength_ = 1.0f;
   UniformGrid grid_;
   NeighborList neighbors_;
   BoundarySamples* boundary_ = nullptr;  // bound for the current step, or null
@@ -187,10 +206,10 @@ class FluidSolver {
   float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
   float max_body_accel_ = 0.0f;  // the same without the viscous terms
   float max_speed_ = 0.0f;
-  /// Kernel gradient factors g(r_ij) per fluid and per boundary pair of the current
-  /// neighbourhoods, when a solver has computed them (DFSPH, in its factor pass): the
-  /// non-pressure pass then reads them instead of evaluating the kernel again. Cleared by
-  /// build_neighborhoods.
+  /// Kernel gradient factors g(r) per fluid pair and per boundary pair (boundary kernel) of the
+  /// current neighbourhoods, when a solver has computed them (DFSPH, in its factor pass): the
+  /// non-pressure pass then reads them instead of evaluating the kernel again (the boundary's
+  /// only when the boundary kernel is the fluid's). Cleared by build_neighborhoods.
   std::vector<float> pair_gradient_, boundary_pair_gradient_;
   bool have_pair_gradients_ = false;
   std::vector<float> xsph_dv_;
@@ -235,12 +254,12 @@ class DfsphSolver final : public FluidSolver {
   /// Mean (over particles) of the clamped error for the current velocities, per particle in err:
   /// density = true: predicted compression after dt; false: density change rate (1/s).
   float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;
-  /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b V_b k_i grad W_ib with k = err * alpha * factor.
+  /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b s V_b k_i grad W_b with k = err * alpha * factor.
   void correct(ParticleSet& ps, float factor, bool density);
   /// The velocity update for the k already in kappa_ (and adds them to the step's sum).
   void apply_kappa(ParticleSet& ps, bool sum);
   std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair
-  /// Per particle: G_b = sum_b V_b grad W_ib (with the factors) and sum_b V_b v_b . grad W_ib
+  /// Per particle: G_b = sum_b s V_b grad W_b (with the factors) and sum_b s V_b v_b . grad W_b
   /// (boundary_velocity_terms, at the start of each solve: the sample velocities are fixed
   /// during it), so that the solvers' boundary terms cost O(1) per particle per iteration.
   std::vector<float> boundary_gradient_, boundary_velocity_term_;

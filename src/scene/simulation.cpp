@@ -106,9 +106,7 @@ Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt, bool
   // finish_step knows this step's motion.
   boundary_bound_ = settings_.tissue_boundary && tissue_.triangle_count() > 0;
   if (boundary_bound_) {
-    const float spacing = settings_.fluid.boundary_spacing > 0.0f ? settings_.fluid.boundary_spacing
-                                                                   : settings_.fluid.spacing();
-    boundary_.place(tissue_, spacing, last_dt_, tissue_at_end);
+    boundary_.place(tissue_, settings_.fluid.effective_boundary_spacing(), last_dt_, tissue_at_end);
   }
   if (Status s = solver_->compute_forces(particles_, stats.fluid, boundary_bound_ ? &boundary_ : nullptr); !s)
     return s;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <numbers>
 
 #include "../collision/simd.hpp"
 #include "hemo/parallel.hpp"
@@ -19,6 +20,26 @@ constexpr std::uint64_t kNoKey = ~std::uint64_t{0};
 constexpr std::size_t kScanPad = 8;
 
 }  // namespace
+
+float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel& sheet, float distance) {
+  // Simpson's rule on [a, b] of f.
+  auto integrate = [](double a, double b, auto&& f) {
+    constexpr int kIntervals = 2000;  // even
+    if (b <= a) return 0.0;
+    const double step = (b - a) / kIntervals;
+    double sum = f(a) + f(b);
+    for (int k = 1; k < kIntervals; ++k) sum += (k % 2 ? 4.0 : 2.0) * f(a + k * step);
+    return sum * step / 3.0;
+  };
+  const double z = distance, h = fluid.support(), hb = sheet.support();
+  // Half-space beyond the plane: shells of radius u > z cut by it, cap area 2 pi u (u - z).
+  const double missing = integrate(z, h, [&](double u) { return fluid.value(float(u)) * 2.0 * std::numbers::pi * u * (u - z); });
+  // Sheet with areal sample density n: density n int W_b dA at height z, volume 1 / (n int W dA);
+  // the plane integrals in polar form, u^2 = rho^2 + z^2 (the 2 pi cancels).
+  const double sheet_density = integrate(z, hb, [&](double u) { return sheet.value(float(u)) * u; }) /
+                               integrate(0.0, h, [&](double u) { return fluid.value(float(u)) * u; });
+  return sheet_density > 0.0 ? static_cast<float>(missing / sheet_density) : 0.0f;
+}
 
 void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   tri_.clear();

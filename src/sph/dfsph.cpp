@@ -7,7 +7,9 @@
 //                                                          + dt sum_b V_b k_i grad W_ib
 //   divergence solver: e_i = max(sum V (v_i - v_j) . grad W, 0) (1/s), k_i = e_i alpha_i / dt,
 //                      same velocity update (dt cancels).
-// The boundary samples move with the tissue (v_b) and mirror the particle's pressure.
+// The boundary samples move with the tissue (v_b); a particle's own pressure acts against them.
+// Their terms use V_b -> s V_b and W_ib -> W_b(x_i - x_b), the boundary kernel and strength
+// (boundary.hpp), in the density, alpha and both solvers alike.
 #include <omp.h>
 
 #include <algorithm>
@@ -26,9 +28,10 @@ constexpr std::uint32_t kMinDivergenceNeighbors = 20;
 constexpr float kMinDenominator = 1.0f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
-// Boundary samples take the particle's own k (Akinci et al. 2012's mirrored pressure in the form
-// that keeps the solver's diagonal consistent). Full symmetric mirroring (2 k) gave better wall
-// pressures in a tank at rest but flung particles out of a dam break: measured, not used.
+// Boundary samples take the particle's own k (Akinci et al. 2012), which keeps the pressure
+// force the gradient of the density constraint. Measured on a tank at rest, any other factor c
+// (mirrored 2 k, 1.3 k, 1.5 k; with volumes scaled to match) left particles jittering at
+// mm/s, worse with smaller steps: the wall's pressure is fixed by the boundary model instead.
 
 }  // namespace
 
@@ -42,8 +45,8 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
   float* rho = ps.data(Field::Density);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
-  const CubicSplineKernel W = kernel_;
-  const float rho0 = settings_.rest_density, inv_rho0 = 1.0f / rho0;
+  const CubicSplineKernel W = kernel_, Wb = boundary_kernel_;
+  const float rho0 = settings_.rest_density, inv_rho0 = 1.0f / rho0, strength = boundary_strength_;
   const std::size_t pairs = neighbors_.total();
   gx_.resize(pairs), gy_.resize(pairs), gz_.resize(pairs), pair_gradient_.resize(pairs);
   alpha_.resize(n), volume_.resize(n);
@@ -80,13 +83,13 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
         float w, gw;
-        W.value_and_gradient(std::sqrt(dx * dx + dy * dy + dz * dz), w, gw);
+        Wb.value_and_gradient(std::sqrt(dx * dx + dy * dy + dz * dz), w, gw);
         bsum += bv[b] * w;
         boundary_pair_gradient_[k] = gw;
-        const float c = bv[b] * gw;
+        const float c = strength * bv[b] * gw;  // s V_b grad W_b / (x_i - x_b)
         bsx += c * dx, bsy += c * dy, bsz += c * dz;
       }
-      density += rho0 * bsum;
+      density += rho0 * strength * bsum;
     }
     rho[i] = density;
     if (bd) {
@@ -114,14 +117,15 @@ void DfsphSolver::boundary_velocity_terms(const ParticleSet& ps) {
   const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz(), *bv = bd->volume();
   const float *bx = bd->x(), *by = bd->y(), *bz = bd->z();
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
-  const float* g = boundary_pair_gradient_.data();  // grad W_ib = g (x_i - x_b): same positions
+  const float* g = boundary_pair_gradient_.data();  // grad W_b = g (x_i - x_b): same positions
+  const float strength = boundary_strength_;
   float* out = boundary_velocity_term_.data();
 #pragma omp parallel for num_threads(threads_for(settings_.threads, static_cast<std::size_t>(n))) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     float s = 0.0f;
     for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
       const std::uint32_t b = bi[k];
-      s += bv[b] * g[k] * (bvx[b] * (x[i] - bx[b]) + bvy[b] * (y[i] - by[b]) + bvz[b] * (z[i] - bz[b]));
+      s += strength * bv[b] * g[k] * (bvx[b] * (x[i] - bx[b]) + bvy[b] * (y[i] - by[b]) + bvz[b] * (z[i] - bz[b]));
     }
     out[i] = s;
   }

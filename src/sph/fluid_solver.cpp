@@ -54,6 +54,24 @@ float CarreauParameters::viscosity(float gamma_dot) const {
   return mu_inf + (mu0 - mu_inf) * std::pow(1.0f + lg * lg, 0.5f * (n - 1.0f));
 }
 
+std::string_view boundary_model_name(BoundaryModel model) { return model == BoundaryModel::Short ? "short" : "akinci"; }
+
+bool parse_boundary_model(std::string_view name, BoundaryModel& out) {
+  if (name == "akinci") {
+    out = BoundaryModel::Akinci;
+  } else if (name == "short") {
+    out = BoundaryModel::Short;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+float FluidSettings::effective_boundary_spacing() const {
+  if (boundary_spacing > 0.0f) return boundary_spacing;
+  return boundary_model == BoundaryModel::Short ? 0.4f * spacing() : spacing();
+}
+
 std::string_view viscosity_model_name(ViscosityModel model) {
   return model == ViscosityModel::Carreau ? "carreau" : "newtonian";
 }
@@ -80,6 +98,8 @@ Status FluidSettings::validate() const {
     return bad("rest_density", rest_density, "1..1e5 kg/m^3");
   if (!(dynamic_viscosity >= 0.0f && dynamic_viscosity < 1e3f))
     return bad("dynamic_viscosity", dynamic_viscosity, "0..1e3 Pa s");
+  if (boundary_model != BoundaryModel::Akinci && boundary_model != BoundaryModel::Short)
+    return Status::error("fluid setting 'boundary_model' must be akinci or short");
   if (viscosity_model != ViscosityModel::Newtonian && viscosity_model != ViscosityModel::Carreau)
     return Status::error("fluid setting 'viscosity_model' must be newtonian or carreau");
   if (viscosity_model == ViscosityModel::Carreau) {
@@ -117,7 +137,7 @@ Status FluidSettings::validate() const {
     return bad("surface_tension", surface_tension, "0..1e3");
   if (!(adhesion >= 0.0f && adhesion < 1e3f)) return bad("adhesion", adhesion, "0..1e3");
   if (!(boundary_spacing == 0.0f || (boundary_spacing >= 0.1f * spacing() && boundary_spacing <= 10.0f * spacing())))
-    return bad("boundary_spacing", boundary_spacing, "0 (particle spacing) or 0.1..10 particle spacings");
+    return bad("boundary_spacing", boundary_spacing, "0 (the boundary model's) or 0.1..10 particle spacings");
   if (domain.enabled) {
     if (!finite3(domain.box.lo) || !finite3(domain.box.hi) ||
         ((domain.box.hi - domain.box.lo).array() < 2.0f * particle_radius).any())
@@ -134,7 +154,14 @@ Status FluidSettings::validate() const {
 }
 
 FluidSolver::FluidSolver(const FluidSettings& settings)
-    : settings_(settings), kernel_(settings.support()), grid_cell_(settings.support()) {}
+    : settings_(settings),
+      kernel_(settings.support()),
+      boundary_kernel_(settings.boundary_model == BoundaryModel::Short ? boundary_kernel_support(settings.support())
+                                                                        : settings.support()),
+      boundary_strength_(settings.boundary_model == BoundaryModel::Short
+                             ? hemo::boundary_strength(kernel_, boundary_kernel_, settings.particle_radius)
+                             : 1.0f),
+      grid_cell_(settings.support()) {}
 
 std::unique_ptr<FluidSolver> FluidSolver::create(const FluidSettings& settings) {
   if (settings.solver == SolverKind::Dfsph) return std::make_unique<DfsphSolver>(settings);
@@ -169,8 +196,8 @@ void FluidSolver::compute_density(ParticleSet& ps) {
   float* rho = ps.data(Field::Density);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
-  const CubicSplineKernel W = kernel_;
-  const float rho0 = settings_.rest_density;
+  const CubicSplineKernel W = kernel_, Wb = boundary_kernel_;
+  const float rho0 = settings_.rest_density, strength = boundary_strength_;
   const BoundarySamples* bd = boundary_;
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
@@ -188,9 +215,9 @@ void FluidSolver::compute_density(ParticleSet& ps) {
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
-        bsum += bv[b] * W.value(std::sqrt(dx * dx + dy * dy + dz * dz));
+        bsum += bv[b] * Wb.value(std::sqrt(dx * dx + dy * dy + dz * dz));
       }
-      sum += rho0 * bsum;
+      sum += rho0 * strength * bsum;
     }
     rho[i] = sum;
   }
@@ -244,7 +271,9 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   const float* nrm = normals_.data();
 
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
-  const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
+  // The stored boundary factors are the boundary kernel's: the friction's when that is the fluid's.
+  const float* bpair_g =
+      have_pair_gradients_ && boundary_kernel_.support() == kernel_.support() ? boundary_pair_gradient_.data() : nullptr;
   float amax = 0.0f, bmax = 0.0f;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax)
   for (std::int64_t i = 0; i < n; ++i) {

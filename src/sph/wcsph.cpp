@@ -65,7 +65,8 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
   float* az = ps.data(Field::AZ);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
-  const CubicSplineKernel W = kernel_;
+  const CubicSplineKernel W = kernel_, Wb = boundary_kernel_;
+  const float strength = boundary_strength_;
   const float h = kernel_.support();
   const float eps_h2 = 0.01f * h * h;
   const float alpha_ch = settings_.artificial_viscosity * sound_speed_ * h;
@@ -91,14 +92,15 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
       fz += coef * dz;
     }
     if (bd) {
-      // Boundary pressure (Akinci et al. 2012): the sample mirrors the particle's pressure.
+      // Boundary pressure: the particle's own against the wall (Akinci et al. 2012), with the
+      // boundary kernel and strength of the density (boundary.hpp).
       const std::uint32_t* bo = bd->offsets().data();
       const std::uint32_t* bi = bd->indices().data();
       const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bvol = bd->volume();
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
-        const float coef = -rho0 * bvol[b] * pi_rho2 * W.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
+        const float coef = -rho0 * strength * bvol[b] * pi_rho2 * Wb.gradient_factor(std::sqrt(dx * dx + dy * dy + dz * dz));
         fx += coef * dx;
         fy += coef * dy;
         fz += coef * dz;

@@ -9,6 +9,7 @@
 #include <span>
 
 #include "hemo/boundary.hpp"
+#include "hemo/sph.hpp"
 #include "validation.hpp"
 #include "workloads.hpp"
 
@@ -86,6 +87,74 @@ TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
     std::cout << "[ plane ] height " << height << " d: mean boundary density " << mean << " (lattice " << expected << ")\n";
     EXPECT_NEAR(mean, expected, 0.03f) << "height " << height << " d";
   }
+}
+
+TEST(Boundary, AWallOneRadiusAwayGivesTheDensityOfTheFluidHalfSpaceItReplaces) {
+  // The short boundary model (boundary.hpp): samples at its default spacing, kernel of support
+  // h / 2, strength s. A particle one radius above a wide floor, anywhere across it, must get
+  // from the samples the density that the fluid half-space below the floor would give: summed
+  // here independently, over a fine lattice of fluid volume elements.
+  const float r = 0.001f, d = 2 * r, h = 2 * d;
+  const CubicSplineKernel W(h), Wb(boundary_kernel_support(h));
+  const float strength = boundary_strength(W, Wb, r);
+  double missing = 0.0;
+  const int n = 40;  // elements per h
+  const double e = h / n;
+  for (int i = -n; i < n; ++i)
+    for (int j = -n; j < n; ++j)
+      for (int k = 0; k < n; ++k) {
+        const Vec3d q((i + 0.5) * e, (j + 0.5) * e, -(k + 0.5) * e);
+        missing += W.value(static_cast<float>((q - Vec3d(0, 0, r)).norm())) * e * e * e;
+      }
+  TissueSurface floor;
+  ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-0.03f, -0.03f, 0), Vec3f(0.03f, 0.03f, 0.03f))).ok());
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 10; ++i)
+    for (int j = 0; j < 10; ++j) pts.emplace_back(-0.01f + 0.00037f * i, -0.01f + 0.00041f * j, r);
+  Bound b;
+  FluidSettings f;
+  f.boundary_model = BoundaryModel::Short;
+  bind_samples(pts, floor, f.effective_boundary_spacing(), h, b);
+  double lo = 1e30, hi = 0.0, mean = 0.0;
+  for (std::uint32_t q = 0; q < pts.size(); ++q) {
+    double sum = 0.0;
+    const Vec3f p = pts[b.grid.order()[q]];
+    for (std::uint32_t k = b.samples.offsets()[q]; k < b.samples.offsets()[q + 1]; ++k) {
+      const std::uint32_t t = b.samples.indices()[k];
+      sum += strength * b.samples.volume()[t] * Wb.value((Vec3f(b.samples.x()[t], b.samples.y()[t], b.samples.z()[t]) - p).norm());
+    }
+    lo = std::min(lo, sum), hi = std::max(hi, sum), mean += sum / pts.size();
+  }
+  std::cout << "[ wall ] strength " << strength << ", missing half-space density " << missing << ", wall " << mean
+            << " (" << lo << " .. " << hi << ")\n";
+  EXPECT_GT(strength, 0.3f);
+  EXPECT_LT(strength, 0.6f);
+  EXPECT_NEAR(mean / missing, 1.0, 0.02) << "the wall stands for the missing fluid";
+  EXPECT_LT((hi - lo) / mean, 0.03) << "and is smooth along the wall (samples dense enough for its kernel)";
+}
+
+TEST(Boundary, ModelsAreNamedAndSetTheirKernelStrengthAndSpacing) {
+  FluidSettings f;
+  BoundaryModel m = BoundaryModel::Akinci;
+  ASSERT_TRUE(parse_boundary_model("short", m));
+  EXPECT_EQ(m, BoundaryModel::Short);
+  EXPECT_EQ(boundary_model_name(m), "short");
+  EXPECT_FALSE(parse_boundary_model("mirror", m));
+  EXPECT_EQ(f.boundary_model, BoundaryModel::Akinci) << "the default stays the cheaper model";
+  EXPECT_FLOAT_EQ(f.effective_boundary_spacing(), f.spacing());
+  const DfsphSolver akinci(f);
+  EXPECT_EQ(akinci.boundary_kernel().support(), akinci.kernel().support());
+  EXPECT_EQ(akinci.boundary_strength(), 1.0f);
+  f.boundary_model = BoundaryModel::Short;
+  EXPECT_FLOAT_EQ(f.effective_boundary_spacing(), 0.4f * f.spacing());
+  f.boundary_spacing = 0.0015f;
+  EXPECT_FLOAT_EQ(f.effective_boundary_spacing(), 0.0015f) << "an explicit spacing wins";
+  const DfsphSolver short_model(f);
+  EXPECT_FLOAT_EQ(short_model.boundary_kernel().support(), 0.5f * short_model.kernel().support());
+  EXPECT_FLOAT_EQ(short_model.boundary_strength(),
+                  boundary_strength(short_model.kernel(), short_model.boundary_kernel(), f.particle_radius));
+  f.boundary_model = static_cast<BoundaryModel>(7);
+  EXPECT_NE(f.validate().message().find("boundary_model"), std::string::npos);
 }
 
 TEST(Boundary, NeighboursThroughTheFluidGridEqualBruteForce) {

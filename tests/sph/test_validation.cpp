@@ -52,6 +52,25 @@ TEST(Validation, TankFloorReadingDoesNotDependOnWhereTheRunEnds) {
   }
 }
 
+TEST(Validation, ShortBoundaryModelReadsTheTanksHydrostaticPressureWhereAkinciReadsHigh) {
+  // The same small tank at rest (8 x 8 x 12 spacings, 0.8 s) with both boundary models: one layer
+  // of Akinci samples makes the floor layer carry ~1.5x its pressure (+22% at the floor here);
+  // the short model stands for the fluid the walls replace. The goals' 2% / 3% are reached at
+  // `hemo validate`'s full size (the walls' share shrinks with the tank); here the short model
+  // must be within 5% / 4% and at least three times closer than akinci on both figures.
+  const HydrostaticResult a = run_hydrostatic(SolverKind::Dfsph, 0.001f, 8, 12, 0.8, -1.0f, 0, 0.0f, BoundaryModel::Akinci);
+  const HydrostaticResult s = run_hydrostatic(SolverKind::Dfsph, 0.001f, 8, 12, 0.8, -1.0f, 0, 0.0f, BoundaryModel::Short);
+  ASSERT_TRUE(a.cost.error.empty() && s.cost.error.empty()) << a.cost.error << s.cost.error;
+  const float ea = std::abs(a.bottom_pressure / a.rho_g_h - 1.0f), es = std::abs(s.bottom_pressure / s.rho_g_h - 1.0f);
+  std::cout << "[ tank ] bottom pressure error akinci " << 100 * ea << "%, short " << 100 * es << "%; profile RMS akinci "
+            << 100 * a.profile_rms << "%, short " << 100 * s.profile_rms << "%\n";
+  EXPECT_LT(es, 0.05f);
+  EXPECT_LT(s.profile_rms, 0.04f);
+  EXPECT_LT(3.0f * es, ea);
+  EXPECT_LT(3.0f * s.profile_rms, a.profile_rms);
+  EXPECT_LE(s.cost.max_density_error, 0.0015f) << "the density solver reaches its tolerance";
+}
+
 TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
   TiltedPlateCase c;
   c.surface_tension = 0.2f;
