@@ -66,7 +66,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
   md << "\nGoals: bottom pressure within 2% of rho g H, layer-mean profile RMS below 3% of rho g H, speeds below "
         "1e-3 sqrt(g H). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
-        "kernel; short, samples half a spacing apart with half the kernel support, calibrated to the fluid a wall "
+        "kernel; short, samples 0.4 spacings apart with half the kernel support, calibrated to the fluid a wall "
         "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
         "third particle, WCSPH green, DFSPH blue (pale: akinci, dark: short); black line rho g depth.*\n\n";
 
