@@ -22,8 +22,8 @@
 namespace hemo {
 
 /// How the samples enter the fluid's density and pressure (both solvers, FluidSettings::
-/// boundary_model): sample b stands for a volume s V_b (its Akinci volume times a strength s)
-/// with a kernel W_b, so a particle's density gains rho0 sum_b s V_b W_b(x_i - x_b), and the
+/// boundary_model): sample b stands for a volume s V_b (its Akinci volume, summed with W_b, times
+/// a strength s) with a kernel W_b, so a particle's density gains rho0 sum_b s V_b W_b(x_i - x_b), and the
 /// pressure term (the particle's own pressure against the wall, Akinci et al. 2012) uses
 /// grad W_b: the force stays the gradient of the density constraint, so the solvers and the
 /// dynamics share one energy.
@@ -37,13 +37,16 @@ namespace hemo {
 ///   replaces (boundary_strength). The first layer then rests at about r, and the steeper kernel
 ///   pushes it about as hard as the missing fluid's pressure would (measured on the tank at rest:
 ///   floor layer within ~4%, bottom pressure +1.8..2.6%, against +54% and +13% for akinci).
-///   It has ~5.5x the samples: the real-time step costs ~2.5x.
-/// Viscosity (friction) and adhesion use V_b with the fluid's kernel in both.
+///   It has ~5.5x the samples, each listed for a quarter of the area: the real-time step costs
+///   ~1.4x on a still liver and ~2.3x on a squashed one (binning and volume sums).
+/// Friction (the viscous term against the samples' velocity) and adhesion take the same s V_b and
+/// support: with the short model they act within h / 2 (bind lists only those samples), and the
+/// adhesion coefficients of the validation cases are tuned for akinci.
 /// Boundary kernel support of the short model for a fluid support h.
 inline float boundary_kernel_support(float fluid_support) { return 0.5f * fluid_support; }
 /// The strength s of the short model: the density of the half-space beyond a plane at `distance`
 /// from a particle (fluid kernel) over that of a flat continuous sheet of samples with Akinci
-/// volumes (sheet kernel W_b, volumes normalised with the fluid kernel), by quadrature.
+/// volumes (sheet kernel W_b, volumes summed with it too), by quadrature.
 float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel& sheet, float distance);
 
 struct BoundaryStats {

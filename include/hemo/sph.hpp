@@ -52,7 +52,7 @@ bool parse_viscosity_model(std::string_view name, ViscosityModel& out);
 enum class BoundaryModel : std::uint8_t {
   Akinci,  ///< one layer of samples a spacing apart with the fluid's kernel (Akinci et al. 2012)
   Short,   ///< samples 0.4 spacings apart, kernel of half the support, strength calibrated to the
-           ///< fluid a wall replaces: near-hydrostatic pressure at walls, ~2.5x the step's cost
+           ///< fluid a wall replaces: near-hydrostatic pressure at walls, 1.4-2.3x the step's cost
 };
 std::string_view boundary_model_name(BoundaryModel model);
 /// "akinci" or "short"; false for anything else.

@@ -34,10 +34,11 @@ float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel&
   const double z = distance, h = fluid.support(), hb = sheet.support();
   // Half-space beyond the plane: shells of radius u > z cut by it, cap area 2 pi u (u - z).
   const double missing = integrate(z, h, [&](double u) { return fluid.value(float(u)) * 2.0 * std::numbers::pi * u * (u - z); });
-  // Sheet with areal sample density n: density n int W_b dA at height z, volume 1 / (n int W dA);
-  // the plane integrals in polar form, u^2 = rho^2 + z^2 (the 2 pi cancels).
+  // Sheet with areal sample density n: density n int W_b dA at height z, volume 1 / (n int W_b dA)
+  // (the samples' volumes are summed with their own kernel); the plane integrals in polar form,
+  // u^2 = rho^2 + z^2 (the 2 pi cancels).
   const double sheet_density = integrate(z, hb, [&](double u) { return sheet.value(float(u)) * u; }) /
-                               integrate(0.0, h, [&](double u) { return fluid.value(float(u)) * u; });
+                               integrate(0.0, hb, [&](double u) { return sheet.value(float(u)) * u; });
   return sheet_density > 0.0 ? static_cast<float>(missing / sheet_density) : 0.0f;
 }
 

@@ -184,7 +184,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   stats.neighbor_ms += 1e3 * (t2 - t1);
   boundary_ = boundary;
   have_pair_gradients_ = false;
-  if (boundary_) return boundary_->bind(grid_, kernel_, settings_.threads, stats.boundary);
+  if (boundary_) return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary);
   return {};
 }
 
@@ -235,7 +235,11 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   const std::uint32_t* nb = neighbors_.indices().data();
   const CubicSplineKernel W = kernel_;
   const CohesionKernel C(kernel_.support());
-  const AdhesionKernel A(kernel_.support());
+  // The boundary's friction and adhesion use its kernel and strength too (akinci: the fluid's
+  // kernel and 1; short: the samples are listed within its support only).
+  const AdhesionKernel A(boundary_kernel_.support());
+  const CubicSplineKernel Wb = boundary_kernel_;
+  const float strength = boundary_strength_;
   const float h = kernel_.support();
   const float eps_h2 = 0.01f * h * h;
   const float rho0 = settings_.rest_density;
@@ -271,9 +275,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   const float* nrm = normals_.data();
 
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
-  // The stored boundary factors are the boundary kernel's: the friction's when that is the fluid's.
-  const float* bpair_g =
-      have_pair_gradients_ && boundary_kernel_.support() == kernel_.support() ? boundary_pair_gradient_.data() : nullptr;
+  const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
   float amax = 0.0f, bmax = 0.0f;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax)
   for (std::int64_t i = 0; i < n; ++i) {
@@ -319,14 +321,14 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         const float r2 = dx * dx + dy * dy + dz * dz;
         const float r = std::sqrt(r2);
         // Boundary friction: the same Laplacian against the moving tissue's velocity.
-        const float gw = bpair_g ? bpair_g[k] : W.gradient_factor(r);
-        const float visc = bvol[b] * mu2_b / rho_i * gw * r2 / (r2 + eps_h2);
+        const float gw = bpair_g ? bpair_g[k] : Wb.gradient_factor(r);
+        const float visc = strength * bvol[b] * mu2_b / rho_i * gw * r2 / (r2 + eps_h2);
         vfx += visc * (vx[i] - bvx[b]);
         vfy += visc * (vy[i] - bvy[b]);
         vfz += visc * (vz[i] - bvz[b]);
         if (beta > 0.0f && r > 0.0f) {
           // Adhesion (Akinci et al. 2013): pulls blood towards the tissue within the support.
-          const float adh = -beta * rho0 * bvol[b] * A.value(r) / r;
+          const float adh = -beta * rho0 * strength * bvol[b] * A.value(r) / r;
           fx += adh * dx;
           fy += adh * dy;
           fz += adh * dz;

@@ -25,7 +25,7 @@ struct Bound {
 
 // Grid over the given points (cell = h) and the samples bound to it.
 void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, float spacing, float h, Bound& b,
-                  int threads = 0) {
+                  int threads = 0, float kernel_support = 0.0f) {
   std::vector<float> x, y, z;
   for (const Vec3f& p : pts) x.push_back(p.x()), y.push_back(p.y()), z.push_back(p.z());
   GridSettings gs;
@@ -33,7 +33,7 @@ void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, f
   ASSERT_TRUE(b.grid.build(x.data(), y.data(), z.data(), pts.size(), gs).ok());
   b.samples.place(surface, spacing, 0.001f);
   b.stats = {};
-  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(h), threads, b.stats).ok());
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(kernel_support > 0.0f ? kernel_support : h), threads, b.stats).ok());
 }
 
 // One of the project's meshes (m) as a tissue surface.
@@ -114,7 +114,7 @@ TEST(Boundary, AWallOneRadiusAwayGivesTheDensityOfTheFluidHalfSpaceItReplaces) {
   Bound b;
   FluidSettings f;
   f.boundary_model = BoundaryModel::Short;
-  bind_samples(pts, floor, f.effective_boundary_spacing(), h, b);
+  bind_samples(pts, floor, f.effective_boundary_spacing(), h, b, 0, Wb.support());
   double lo = 1e30, hi = 0.0, mean = 0.0;
   for (std::uint32_t q = 0; q < pts.size(); ++q) {
     double sum = 0.0;
@@ -127,8 +127,8 @@ TEST(Boundary, AWallOneRadiusAwayGivesTheDensityOfTheFluidHalfSpaceItReplaces) {
   }
   std::cout << "[ wall ] strength " << strength << ", missing half-space density " << missing << ", wall " << mean
             << " (" << lo << " .. " << hi << ")\n";
-  EXPECT_GT(strength, 0.3f);
-  EXPECT_LT(strength, 0.6f);
+  EXPECT_GT(strength, 0.5f) << "order one: a sample stands for fluid of about its own volume";
+  EXPECT_LT(strength, 1.5f);
   EXPECT_NEAR(mean / missing, 1.0, 0.02) << "the wall stands for the missing fluid";
   EXPECT_LT((hi - lo) / mean, 0.03) << "and is smooth along the wall (samples dense enough for its kernel)";
 }
