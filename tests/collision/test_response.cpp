@@ -42,6 +42,23 @@ void add_moving(ParticleSet& ps, const Vec3f& start, const Vec3f& end, float dt)
   ps.data(Field::PrevZ)[i] = start.z();
 }
 
+// A V-shaped valley (two planes meeting at 90 degrees along the x axis), open upwards, normals
+// into the valley, and 200 particles plunging into its crease from above (x drifting by up to
+// `drift`), as moving particles of ps.
+void plunge_into_a_valley(TissueSurface& s, ParticleSet& ps, unsigned seed, float drift, float dt) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(-1, 0, 0), Vec3f(1, 0, 0), Vec3f(1, -1, 1), Vec3f(-1, -1, 1), Vec3f(1, 1, 1), Vec3f(-1, 1, 1)};
+  m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 0, 5}, {1, 5, 4}};
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3f start(u(rng), 0.3f * u(rng), 0.4f + 0.2f * u(rng));
+    const Vec3f end(start.x() + drift * u(rng), 0.04f * u(rng), -0.3f + 0.2f * u(rng));
+    add_moving(ps, start, end, dt);
+  }
+}
+
 }  // namespace
 
 TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
@@ -65,21 +82,10 @@ TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
 }
 
 TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
-  // A V-shaped valley (two planes meeting at 90 degrees along the x axis), open upwards.
-  SurfaceMesh m;
-  m.vertices = {Vec3f(-1, 0, 0), Vec3f(1, 0, 0), Vec3f(1, -1, 1), Vec3f(-1, -1, 1), Vec3f(1, 1, 1), Vec3f(-1, 1, 1)};
-  m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 0, 5}, {1, 5, 4}};  // normals point into the valley (up)
   TissueSurface s;
-  ASSERT_TRUE(s.set_mesh(m).ok());
   ParticleSet ps;
   const float r = 0.02f, dt = 0.01f;
-  std::mt19937 rng(2);
-  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
-  for (int i = 0; i < 200; ++i) {
-    const Vec3f start(u(rng), 0.3f * u(rng), 0.4f + 0.2f * u(rng));
-    const Vec3f end(start.x(), 0.04f * u(rng), -0.3f + 0.2f * u(rng));  // plunging into the crease
-    add_moving(ps, start, end, dt);
-  }
+  plunge_into_a_valley(s, ps, 2, 0.0f, dt);
   const auto contacts = detect_and_resolve(ps, s, r, dt);
   std::size_t multi = 0;
   for (std::size_t k = 1; k < contacts.size(); ++k) multi += contacts[k].particle == contacts[k - 1].particle;
@@ -92,22 +98,12 @@ TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
 }
 
 TEST(Response, ParticlesInACreaseKeepNoVelocityTowardsAnyFaceTheyTouch) {
-  // The valley above: a particle touching both faces must not keep a velocity into either (it
-  // would be projected back every step and report a speed it never moves with).
-  SurfaceMesh m;
-  m.vertices = {Vec3f(-1, 0, 0), Vec3f(1, 0, 0), Vec3f(1, -1, 1), Vec3f(-1, -1, 1), Vec3f(1, 1, 1), Vec3f(-1, 1, 1)};
-  m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 0, 5}, {1, 5, 4}};
+  // The valley: a particle touching both faces must not keep a velocity into either (it would
+  // be projected back every step and report a speed it never moves with).
   TissueSurface s;
-  ASSERT_TRUE(s.set_mesh(m).ok());
   ParticleSet ps;
   const float r = 0.02f, dt = 0.01f;
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
-  for (int i = 0; i < 200; ++i) {
-    const Vec3f start(u(rng), 0.3f * u(rng), 0.4f + 0.2f * u(rng));
-    const Vec3f end(start.x() + 0.1f * u(rng), 0.04f * u(rng), -0.3f + 0.2f * u(rng));
-    add_moving(ps, start, end, dt);
-  }
+  plunge_into_a_valley(s, ps, 5, 0.1f, dt);
   detect_and_resolve(ps, s, r, dt);
   const Vec3f n_a = Vec3f(0, 1, 1).normalized(), n_b = Vec3f(0, -1, 1).normalized();  // into the valley
   std::size_t both = 0;
