@@ -191,6 +191,10 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
     sq += e * e, count += 1;
   }
   res.profile_rms = static_cast<float>(std::sqrt(sq / std::max(count, 1.0)) / res.rho_g_h);
+  std::vector<float> speeds(n);
+  for (std::size_t i = 0; i < n; ++i) speeds[i] = ps.velocity(i).norm();
+  std::nth_element(speeds.begin(), speeds.begin() + n / 2, speeds.end());
+  res.median_speed = n > 0 ? speeds[n / 2] : 0.0f;
   res.speed_limit = 1e-3f * std::sqrt(kG * res.height);
   return res;
 }

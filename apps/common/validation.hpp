@@ -32,6 +32,7 @@ struct HydrostaticResult {
   float bottom_pressure = 0.0f;  ///< least-squares line of p(z) in the probe region, at the floor (Pa)
   float profile_rms = 0.0f;      ///< RMS over layers (one spacing thick) of mean p - rho g (H - z), / rho g H
   float max_speed = 0.0f;        ///< at the end (m/s)
+  float median_speed = 0.0f;     ///< at the end (m/s): how quiet the bulk is beside its fastest particle
   float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
