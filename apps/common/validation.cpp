@@ -289,6 +289,7 @@ TiltedPlateResult run_tilted_plate(const TiltedPlateCase& tc) {
   s.fluid.surface_tension = tc.surface_tension;
   s.fluid.adhesion = tc.adhesion;
   s.fluid.viscosity_model = tc.viscosity;
+  s.fluid.boundary_model = tc.boundary;
   s.fluid.numerical_viscosity = tc.numerical_viscosity;
   s.fluid.kill_box.lo = Vec3f::Constant(-1.0f);
   s.fluid.kill_box.hi = Vec3f::Constant(1.0f);

@@ -80,6 +80,7 @@ struct TiltedPlateCase {
   /// > 0: instead of a drop, a square film this many particles thick and 2 * drop radius wide.
   int film_layers = 0;
   float dfsph_cfl = 0.0f;  ///< > 0: FluidSettings::cfl of a DFSPH run (else the default)
+  BoundaryModel boundary = BoundaryModel::Akinci;  ///< the plate's (adhesion is tuned for akinci)
 };
 TiltedPlateResult run_tilted_plate(const TiltedPlateCase& c);
 
