@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   bool rt_no_boundary = false;
   rt_cmd->add_flag("--no-boundary", rt_no_boundary, "Collision response only (tissue not an SPH boundary)");
   rt_cmd->add_option("--boundary-model", rt.boundary_model,
-                     "akinci (one layer of samples, the fluid's kernel) or short (hydrostatic walls, ~2x the boundary cost)")
+                     "akinci (one layer of samples, the fluid's kernel) or short (hydrostatic walls, 1.4-2.3x the step's cost)")
       ->check(CLI::IsMember({"akinci", "short"}))
       ->capture_default_str();
   rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (default 0.4; DFSPH stays stable well above 1)")

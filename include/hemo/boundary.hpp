@@ -35,8 +35,9 @@ namespace hemo {
 ///   pattern left the wall's density 12% lumpy along a flat floor, at 0.4 0.6%), and s such that
 ///   a particle one radius r from a flat wall gets the density of the fluid half-space the wall
 ///   replaces (boundary_strength). The first layer then rests at about r, and the steeper kernel
-///   pushes it about as hard as the missing fluid's pressure would (measured on the tank at rest:
-///   floor layer within ~4%, bottom pressure +1.8..2.6%, against +54% and +13% for akinci).
+///   pushes it about as hard as the missing fluid's pressure would (measured on tanks at rest:
+///   bottom pressure +0.2..0.6% at 14x14x28 spacings, +1.9..2.6% at 10x10x20, against +8.5% and
+///   +13% for akinci, whose floor layer reads +54%).
 ///   It has ~5.5x the samples, each listed for a quarter of the area: the real-time step costs
 ///   ~1.4x on a still liver and ~2.3x on a squashed one (binning and volume sums).
 /// Friction (the viscous term against the samples' velocity) and adhesion take the same s V_b and

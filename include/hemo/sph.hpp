@@ -206,10 +206,10 @@ class FluidSolver {
   float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
   float max_body_accel_ = 0.0f;  // the same without the viscous terms
   float max_speed_ = 0.0f;
-  /// Kernel gradient factors g(r) per fluid pair and per boundary pair (boundary kernel) of the
-  /// current neighbourhoods, when a solver has computed them (DFSPH, in its factor pass): the
-  /// non-pressure pass then reads them instead of evaluating the kernel again (the boundary's
-  /// only when the boundary kernel is the fluid's). Cleared by build_neighborhoods.
+  /// Kernel gradient factors g(r) per fluid pair (fluid kernel) and per boundary pair (boundary
+  /// kernel) of the current neighbourhoods, when a solver has computed them (DFSPH, in its factor
+  /// pass): the non-pressure pass then reads them instead of evaluating the kernels again.
+  /// Cleared by build_neighborhoods.
   std::vector<float> pair_gradient_, boundary_pair_gradient_;
   bool have_pair_gradients_ = false;
   std::vector<float> xsph_dv_;

@@ -21,16 +21,34 @@ Status bad(const char* name, T value, const char* expected) {
   return Status::error(s.str());
 }
 
+// The names of a two-valued setting: written by name_of, read back by parse_name.
+template <class E>
+struct Names {
+  E a;
+  std::string_view a_name;
+  E b;
+  std::string_view b_name;
+  bool known(E v) const { return v == a || v == b; }
+  std::string_view name_of(E v) const { return v == b ? b_name : a_name; }
+  bool parse(std::string_view name, E& out) const {
+    if (name == a_name) out = a;
+    else if (name == b_name) out = b;
+    else return false;
+    return true;
+  }
+};
+constexpr Names<SolverKind> kSolvers{SolverKind::Wcsph, "wcsph", SolverKind::Dfsph, "dfsph"};
+constexpr Names<ViscosityModel> kViscosityModels{ViscosityModel::Newtonian, "newtonian", ViscosityModel::Carreau, "carreau"};
+constexpr Names<BoundaryModel> kBoundaryModels{BoundaryModel::Akinci, "akinci", BoundaryModel::Short, "short"};
+
 }  // namespace
 
-std::string_view solver_name(SolverKind kind) { return kind == SolverKind::Dfsph ? "dfsph" : "wcsph"; }
-
-bool parse_solver(std::string_view name, SolverKind& out) {
-  if (name == "wcsph") out = SolverKind::Wcsph;
-  else if (name == "dfsph") out = SolverKind::Dfsph;
-  else return false;
-  return true;
-}
+std::string_view solver_name(SolverKind kind) { return kSolvers.name_of(kind); }
+bool parse_solver(std::string_view name, SolverKind& out) { return kSolvers.parse(name, out); }
+std::string_view viscosity_model_name(ViscosityModel model) { return kViscosityModels.name_of(model); }
+bool parse_viscosity_model(std::string_view name, ViscosityModel& out) { return kViscosityModels.parse(name, out); }
+std::string_view boundary_model_name(BoundaryModel model) { return kBoundaryModels.name_of(model); }
+bool parse_boundary_model(std::string_view name, BoundaryModel& out) { return kBoundaryModels.parse(name, out); }
 
 float FluidSettings::effective_numerical_viscosity() const {
   if (numerical_viscosity >= 0.0f) return numerical_viscosity;
@@ -54,41 +72,13 @@ float CarreauParameters::viscosity(float gamma_dot) const {
   return mu_inf + (mu0 - mu_inf) * std::pow(1.0f + lg * lg, 0.5f * (n - 1.0f));
 }
 
-std::string_view boundary_model_name(BoundaryModel model) { return model == BoundaryModel::Short ? "short" : "akinci"; }
-
-bool parse_boundary_model(std::string_view name, BoundaryModel& out) {
-  if (name == "akinci") {
-    out = BoundaryModel::Akinci;
-  } else if (name == "short") {
-    out = BoundaryModel::Short;
-  } else {
-    return false;
-  }
-  return true;
-}
-
 float FluidSettings::effective_boundary_spacing() const {
   if (boundary_spacing > 0.0f) return boundary_spacing;
   return boundary_model == BoundaryModel::Short ? 0.4f * spacing() : spacing();
 }
 
-std::string_view viscosity_model_name(ViscosityModel model) {
-  return model == ViscosityModel::Carreau ? "carreau" : "newtonian";
-}
-
-bool parse_viscosity_model(std::string_view name, ViscosityModel& out) {
-  if (name == "newtonian") {
-    out = ViscosityModel::Newtonian;
-  } else if (name == "carreau") {
-    out = ViscosityModel::Carreau;
-  } else {
-    return false;
-  }
-  return true;
-}
-
 Status FluidSettings::validate() const {
-  if (solver != SolverKind::Wcsph && solver != SolverKind::Dfsph)
+  if (!kSolvers.known(solver))
     return Status::error("fluid setting 'solver' must be wcsph or dfsph");
   if (!(particle_radius > 1e-6f && particle_radius < 1.0f))
     return bad("particle_radius", particle_radius, "a radius between 1e-6 and 1 m");
@@ -98,9 +88,9 @@ Status FluidSettings::validate() const {
     return bad("rest_density", rest_density, "1..1e5 kg/m^3");
   if (!(dynamic_viscosity >= 0.0f && dynamic_viscosity < 1e3f))
     return bad("dynamic_viscosity", dynamic_viscosity, "0..1e3 Pa s");
-  if (boundary_model != BoundaryModel::Akinci && boundary_model != BoundaryModel::Short)
+  if (!kBoundaryModels.known(boundary_model))
     return Status::error("fluid setting 'boundary_model' must be akinci or short");
-  if (viscosity_model != ViscosityModel::Newtonian && viscosity_model != ViscosityModel::Carreau)
+  if (!kViscosityModels.known(viscosity_model))
     return Status::error("fluid setting 'viscosity_model' must be newtonian or carreau");
   if (viscosity_model == ViscosityModel::Carreau) {
     if (!(carreau.mu0 >= 0.0f && carreau.mu0 < 1e3f)) return bad("carreau.mu0", carreau.mu0, "0..1e3 Pa s");
