@@ -100,6 +100,34 @@ class UniformGrid {
   /// Cells holding particles, in sorted order (their ranges cover 0..n-1 in sequence).
   std::span<const OccupiedCell> occupied_cells() const { return occupied_; }
 
+  /// Cells are grouped in blocks of kBlockCells^3 for a coarse "is anything here" summary,
+  /// filled by the build.
+  static constexpr int kBlockShift = 1;
+  static constexpr int kBlockCells = 1 << kBlockShift;
+  /// Whether any block of cells overlapping cells a..b (already clamped to the grid) holds a
+  /// particle: conservative (a block holds more cells than the box may cover), one byte per
+  /// block, so a query over empty space reads a few bytes instead of the cell array. Always true
+  /// in sparse mode.
+  bool blocks_hold_particles(const Vec3i& a, const Vec3i& b) const {
+    if (!dense_) return true;
+    for (int k = a.z() >> kBlockShift; k <= b.z() >> kBlockShift; ++k)
+      for (int j = a.y() >> kBlockShift; j <= b.y() >> kBlockShift; ++j) {
+        const std::uint8_t* row = blocks_.data() + block_dims_.x() * (static_cast<std::size_t>(j) +
+                                                                      static_cast<std::size_t>(block_dims_.y()) * k);
+        for (int i = a.x() >> kBlockShift; i <= b.x() >> kBlockShift; ++i)
+          if (row[i]) return true;
+      }
+    return false;
+  }
+  /// The cells a..b of the box [lo, hi] clamped to the grid; false if the box misses the grid or
+  /// no block overlapping it holds a particle (blocks_hold_particles).
+  bool box_may_hold_particles(const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
+    if (occupied_.empty()) return false;
+    a = cell_of(lo).cwiseMax(Vec3i::Zero());
+    b = cell_of(hi).cwiseMin(dims_ - Vec3i::Ones());
+    return (a.array() <= b.array()).all() && blocks_hold_particles(a, b);
+  }
+
   /// Calls f(const OccupiedCell&) for every occupied cell overlapped by the box [lo, hi].
   template <class F>
   void for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const;
@@ -151,6 +179,12 @@ class UniformGrid {
   Aabb bounds_;
   std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums
   std::vector<OccupiedCell> occupied_;
+  Vec3i block_dims_{Vec3i::Zero()};
+  std::vector<std::uint8_t> blocks_;       // dense: 1 where a block of cells holds particles
+  void mark_block(std::uint32_t i, std::uint32_t j, std::uint32_t k) {
+    blocks_[(i >> kBlockShift) + block_dims_.x() * (static_cast<std::size_t>(j >> kBlockShift) +
+                                                    static_cast<std::size_t>(block_dims_.y()) * (k >> kBlockShift))] = 1;
+  }
   std::vector<std::int64_t> hash_keys_;    // sparse: open addressing, -1 = empty
   std::vector<std::uint32_t> hash_slots_;
   std::vector<std::uint32_t> order_;

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cstring>
 #include <limits>
 
@@ -110,86 +109,138 @@ struct Collector {
   }
 };
 
-/// Tests particle runs against one triangle: cheap reject in blocks (branch-free, vectorised),
-/// then the exact test on the survivors. Built once per triangle, so the per-run cost is small.
-struct TriangleTester {
-  const TissueSurface& surface;
-  const ParticlePaths& paths;
-  const CallContext& ctx;
-  std::span<const std::uint32_t> order;
-  std::uint32_t tri;
-  const PreparedTriangle& pt;
-  detail::Planes planes;
-  bool moving;
-  std::vector<Contact>& out;
-  std::size_t& candidates;
-  std::size_t& capped;
-
-  /// prep: the triangle's data with its planes computed.
+/// Tests particle runs against one triangle in two phases. scan(): the cheap reject on blocks of
+/// eight lanes, branch-free, writing the surviving particles' indices into a small buffer;
+/// finish() (or a full buffer): the survivors regathered eight at a time, their outcome mostly
+/// decided in the same lanes (classify_static8: contacts recorded at once, clear pairs dropped),
+/// the rest by the exact test. Runs are short (a row of cells holds ~10 particles, a triangle's
+/// runs ~25 of which ~3 survive): deciding per block whether anything survived, and what, cost
+/// more in mispredicted branches than the arithmetic itself (measured on the 8,100 x 13,070
+/// benchmark: 1.66 -> 1.37 ms on one thread). A tester that sees one run (standalone's cell-triangle
+/// pairs, brute's all-particle run) decides each block's survivors in place instead: there the
+/// batching only added work (standalone 10-15%, brute 13% slower batched).
+class TriangleTester {
+ public:
+  /// prep: the triangle's data with its planes computed. buffered: batch the survivors of all
+  /// runs (false: decide each block's survivors in place, for a tester that sees one run).
   TriangleTester(const TissueSurface& s, const ParticlePaths& p, const CallContext& c, std::span<const std::uint32_t> o,
                  std::uint32_t t, const PreparedTriangle& prep, std::vector<Contact>& out_, std::size_t& cand,
-                 std::size_t& cap)
-      : surface(s), paths(p), ctx(c), order(o), tri(t), pt(prep), planes(prep), moving(prep.moving), out(out_),
-        candidates(cand), capped(cap) {}
+                 std::size_t& cap, bool buffered = true)
+      : surface_(s), paths_(p), ctx_(c), order_(o), tri_(t), pt_(prep), planes_(prep), out_(out_),
+        candidates_(cand), capped_(cap), buffered_(buffered) {}
+  TriangleTester(const TriangleTester&) = delete;
+  TriangleTester& operator=(const TriangleTester&) = delete;
+  ~TriangleTester() { finish(); }
 
-  void operator()(ParticleRange run) const { test(run.begin, run.end); }
+  void operator()(ParticleRange run) { scan(run.begin, run.end); }
 
-  void test(std::uint32_t b, std::uint32_t e) const {
-    // Runs are short (a row of cells holds ~10 particles): blocks of eight lanes, rejected
-    // together; lanes past the run's end are masked off. For a static triangle the survivors'
-    // outcome is mostly decided in the same lanes (classify_static8: contacts recorded at once,
-    // clear pairs dropped); the rest get the exact test.
-    constexpr std::uint32_t kLanes = 8;
-    const std::uint32_t n = static_cast<std::uint32_t>(paths.count);
-    detail::Lanes L;
+  /// Rejects sorted particles [b, e); the survivors wait in the buffer.
+  void scan(std::uint32_t b, std::uint32_t e) {
+    const std::uint32_t n = static_cast<std::uint32_t>(paths_.count);
     for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
       const std::uint32_t len = std::min(kLanes, e - s0);
+      detail::Lanes L;
       if (s0 + kLanes <= n) {
-        L = {detail::simd::load(paths.x0 + s0), detail::simd::load(paths.y0 + s0), detail::simd::load(paths.z0 + s0),
-             detail::simd::load(paths.x1 + s0), detail::simd::load(paths.y1 + s0), detail::simd::load(paths.z1 + s0)};
+        L = {detail::simd::load(paths_.x0 + s0), detail::simd::load(paths_.y0 + s0), detail::simd::load(paths_.z0 + s0),
+             detail::simd::load(paths_.x1 + s0), detail::simd::load(paths_.y1 + s0), detail::simd::load(paths_.z1 + s0)};
       } else {  // the last block of the array: copy what exists, the rest is masked off
         float buf[6][kLanes] = {};
-        const float* src[6] = {paths.x0, paths.y0, paths.z0, paths.x1, paths.y1, paths.z1};
+        const float* src[6] = {paths_.x0, paths_.y0, paths_.z0, paths_.x1, paths_.y1, paths_.z1};
         for (int f = 0; f < 6; ++f) std::memcpy(buf[f], src[f] + s0, len * sizeof(float));
         L = {detail::simd::load(buf[0]), detail::simd::load(buf[1]), detail::simd::load(buf[2]),
              detail::simd::load(buf[3]), detail::simd::load(buf[4]), detail::simd::load(buf[5])};
       }
       detail::PlaneDistances pd;
-      unsigned cand = moving ? detail::may_touch_moving8(planes, L) : detail::may_touch_static8(planes, L, pd);
-      cand &= (1u << len) - 1u;
-      if (cand == 0) continue;
-      candidates += static_cast<std::size_t>(__builtin_popcount(cand));
-      unsigned hit = 0, clear = 0;
-      detail::Closest8 end;
-      if (!moving) detail::classify_static8(pt, ctx, L, pd, cand, hit, clear, end);
-      if (hit != 0) {
-        using detail::simd::f8;
-        const f8 inv = end.dist > 0.0f ? 1.0f / end.dist : f8{};
-        const unsigned still = detail::simd::mask((L.x0 == L.x1) & (L.y0 == L.y1) & (L.z0 == L.z1));
-        for (unsigned m = hit; m != 0; m &= m - 1) {
-          const int k = __builtin_ctz(m);
-          Contact c;
-          c.particle = order[s0 + static_cast<std::uint32_t>(k)];
-          c.triangle = tri;
-          c.distance = end.dist[k];
-          c.time = (still >> k) & 1u ? 0.0f : 1.0f;
-          c.bary = Vec3f(end.b0[k], end.b1[k], end.b2[k]);
-          c.direction = Vec3f(end.gx[k] * inv[k], end.gy[k] * inv[k], end.gz[k] * inv[k]);
-          out.push_back(c);
+      const unsigned cand = (pt_.moving ? detail::may_touch_moving8(planes_, L) : detail::may_touch_static8(planes_, L, pd)) &
+                            ((1u << len) - 1u);
+      if (!buffered_) {  // decided in place (one short run per tester: nothing to batch)
+        if (cand != 0) {
+          std::uint32_t seq[kLanes];
+          for (std::uint32_t k = 0; k < kLanes; ++k) seq[k] = s0 + k;
+          candidates_ += static_cast<std::size_t>(__builtin_popcount(cand));
+          decide(L, pd, cand, seq);
         }
+        continue;
       }
-      for (unsigned m = cand & ~(hit | clear); m != 0; m &= m - 1) {
-        const std::uint32_t s = s0 + static_cast<std::uint32_t>(__builtin_ctz(m));
-        Contact c;
-        bool cap = false;
-        if (detail::exact_test(surface, paths, ctx, s, tri, pt, c, cap)) {
-          c.particle = order[s];
-          out.push_back(c);
-        }
-        capped += cap;
+      // Branch-free append: every lane is written, only the candidates advance the cursor.
+      for (std::uint32_t k = 0; k < kLanes; ++k) {
+        pending_[count_] = s0 + k;
+        count_ += (cand >> k) & 1u;
       }
+      if (count_ > kBuffer - kLanes) finish();
     }
   }
+
+  /// Decides every buffered candidate.
+  void finish() {
+    for (std::uint32_t q = 0; q < count_; q += kLanes) {
+      const std::uint32_t len = std::min(kLanes, count_ - q);
+      detail::Lanes L{};
+      detail::PlaneDistances pd{};
+      if (!pt_.moving) {  // the static classification reads the positions and plane distances
+        std::uint32_t at[kLanes];
+        for (std::uint32_t k = 0; k < kLanes; ++k) at[k] = pending_[q + (k < len ? k : 0)];  // unused: the first again
+        using detail::simd::gather;
+        L = {gather(paths_.x0, at), gather(paths_.y0, at), gather(paths_.z0, at),
+             gather(paths_.x1, at), gather(paths_.y1, at), gather(paths_.z1, at)};
+        (void)detail::may_touch_static8(planes_, L, pd);  // the plane distances, as scan computed them
+      }
+      decide(L, pd, (1u << len) - 1u, pending_ + q);
+    }
+    candidates_ += count_;
+    count_ = 0;
+  }
+
+ private:
+  static constexpr std::uint32_t kLanes = 8;
+  static constexpr std::uint32_t kBuffer = 64;
+
+  /// Decides the candidates `lanes` of L (plane distances pd); lane k is sorted particle idx[k].
+  void decide(const detail::Lanes& L, const detail::PlaneDistances& pd, unsigned lanes, const std::uint32_t* idx) {
+    unsigned hit = 0, clear = 0;
+    detail::Closest8 end;
+    if (!pt_.moving) detail::classify_static8(pt_, ctx_, L, pd, lanes, hit, clear, end);
+    if (hit != 0) {
+      using detail::simd::f8;
+      const f8 inv = end.dist > 0.0f ? 1.0f / end.dist : f8{};
+      const unsigned still = detail::simd::mask((L.x0 == L.x1) & (L.y0 == L.y1) & (L.z0 == L.z1));
+      for (unsigned m = hit; m != 0; m &= m - 1) {
+        const int k = __builtin_ctz(m);
+        Contact c;
+        c.particle = order_[idx[k]];
+        c.triangle = tri_;
+        c.distance = end.dist[k];
+        c.time = (still >> k) & 1u ? 0.0f : 1.0f;
+        c.bary = Vec3f(end.b0[k], end.b1[k], end.b2[k]);
+        c.direction = Vec3f(end.gx[k] * inv[k], end.gy[k] * inv[k], end.gz[k] * inv[k]);
+        out_.push_back(c);
+      }
+    }
+    for (unsigned m = lanes & ~(hit | clear); m != 0; m &= m - 1) {
+      const std::uint32_t s = idx[__builtin_ctz(m)];
+      Contact c;
+      bool cap = false;
+      if (detail::exact_test(surface_, paths_, ctx_, s, tri_, pt_, c, cap)) {
+        c.particle = order_[s];
+        out_.push_back(c);
+      }
+      capped_ += cap;
+    }
+  }
+
+  const TissueSurface& surface_;
+  const ParticlePaths& paths_;
+  const CallContext& ctx_;
+  std::span<const std::uint32_t> order_;
+  std::uint32_t tri_;
+  const PreparedTriangle& pt_;
+  detail::Planes planes_;
+  std::vector<Contact>& out_;
+  std::size_t& candidates_;
+  std::size_t& capped_;
+  bool buffered_;
+  std::uint32_t pending_[kBuffer];
+  std::uint32_t count_ = 0;
 };
 
 /// The particle runs of the cells that triangle p can reach: its grown box, and in each row of
@@ -228,53 +279,6 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
       grid.for_each_run_in_row(i0, i1, j, k, f);
     }
 }
-
-/// One bit per block of 2 x 2 x 2 grid cells: does the block hold any particle? Lets the
-/// detector skip, before any per-triangle work, triangles whose box lies in empty space.
-struct CoarseOccupancy {
-  static constexpr int kShift = 1;
-  Vec3i dims{0, 0, 0};
-  std::vector<std::uint8_t> bits;
-  bool enabled = false;  // dense grids only: a sparse grid's dims can be huge
-  /// Clears the blocks (serial: a memset).
-  void reset(const UniformGrid& g) {
-    enabled = g.dense() && g.particle_count() > 0;
-    if (!enabled) return;
-    dims = (g.dims().array() + ((1 << kShift) - 1)) / (1 << kShift);
-    bits.assign(static_cast<std::size_t>(dims.x()) * dims.y() * dims.z(), 0);
-  }
-  /// Marks the occupied blocks; called by every thread of a parallel region (a work-shared loop
-  /// ending in its barrier). Threads may mark the same block: relaxed atomic stores of 1.
-  void fill(const UniformGrid& g) {
-    if (!enabled) return;
-    const auto cells = g.occupied_cells();
-    const std::int64_t n = static_cast<std::int64_t>(cells.size());
-#pragma omp for schedule(static)
-    for (std::int64_t q = 0; q < n; ++q) {
-      const Vec3i& c = cells[q].coords;
-      std::atomic_ref<std::uint8_t>(bits[index(c.x() >> kShift, c.y() >> kShift, c.z() >> kShift)])
-          .store(1, std::memory_order_relaxed);
-    }
-  }
-  std::size_t index(int i, int j, int k) const {
-    return static_cast<std::size_t>(i) + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
-  }
-  /// Whether the box lo..hi touches an occupied block; a..b: its cells, clamped to the grid.
-  bool any_in_box(const UniformGrid& g, const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
-    a = g.cell_of(lo).cwiseMax(Vec3i::Zero());
-    b = g.cell_of(hi).cwiseMin(g.dims() - Vec3i::Ones());
-    return (a.array() <= b.array()).all() && any(a, b);
-  }
-  /// Cells a..b (already clamped to the grid).
-  bool any(const Vec3i& a, const Vec3i& b) const {
-    if (!enabled) return true;
-    for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
-      for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j)
-        for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
-          if (bits[index(i, j, k)]) return true;
-    return false;
-  }
-};
 
 Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s) {
   if (paths.count != grid.particle_count())
@@ -349,12 +353,7 @@ class ReusedDetector final : public DetectorBase {
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
     const auto chunk_start = surface.chunk_vertex_start();
     const auto chunk_verts = surface.chunk_vertices();
-    auto setup = [&] {
-      occupancy_.reset(grid);
-      return Status{};
-    };
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
-      occupancy_.fill(grid);  // shared by the threads: ends in a barrier
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
       const bool still = surface.still();
@@ -373,26 +372,23 @@ class ReusedDetector final : public DetectorBase {
         const Aabb& pb = ctx_.reach_bounds;
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;
-        if (!occupancy_.any_in_box(grid, lo, hi, a, b)) continue;
+        if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
           detail::prepare_triangle(surface, ctx_, t, p);
           if (!p.active) continue;
-          // Cells of the grown box; only triangles whose box holds an occupied block of 2^3
-          // cells matter.
-          if (!occupancy_.any_in_box(grid, p.lo, p.hi, a, b)) continue;
+          // Cells of the grown box; only triangles whose box holds an occupied block of cells
+          // (the grid's coarse summary) matter.
+          if (!grid.box_may_hold_particles(p.lo, p.hi, a, b)) continue;
           detail::compute_planes(surface, t, p);
-          const TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
+          TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
           visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
         }
       }
     };
-    return run(grid, paths, surface, s, /*prepare_triangles=*/false, contacts, st, setup, search);
+    return run(grid, paths, surface, s, /*prepare_triangles=*/false, contacts, st, no_setup, search);
   }
-
- private:
-  CoarseOccupancy occupancy_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -420,8 +416,8 @@ class PaperDetector final : public DetectorBase {
         }
         if (nc == 0) continue;
         detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-        const TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out,
-                                    cand, cap);
+        TriangleTester tester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out, cand,
+                              cap);
         for (int k = 0; k < nc; ++k) {
           const ParticleRange r = grid.particles_of(cells[k]);
           if (!r.empty()) tester(r);
@@ -479,9 +475,9 @@ class StandaloneDetector final : public DetectorBase {
       const std::int64_t np = static_cast<std::int64_t>(pairs_.size());
 #pragma omp for schedule(dynamic, 256)
       for (std::int64_t k = 0; k < np; ++k) {
-        const TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle,
-                                    ctx_.tris[pairs_[k].triangle], out, cand, cap);
-        tester.test(pairs_[k].begin, pairs_[k].end);
+        TriangleTester tester(surface, own_paths, ctx_, composed_, pairs_[k].triangle, ctx_.tris[pairs_[k].triangle],
+                              out, cand, cap, /*buffered=*/false);
+        tester.scan(pairs_[k].begin, pairs_[k].end);
       }
     };
     return run(nnps, paths, surface, s, /*prepare_triangles=*/true, contacts, st, setup, search);
@@ -510,8 +506,10 @@ class BruteDetector final : public DetectorBase {
       for (std::int64_t t = 0; t < m; ++t) {
         if (!ctx_.tris[t].active) continue;
         detail::compute_planes(surface, ctx_, static_cast<std::uint32_t>(t));
-        TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out, cand, cap)
-            .test(0, static_cast<std::uint32_t>(paths.count));
+        // One run of every particle, nearly all rejected: decided in place.
+        TriangleTester(surface, paths, ctx_, order, static_cast<std::uint32_t>(t), ctx_.tris[t], out, cand, cap,
+                       /*buffered=*/false)
+            .scan(0, static_cast<std::uint32_t>(paths.count));
       }
     };
     return run(grid, paths, surface, s, /*prepare_triangles=*/true, contacts, st, no_setup, search);

@@ -24,6 +24,16 @@ inline f8 load(const float* p) {
   std::memcpy(&v, p, sizeof v);
   return v;
 }
+/// Lanes base[idx[0..7]].
+inline f8 gather(const float* base, const std::uint32_t* idx) {
+#if defined(__AVX2__)
+  const __m256i vi = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx));
+  return reinterpret_cast<f8>(_mm256_i32gather_ps(base, vi, 4));
+#else
+  return f8{base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]],
+            base[idx[4]], base[idx[5]], base[idx[6]], base[idx[7]]};
+#endif
+}
 inline f8 splat(float s) { return f8{s, s, s, s, s, s, s, s}; }
 inline f8 vmin(f8 a, f8 b) { return a < b ? a : b; }
 inline f8 vmax(f8 a, f8 b) { return a > b ? a : b; }

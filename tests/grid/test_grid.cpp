@@ -204,6 +204,50 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
   }
 }
 
+// The coarse block summary: for every box of cells, true when one of its cells holds a particle
+// (never a false "empty"), false when no cell of the blocks it overlaps does (it is no coarser
+// than its blocks). Both dense build paths (counting sort over the cells; the radix sort of few
+// particles in a large box) and the sparse mode, where it always answers true.
+TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
+  Cloud c = random_cloud(1500, 0.03f, 5);
+  Cloud sparse_cloud = random_cloud(300, 0.03f, 6);
+  sparse_cloud.add(0.4f, 0.4f, 0.4f);  // far away: ~10^6 cells for ~300 particles (radix path)
+  for (const Cloud* cloud : {&c, &sparse_cloud})
+    for (std::uint64_t max_dense : {std::uint64_t{0}, std::uint64_t{10}}) {
+      UniformGrid g;
+      GridSettings s{0.004f, max_dense, 1};
+      ASSERT_TRUE(g.build(cloud->x.data(), cloud->y.data(), cloud->z.data(), cloud->size(), s).ok());
+      const Vec3i dims = g.dims();
+      auto occupied = [&](const Vec3i& a, const Vec3i& b) {
+        for (const OccupiedCell& oc : g.occupied_cells())
+          if ((oc.coords.array() >= a.array()).all() && (oc.coords.array() <= b.array()).all()) return true;
+        return false;
+      };
+      std::mt19937 rng(17);
+      std::size_t empty_boxes = 0;
+      for (int q = 0; q < 400; ++q) {
+        Vec3i a, b;
+        for (int ax = 0; ax < 3; ++ax) {
+          const int lim = std::min(dims[ax], 12);  // the corner of a sparse cloud's huge box holds its particles
+          a[ax] = std::uniform_int_distribution<int>(0, lim - 1)(rng);
+          b[ax] = std::min(dims[ax] - 1, a[ax] + std::uniform_int_distribution<int>(0, 2)(rng));
+        }
+        const bool any = g.blocks_hold_particles(a, b);
+        if (occupied(a, b)) EXPECT_TRUE(any) << "cells " << a.transpose() << " .. " << b.transpose();
+        if (!g.dense()) {
+          EXPECT_TRUE(any);
+          continue;
+        }
+        const int B = UniformGrid::kBlockCells;
+        const Vec3i ba = (a.array() / B * B).matrix(), bb = ((b.array() / B + 1) * B - 1).matrix();
+        const bool block_occupied = occupied(ba, bb);
+        EXPECT_EQ(any, block_occupied) << "cells " << a.transpose() << " .. " << b.transpose();
+        empty_boxes += !block_occupied;
+      }
+      if (g.dense() && cloud == &sparse_cloud) EXPECT_GT(empty_boxes, 50u);  // the test saw empty space
+    }
+}
+
 // A lattice origin: a multiple of the cell size at or below the minimum (within one cell), dims
 // that still cover every particle, the same neighbours, and the same frame for a cloud that moved
 // within its cells. Coordinates too large for a float to hold the lattice point keep the minimum.
