@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstring>
 #include <limits>
 
@@ -353,6 +354,9 @@ class ReusedDetector final : public DetectorBase {
     const std::int64_t chunks = (m + kChunk - 1) / kChunk;
     const auto chunk_start = surface.chunk_vertex_start();
     const auto chunk_verts = surface.chunk_vertices();
+    DetectSettings s2 = s;
+    mark_fast_particles(grid, paths, s, s2);
+    const bool split = fast_.active;
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
@@ -381,14 +385,82 @@ class ReusedDetector final : public DetectorBase {
           // Cells of the grown box; only triangles whose box holds an occupied block of cells
           // (the grid's coarse summary) matter.
           if (!grid.box_may_hold_particles(p.lo, p.hi, a, b)) continue;
+          float slack = ctx_.max_disp;
+          if (split && !fast_.any(a, b)) {
+            // No fast particle ends in reach: the slow ones' displacement bound suffices.
+            const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
+            if (!grid.box_may_hold_particles(p.lo + shrink, p.hi - shrink, a, b)) continue;
+            slack = fast_.slow;
+          }
           detail::compute_planes(surface, t, p);
           TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
-          visit_triangle(grid, p, a, b, ctx_.max_disp, tester);
+          visit_triangle(grid, p, a, b, slack, tester);
         }
       }
     };
-    return run(grid, paths, surface, s, /*prepare_triangles=*/false, contacts, st, no_setup, search);
+    return run(grid, paths, surface, s2, /*prepare_triangles=*/false, contacts, st, no_setup, search);
   }
+
+ private:
+  /// Blocks of grid cells (the grid's coarse blocks) where a "fast" particle ends: one that moved
+  /// more than `slow` (the particle radius) in the step. A few fast particles (a falling stream)
+  /// set the step's displacement bound, by which every triangle's box must grow to catch every
+  /// particle that may have crossed it: ~6 mm for blood falling at 3 m/s, where the resting blood
+  /// moves well under a radius. A triangle whose grown box holds no fast block only needs the slow
+  /// particles' bound (measured in the pouring benchmark: ~13 rows of cells per triangle, 3 of
+  /// them holding particles, at the full bound).
+  struct FastBlocks {
+    bool active = false;
+    float slow = 0.0f;
+    Vec3i dims{0, 0, 0};
+    std::vector<std::uint8_t> bits;
+    bool any(const Vec3i& a, const Vec3i& b) const {
+      constexpr int S = UniformGrid::kBlockShift;
+      for (int k = a.z() >> S; k <= b.z() >> S; ++k)
+        for (int j = a.y() >> S; j <= b.y() >> S; ++j)
+          for (int i = a.x() >> S; i <= b.x() >> S; ++i)
+            if (bits[i + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k)]) return true;
+      return false;
+    }
+  };
+  /// When the caller leaves the displacement bound to the detector (s.max_displacement < 0): one
+  /// pass over the paths finds it (as prepare_call would, into s2) and marks the fast blocks.
+  void mark_fast_particles(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s,
+                           DetectSettings& s2) {
+    fast_.active = false;
+    if (!(s.max_displacement < 0.0f) || !grid.dense() || paths.count == 0 || paths.count != grid.particle_count() ||
+        !(s.radius > 0.0f))
+      return;
+    const auto cells = grid.occupied_cells();
+    const std::int64_t nc = static_cast<std::int64_t>(cells.size());
+    constexpr int S = UniformGrid::kBlockShift;
+    fast_.slow = s.radius;
+    fast_.dims = (grid.dims().array() + ((1 << S) - 1)) / (1 << S);
+    fast_.bits.assign(static_cast<std::size_t>(fast_.dims.x()) * fast_.dims.y() * fast_.dims.z(), 0);
+    const float slow2 = fast_.slow * fast_.slow;
+    float m = 0.0f;
+    const int threads = threads_for(s.threads, paths.count);
+#pragma omp parallel for num_threads(threads) reduction(max : m) schedule(static) if (paths.count > 50000)
+    for (std::int64_t q = 0; q < nc; ++q) {
+      float cm = 0.0f;
+      for (std::uint32_t i = cells[q].particles.begin; i < cells[q].particles.end; ++i) {
+        const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
+        cm = std::max(cm, dx * dx + dy * dy + dz * dz);
+      }
+      if (cm > slow2) {  // threads may mark the same block: relaxed stores of 1
+        const Vec3i& c = cells[q].coords;
+        std::atomic_ref<std::uint8_t>(
+            fast_.bits[(c.x() >> S) + static_cast<std::size_t>(fast_.dims.x()) *
+                                          ((c.y() >> S) + static_cast<std::size_t>(fast_.dims.y()) * (c.z() >> S))])
+            .store(1, std::memory_order_relaxed);
+      }
+      m = std::max(m, cm);
+    }
+    s2.max_displacement = std::sqrt(m);
+    fast_.active = m > slow2;
+  }
+
+  FastBlocks fast_;
 };
 
 // ---------------------------------------------------------------------------------------------

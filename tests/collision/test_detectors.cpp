@@ -312,6 +312,50 @@ TEST(Detectors, RealOrganMeshesAllConservativeDetectorsAgree) {
   expect_identical(p, s, 0.03f, 0.12f, 500);
 }
 
+// Resting blood (moving a fifth of a radius) and fast drops: some fall 6 radii through the liver's
+// surface and end deep inside, some leave it and end up to 2.5 radii away, beside the film or in
+// empty space. The reused detector grows the boxes of triangles near no fast particle by the
+// slow particles' bound only, and must still find every contact of the fast ones.
+TEST(Detectors, FastDropsAmongRestingBloodAreFoundWhereverTheyEnd) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
+  const float r = 0.001f, h = 0.004f;
+  ParticleArrays p = apps::blood_on_organ(m, 3000, r);
+  const std::size_t resting = p.size();
+  // Drops falling straight through the surface below points of the mesh's upper half.
+  Aabb box;
+  for (const Vec3f& v : m.vertices) box.extend(v);
+  std::mt19937 rng(3);
+  std::size_t drops = 0;
+  for (std::size_t v = 0; v < m.vertices.size() && drops < 60; v += 97) {
+    const Vec3f& q = m.vertices[v];
+    if (q.z() < 0.5f * (box.lo.z() + box.hi.z())) continue;
+    const float depth = std::uniform_real_distribution<float>(3.0f * r, 5.5f * r)(rng);
+    add(p, q - Vec3f(0, 0, depth), q + Vec3f(0, 0, 6.0f * r - depth));
+    ++drops;
+  }
+  ASSERT_GT(drops, 20u);
+  // Drops leaving the surface along its normal: within r of it at the start of the step, between
+  // 1.3 and 2 radii farther at its end (just fast: a radius is the slow particles' bound).
+  for (std::size_t t = 0; t < m.triangles.size() && drops < 200; t += 61) {
+    const Vec3f& a = m.vertices[m.triangles[t][0]];
+    const Vec3f& b = m.vertices[m.triangles[t][1]];
+    const Vec3f& c = m.vertices[m.triangles[t][2]];
+    const Vec3f n = (b - a).cross(c - a).normalized();
+    if (n.z() < 0.3f) continue;  // the upper surface, out of the liver
+    const Vec3f start = (a + b + c) / 3.0f + 0.5f * r * n;
+    add(p, start + std::uniform_real_distribution<float>(1.3f * r, 2.0f * r)(rng) * n, start);
+    ++drops;
+  }
+  const TissueSurface s = surface_of(m);
+  expect_identical(p, s, r, h, 500);
+  const Result brute = run(DetectorKind::Brute, p, s, r, h);
+  std::set<std::uint32_t> fast_found;
+  for (const Contact& c : brute.contacts)
+    if (c.particle >= resting) fast_found.insert(c.particle);
+  EXPECT_EQ(fast_found.size(), drops) << "every drop crosses or leaves the surface in the step";
+}
+
 TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
   // The detectors share one narrow phase (single-precision rejects and distances, then the
   // double-precision continuous test), so agreeing with each other does not prove it right.

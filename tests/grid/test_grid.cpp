@@ -233,7 +233,9 @@ TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
           b[ax] = std::min(dims[ax] - 1, a[ax] + std::uniform_int_distribution<int>(0, 2)(rng));
         }
         const bool any = g.blocks_hold_particles(a, b);
-        if (occupied(a, b)) EXPECT_TRUE(any) << "cells " << a.transpose() << " .. " << b.transpose();
+        if (occupied(a, b)) {
+          EXPECT_TRUE(any) << "cells " << a.transpose() << " .. " << b.transpose();
+        }
         if (!g.dense()) {
           EXPECT_TRUE(any);
           continue;
@@ -244,7 +246,9 @@ TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
         EXPECT_EQ(any, block_occupied) << "cells " << a.transpose() << " .. " << b.transpose();
         empty_boxes += !block_occupied;
       }
-      if (g.dense() && cloud == &sparse_cloud) EXPECT_GT(empty_boxes, 50u);  // the test saw empty space
+      if (g.dense() && cloud == &sparse_cloud) {
+        EXPECT_GT(empty_boxes, 50u);  // the test saw empty space
+      }
     }
 }
 
