@@ -393,7 +393,10 @@ class ReusedDetector final : public DetectorBase {
             slack = fast_.slow;
           }
           detail::compute_planes(surface, t, p);
-          TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap);
+          // Batched where the box is tight (survivors dense among its runs); a box grown by a
+          // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
+          TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap,
+                                /*buffered=*/slack <= static_cast<float>(ctx_.radius));
           visit_triangle(grid, p, a, b, slack, tester);
         }
       }
