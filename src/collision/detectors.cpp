@@ -118,12 +118,13 @@ struct Collector {
 /// runs ~25 of which ~3 survive): deciding per block whether anything survived, and what, cost
 /// more in mispredicted branches than the arithmetic itself (measured on the 8,100 x 13,070
 /// benchmark: 1.66 -> 1.37 ms on one thread). A tester that sees one run (standalone's cell-triangle
-/// pairs, brute's all-particle run) decides each block's survivors in place instead: there the
-/// batching only added work (standalone 10-15%, brute 13% slower batched).
+/// pairs, brute's all-particle run) or a box grown by a fast particle's reach (mostly empty blocks)
+/// decides each block's survivors in place instead: there the batching only added work
+/// (standalone 10-15%, brute 13%, the still liver's collision in bench realtime 2-6% slower).
 class TriangleTester {
  public:
   /// prep: the triangle's data with its planes computed. buffered: batch the survivors of all
-  /// runs (false: decide each block's survivors in place, for a tester that sees one run).
+  /// runs (false: decide each block's survivors in place).
   TriangleTester(const TissueSurface& s, const ParticlePaths& p, const CallContext& c, std::span<const std::uint32_t> o,
                  std::uint32_t t, const PreparedTriangle& prep, std::vector<Contact>& out_, std::size_t& cand,
                  std::size_t& cap, bool buffered = true)
@@ -154,7 +155,7 @@ class TriangleTester {
       detail::PlaneDistances pd;
       const unsigned cand = (pt_.moving ? detail::may_touch_moving8(planes_, L) : detail::may_touch_static8(planes_, L, pd)) &
                             ((1u << len) - 1u);
-      if (!buffered_) {  // decided in place (one short run per tester: nothing to batch)
+      if (!buffered_) {  // decided in place: survivors sparse (a wide box, brute's run) or one run only
         if (cand != 0) {
           std::uint32_t seq[kLanes];
           for (std::uint32_t k = 0; k < kLanes; ++k) seq[k] = s0 + k;
