@@ -32,7 +32,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
 
   // Hydrostatic tank, both solvers, both boundary models.
   md << "## Hydrostatic tank\n\n| solver | boundary | particles | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
-        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
   hydro_plot.x_max = 0.0f;
   for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short})
@@ -47,7 +47,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << hs.height
          << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
          << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.median_speed << " | "
-         << hs.speed_limit << " | "
+         << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | "
          << verdict(ok) << " |\n";
       PlotSeries pts;
       pts.markers = true;

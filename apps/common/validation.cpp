@@ -196,6 +196,7 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   std::nth_element(speeds.begin(), speeds.begin() + n / 2, speeds.end());
   res.median_speed = n > 0 ? speeds[n / 2] : 0.0f;
   res.speed_limit = 1e-3f * std::sqrt(kG * res.height);
+  for (std::size_t i = 0; i < n; ++i) res.above_limit += ps.velocity(i).norm() > res.speed_limit;
   return res;
 }
 

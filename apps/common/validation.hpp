@@ -34,6 +34,7 @@ struct HydrostaticResult {
   float max_speed = 0.0f;        ///< at the end (m/s)
   float median_speed = 0.0f;     ///< at the end (m/s): how quiet the bulk is beside its fastest particle
   float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
+  std::size_t above_limit = 0;   ///< particles faster than speed_limit at the end
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };

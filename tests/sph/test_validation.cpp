@@ -39,6 +39,14 @@ TEST(Validation, TankFloorReadingDoesNotDependOnWhereTheRunEnds) {
   ASSERT_TRUE(a.cost.error.empty()) << a.cost.error;
   ASSERT_GT(a.rho_g_h, 0.0f);
   EXPECT_TRUE(std::isfinite(a.bottom_pressure) && a.bottom_pressure > 0.0f);
+  // The report's count of particles over the speed limit agrees with its speed figures.
+  EXPECT_EQ(a.above_limit > 0, a.max_speed > a.speed_limit);
+  EXPECT_LE(a.above_limit, a.cost.particles);
+  if (a.median_speed > a.speed_limit) {
+    EXPECT_GE(2 * a.above_limit, a.cost.particles);
+  } else {
+    EXPECT_LE(2 * a.above_limit, a.cost.particles + 1);
+  }
   // Ended 1.5 ms later the window is nearly the same: within 1% of rho g H. Ended 50 ms earlier
   // it starts 40 ms earlier, while the tank still settles: within 2% (the cascade read +37%).
   for (const auto& [t_end, tol] : {std::pair{0.8015, 0.01f}, std::pair{0.75, 0.02f}}) {
