@@ -177,17 +177,19 @@ class TriangleTester {
   void finish() {
     for (std::uint32_t q = 0; q < count_; q += kLanes) {
       const std::uint32_t len = std::min(kLanes, count_ - q);
-      detail::Lanes L{};
-      detail::PlaneDistances pd{};
-      if (!pt_.moving) {  // the static classification reads the positions and plane distances
-        std::uint32_t at[kLanes];
-        for (std::uint32_t k = 0; k < kLanes; ++k) at[k] = pending_[q + (k < len ? k : 0)];  // unused: the first again
-        using detail::simd::gather;
-        L = {gather(paths_.x0, at), gather(paths_.y0, at), gather(paths_.z0, at),
-             gather(paths_.x1, at), gather(paths_.y1, at), gather(paths_.z1, at)};
-        (void)detail::may_touch_static8(planes_, L, pd);  // the plane distances, as scan computed them
+      const unsigned lanes = (1u << len) - 1u;
+      if (pt_.moving) {  // no SIMD classification: every candidate gets the exact test
+        exact_tests(lanes, pending_ + q);
+        continue;
       }
-      decide(L, pd, (1u << len) - 1u, pending_ + q);
+      // Lanes past len are not read (their indices may be stale): they hold zeros.
+      using detail::simd::gather;
+      const std::uint32_t* at = pending_ + q;
+      const detail::Lanes L{gather(paths_.x0, at, len), gather(paths_.y0, at, len), gather(paths_.z0, at, len),
+                            gather(paths_.x1, at, len), gather(paths_.y1, at, len), gather(paths_.z1, at, len)};
+      detail::PlaneDistances pd;
+      (void)detail::may_touch_static8(planes_, L, pd);  // the plane distances, as scan computed them
+      decide(L, pd, lanes, at);
     }
     candidates_ += count_;
     count_ = 0;
@@ -199,9 +201,13 @@ class TriangleTester {
 
   /// Decides the candidates `lanes` of L (plane distances pd); lane k is sorted particle idx[k].
   void decide(const detail::Lanes& L, const detail::PlaneDistances& pd, unsigned lanes, const std::uint32_t* idx) {
+    if (pt_.moving) {
+      exact_tests(lanes, idx);
+      return;
+    }
     unsigned hit = 0, clear = 0;
     detail::Closest8 end;
-    if (!pt_.moving) detail::classify_static8(pt_, ctx_, L, pd, lanes, hit, clear, end);
+    detail::classify_static8(pt_, ctx_, L, pd, lanes, hit, clear, end);
     if (hit != 0) {
       using detail::simd::f8;
       const f8 inv = end.dist > 0.0f ? 1.0f / end.dist : f8{};
@@ -218,7 +224,12 @@ class TriangleTester {
         out_.push_back(c);
       }
     }
-    for (unsigned m = lanes & ~(hit | clear); m != 0; m &= m - 1) {
+    exact_tests(lanes & ~(hit | clear), idx);
+  }
+
+  /// The exact test for the candidates `lanes` (lane k: sorted particle idx[k]).
+  void exact_tests(unsigned lanes, const std::uint32_t* idx) {
+    for (unsigned m = lanes; m != 0; m &= m - 1) {
       const std::uint32_t s = idx[__builtin_ctz(m)];
       Contact c;
       bool cap = false;

@@ -24,14 +24,18 @@ inline f8 load(const float* p) {
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-/// Lanes base[idx[0..7]].
-inline f8 gather(const float* base, const std::uint32_t* idx) {
+/// Lanes base[idx[k]] for k < len (1..8); the lanes from len on are zero and their idx entries
+/// are not read as indices.
+inline f8 gather(const float* base, const std::uint32_t* idx, std::uint32_t len) {
 #if defined(__AVX2__)
   const __m256i vi = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx));
-  return reinterpret_cast<f8>(_mm256_i32gather_ps(base, vi, 4));
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 on = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(len)), lane));
+  return reinterpret_cast<f8>(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, vi, on, 4));
 #else
-  return f8{base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]],
-            base[idx[4]], base[idx[5]], base[idx[6]], base[idx[7]]};
+  f8 v{};
+  for (std::uint32_t k = 0; k < len; ++k) v[k] = base[idx[k]];
+  return v;
 #endif
 }
 inline f8 splat(float s) { return f8{s, s, s, s, s, s, s, s}; }
