@@ -11,6 +11,7 @@
 /// grid switches to a sparse mode: only occupied cells are stored, found through a hash table.
 /// Queries give identical answers in both modes; only speed differs.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <span>
@@ -51,6 +52,47 @@ struct ParticleRange {
 struct OccupiedCell {
   Vec3i coords;
   ParticleRange particles;
+};
+
+/// One byte per block of kCells^3 grid cells: which blocks hold something (the grid's particles;
+/// the collision detector's fast particles). Cell coordinates must lie in the dims it was reset
+/// for.
+class CellBlocks {
+ public:
+  static constexpr int kShift = 1;
+  static constexpr int kCells = 1 << kShift;
+  /// All blocks empty, for a grid of cell_dims cells.
+  void reset(const Vec3i& cell_dims) {
+    dims_ = (cell_dims.array() + (kCells - 1)) / kCells;
+    bits_.assign(static_cast<std::size_t>(dims_.x()) * dims_.y() * dims_.z(), 0);
+  }
+  void clear() {
+    dims_ = Vec3i::Zero();
+    bits_.clear();
+  }
+  /// Marks the block of a cell; threads may mark the same block at once (relaxed stores of 1).
+  void mark(const Vec3i& cell) {
+    std::atomic_ref<std::uint8_t>(bits_[index(cell.x() >> kShift, cell.y() >> kShift, cell.z() >> kShift)])
+        .store(1, std::memory_order_relaxed);
+  }
+  /// Whether any block overlapping cells a..b is marked.
+  bool any(const Vec3i& a, const Vec3i& b) const {
+    for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
+      for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j) {
+        const std::uint8_t* row = bits_.data() + index(0, j, k);
+        for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
+          if (row[i]) return true;
+      }
+    return false;
+  }
+
+ private:
+  std::size_t index(int i, int j, int k) const {
+    return static_cast<std::size_t>(i) +
+           static_cast<std::size_t>(dims_.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims_.y()) * k);
+  }
+  Vec3i dims_{Vec3i::Zero()};
+  std::vector<std::uint8_t> bits_;
 };
 
 class UniformGrid {
@@ -102,23 +144,12 @@ class UniformGrid {
 
   /// Cells are grouped in blocks of kBlockCells^3 for a coarse "is anything here" summary,
   /// filled by the build.
-  static constexpr int kBlockShift = 1;
-  static constexpr int kBlockCells = 1 << kBlockShift;
+  static constexpr int kBlockCells = CellBlocks::kCells;
   /// Whether any block of cells overlapping cells a..b (already clamped to the grid) holds a
   /// particle: conservative (a block holds more cells than the box may cover), one byte per
   /// block, so a query over empty space reads a few bytes instead of the cell array. Always true
   /// in sparse mode.
-  bool blocks_hold_particles(const Vec3i& a, const Vec3i& b) const {
-    if (!dense_) return true;
-    for (int k = a.z() >> kBlockShift; k <= b.z() >> kBlockShift; ++k)
-      for (int j = a.y() >> kBlockShift; j <= b.y() >> kBlockShift; ++j) {
-        const std::uint8_t* row = blocks_.data() + block_dims_.x() * (static_cast<std::size_t>(j) +
-                                                                      static_cast<std::size_t>(block_dims_.y()) * k);
-        for (int i = a.x() >> kBlockShift; i <= b.x() >> kBlockShift; ++i)
-          if (row[i]) return true;
-      }
-    return false;
-  }
+  bool blocks_hold_particles(const Vec3i& a, const Vec3i& b) const { return !dense_ || blocks_.any(a, b); }
   /// The cells a..b of the box [lo, hi] clamped to the grid; false if the box misses the grid or
   /// no block overlapping it holds a particle (blocks_hold_particles).
   bool box_may_hold_particles(const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
@@ -179,12 +210,7 @@ class UniformGrid {
   Aabb bounds_;
   std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums
   std::vector<OccupiedCell> occupied_;
-  Vec3i block_dims_{Vec3i::Zero()};
-  std::vector<std::uint8_t> blocks_;       // dense: 1 where a block of cells holds particles
-  void mark_block(std::uint32_t i, std::uint32_t j, std::uint32_t k) {
-    blocks_[(i >> kBlockShift) + block_dims_.x() * (static_cast<std::size_t>(j >> kBlockShift) +
-                                                    static_cast<std::size_t>(block_dims_.y()) * (k >> kBlockShift))] = 1;
-  }
+  CellBlocks blocks_;                      // dense: the blocks of cells that hold particles
   std::vector<std::int64_t> hash_keys_;    // sparse: open addressing, -1 = empty
   std::vector<std::uint32_t> hash_slots_;
   std::vector<std::uint32_t> order_;

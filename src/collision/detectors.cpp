@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cstring>
 #include <limits>
 
@@ -401,7 +400,7 @@ class ReusedDetector final : public DetectorBase {
           // (the grid's coarse summary) matter.
           if (!grid.box_may_hold_particles(p.lo, p.hi, a, b)) continue;
           float slack = ctx_.max_disp;
-          if (split && !fast_.any(a, b)) {
+          if (split && !fast_.blocks.any(a, b)) {
             // No fast particle ends in reach: the slow ones' displacement bound suffices.
             const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
             if (!grid.box_may_hold_particles(p.lo + shrink, p.hi - shrink, a, b)) continue;
@@ -430,16 +429,7 @@ class ReusedDetector final : public DetectorBase {
   struct FastBlocks {
     bool active = false;
     float slow = 0.0f;
-    Vec3i dims{0, 0, 0};
-    std::vector<std::uint8_t> bits;
-    bool any(const Vec3i& a, const Vec3i& b) const {
-      constexpr int S = UniformGrid::kBlockShift;
-      for (int k = a.z() >> S; k <= b.z() >> S; ++k)
-        for (int j = a.y() >> S; j <= b.y() >> S; ++j)
-          for (int i = a.x() >> S; i <= b.x() >> S; ++i)
-            if (bits[i + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k)]) return true;
-      return false;
-    }
+    CellBlocks blocks;
   };
   /// When the caller leaves the displacement bound to the detector (s.max_displacement < 0): one
   /// pass over the paths finds it (as prepare_call would, into s2) and marks the fast blocks.
@@ -451,10 +441,8 @@ class ReusedDetector final : public DetectorBase {
       return;
     const auto cells = grid.occupied_cells();
     const std::int64_t nc = static_cast<std::int64_t>(cells.size());
-    constexpr int S = UniformGrid::kBlockShift;
     fast_.slow = s.radius;
-    fast_.dims = (grid.dims().array() + ((1 << S) - 1)) / (1 << S);
-    fast_.bits.assign(static_cast<std::size_t>(fast_.dims.x()) * fast_.dims.y() * fast_.dims.z(), 0);
+    fast_.blocks.reset(grid.dims());
     const float slow2 = fast_.slow * fast_.slow;
     float m = 0.0f;
     const int threads = threads_for(s.threads, paths.count);
@@ -465,13 +453,7 @@ class ReusedDetector final : public DetectorBase {
         const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
         cm = std::max(cm, dx * dx + dy * dy + dz * dz);
       }
-      if (cm > slow2) {  // threads may mark the same block: relaxed stores of 1
-        const Vec3i& c = cells[q].coords;
-        std::atomic_ref<std::uint8_t>(
-            fast_.bits[(c.x() >> S) + static_cast<std::size_t>(fast_.dims.x()) *
-                                          ((c.y() >> S) + static_cast<std::size_t>(fast_.dims.y()) * (c.z() >> S))])
-            .store(1, std::memory_order_relaxed);
-      }
+      if (cm > slow2) fast_.blocks.mark(cells[q].coords);
       m = std::max(m, cm);
     }
     s2.max_displacement = std::sqrt(m);

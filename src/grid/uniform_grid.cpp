@@ -50,7 +50,6 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
                           const GridSettings& settings) {
   occupied_.clear();
   blocks_.clear();
-  block_dims_ = Vec3i::Zero();
   order_.clear();
   sx_.clear();
   sy_.clear();
@@ -122,12 +121,11 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   dense_ = ncells <= cap && ncells < std::numeric_limits<std::uint32_t>::max();
   order_.resize(n);
   if (dense_) {
-    block_dims_ = (dims_.array() + (kBlockCells - 1)) / kBlockCells;
-    blocks_.assign(static_cast<std::size_t>(block_dims_.x()) * block_dims_.y() * block_dims_.z(), 0);
+    blocks_.reset(dims_);
     build_dense(x, y, z, n, threads);
-  }
-  else
+  } else {
     build_sparse(x, y, z, n);
+  }
 
   sx_.resize(n);
   sy_.resize(n);
@@ -177,7 +175,7 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       next = c + 1;
       const std::uint32_t i = c % nx, j = (c / nx) % ny, k = c / (nx * ny);
       occupied_.push_back({Vec3i(i, j, k), {static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(e)}});
-      mark_block(i, j, k);
+      blocks_.mark(occupied_.back().coords);
       s = e;
     }
     std::fill(cell_start_.begin() + next, cell_start_.end(), static_cast<std::uint32_t>(n));
@@ -220,7 +218,7 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       for (std::uint32_t i = 0; i < nx; ++i, ++c)
         if (cell_start_[c] != cell_start_[c + 1]) {
           occupied_.push_back({Vec3i(i, j, k), {cell_start_[c], cell_start_[c + 1]}});
-          mark_block(i, j, k);
+          blocks_.mark(occupied_.back().coords);
         }
 }
 

@@ -125,9 +125,9 @@ void DfsphSolver::boundary_velocity_terms(const ParticleSet& ps) {
     float s = 0.0f;
     for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
       const std::uint32_t b = bi[k];
-      s += strength * bv[b] * g[k] * (bvx[b] * (x[i] - bx[b]) + bvy[b] * (y[i] - by[b]) + bvz[b] * (z[i] - bz[b]));
+      s += bv[b] * g[k] * (bvx[b] * (x[i] - bx[b]) + bvy[b] * (y[i] - by[b]) + bvz[b] * (z[i] - bz[b]));
     }
-    out[i] = s;
+    out[i] = strength * s;
   }
 }
 
