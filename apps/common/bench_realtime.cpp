@@ -128,6 +128,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"boundary_binnings_reused", f.boundary.binnings_reused},
                      {"boundary_volumes_summed_per_step", f.boundary.volumes_computed / steps},
                      {"boundary_volumes_scaled_per_step", f.boundary.volumes_scaled / steps},
+                     {"boundary_volumes_kept_per_step", f.boundary.volumes_kept / steps},
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
@@ -149,7 +150,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
       << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")
-      << " scaled by their triangle's area\n";
+      << " scaled by their triangle's area, " << ms("boundary_volumes_kept_per_step")
+      << " kept (steady, nothing near them moved)\n";
   return 0;
 }
 

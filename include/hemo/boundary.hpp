@@ -56,7 +56,9 @@ struct BoundaryStats {
   std::size_t active = 0;   ///< samples within the support of some particle
   std::size_t volumes_computed = 0;  ///< volumes summed exactly this step (0 for a static surface)
   std::size_t volumes_scaled = 0;    ///< volumes taken from an earlier exact one by the area ratio
-  std::size_t binnings_reused = 0;   ///< binds that reused the last binning (still surface, same frame)
+  /// Volumes of steady samples kept exactly: nothing within h of them moved since they were summed.
+  std::size_t volumes_kept = 0;
+  std::size_t binnings_reused = 0;   ///< binds that kept the steady part's binning (see bind)
   double ms = 0.0;
 };
 
@@ -87,10 +89,15 @@ class BoundarySamples {
 
   /// Bins the samples in the frame of `grid` (built over the fluid), lists for every fluid
   /// particle the samples closer than `radius` (in grid order, deterministic), and computes the
-  /// volumes of the samples that have fluid neighbours. A moving surface bins only the samples
-  /// of triangles near the fluid's cells; a still one bins every sample in the padded frame and
-  /// keeps that binning for the next bind with the same shape and the same grid frame (origin,
-  /// dims, cell size: see GridSettings::lattice_origin), which then only lists neighbours.
+  /// volumes of the samples that have fluid neighbours.
+  /// The samples are binned in two parts. The steady part: every sample in the padded frame of
+  /// the triangles that did not move since the last bind (a still organ, the tray under a
+  /// squashed one), kept as it is by the next binds while the grid's frame (origin, dims, cell
+  /// size: see GridSettings::lattice_origin) stays the same and none of its triangles moves. The
+  /// moving part: the samples of the other triangles within 2h of a particle (the grid's coarse
+  /// occupancy), binned every bind. A steady sample's exact volume is kept while its steady set
+  /// is the same and no moving sample is or was within h of it (volumes_kept); the carry of the
+  /// class comment applies to the others.
   Status bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads, BoundaryStats& stats);
 
   std::size_t sample_count() const { return tri_.size(); }
@@ -107,6 +114,8 @@ class BoundarySamples {
   const float* vz() const { return bvz_.data(); }
   const float* volume() const { return bvol_.data(); }
   std::size_t binned_count() const { return bsrc_.size(); }
+  /// Of which the steady part (the first ones).
+  std::size_t steady_count() const { return steady_.end; }
   /// Triangle and barycentric weights of binned sample b (for impulses on the tissue vertices).
   std::uint32_t triangle_of(std::uint32_t b) const { return tri_[bsrc_[b]]; }
   Vec3f weights_of(std::uint32_t b) const { return bary_[bsrc_[b]]; }
@@ -133,36 +142,65 @@ class BoundarySamples {
   bool carry_volumes_ = true;
   bool still_ = false;
   std::uint64_t last_geometry_ = ~std::uint64_t{0};
-  // What the binned samples were binned for: the placed shape and the grid's frame. Reused by
-  // the next bind when both are the same (binned_reusable_: binned on a still surface).
+  // The grid frame a binning was made for.
   struct BinFrame {
     Vec3f origin{Vec3f::Zero()};
     Vec3i dims{Vec3i::Zero()};
     float cell = 0.0f;
     int pad = 0;
-    std::uint64_t geometry = 0;
-    bool at_previous = false;
     bool operator==(const BinFrame&) const = default;
   };
-  BinFrame binned_frame_;
-  bool binned_reusable_ = false;
-  // Binned samples of this step.
+  // One part of the binned samples: binned indices [begin, end), found by padded cell within
+  // the box of cells [lo, lo + ext) that holds them, as dense prefix sums over that box (the
+  // start of its cell c at start[c + 1]) or sorted keys (c, for a large box of few samples).
+  struct Bins {
+    std::uint32_t begin = 0, end = 0;
+    Vec3i lo{Vec3i::Zero()}, ext{Vec3i::Zero()};
+    bool dense = true;
+    std::vector<std::uint32_t> start;
+    std::vector<std::uint64_t> keys;
+  };
+  /// Samples of triangles `tris` (ascending) inside the padded frame (scratch_cells_), sorted by
+  /// cell (stable: sampling order within a cell) into bsrc_ from bins.begin on.
+  void sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads);
+  /// Binned indices of padded cells (i0..i1, j, k) in `bins`.
+  void row(const Bins& bins, int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) const;
+  // Per vertex: where the samples' shape had it at the last bind, and whether it moved since.
+  // Per triangle: whether it is where it was then (steady), and whether its samples are in the
+  // steady set.
+  std::vector<Vec3f> last_vertices_;
+  std::vector<std::uint8_t> vertex_moved_;
+  bool have_last_vertices_ = false;
+  std::vector<std::uint8_t> steady_tri_, in_steady_, near_tri_;
+  std::size_t moving_tris_ = 0;  // triangles outside the steady set (in_steady_ 0)
+  std::size_t moving_set_samples_ = 0;  // and their samples
+  std::uint64_t last_bind_geometry_ = ~std::uint64_t{0};  // geometry_ at the last bind
+  std::size_t newly_carried_ = 0;  // samples of steady triangles outside it, summed over the binds
+  std::vector<std::uint32_t> part_tris_;
+  Bins steady_, moving_;
+  BinFrame steady_frame_;
+  bool steady_valid_ = false;
+  std::uint64_t bind_serial_ = 0;
+  std::uint64_t steady_epoch_ = 0;  // +1 whenever the steady set changes
+  std::vector<std::uint64_t> volume_epoch_;  // per sample: the steady epoch its volume was summed in,
+  std::vector<std::uint8_t> volume_saw_moving_;  // and whether a moving sample was within h then
+  std::vector<float> last_volume_;           // per sample: its volume at the bind
+  std::vector<std::uint64_t> last_volume_bind_;  // of this serial
+  // Binned samples of this step: the steady part, then the moving part.
   std::vector<std::uint32_t> bsrc_;
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;
   std::vector<std::uint8_t> used_;
-  // Bins: dense prefix sums over the padded cell box, or sorted keys.
-  bool dense_ = true;
+  std::vector<std::uint32_t> active_;  // binned samples with fluid neighbours
   Vec3i pad_dims_{Vec3i::Zero()};
   int pad_ = 0;
   int threads_ = 0;  // the last bind's thread request, for set_velocities
   std::vector<CacheAligned<std::vector<std::uint32_t>>> local_lists_;  // per thread, during bind
   std::vector<std::uint16_t> list_owner_;                // per fluid particle: thread of its list
   std::vector<std::uint32_t> list_start_;                // and where it starts there
-  std::vector<std::uint32_t> start_;
-  std::vector<std::uint64_t> keys_;       // key of every binned sample (sorted)
-  std::vector<std::uint64_t> scratch_keys_;
+  std::vector<Vec3i> scratch_cells_;         // per sample: its padded cell (x < 0: outside)
+  std::vector<std::uint64_t> scratch_keys_;  // and its key in its part's box
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> sparse_scratch_;
   std::vector<std::uint32_t> part_end_;  // dense binning: samples in each thread's cells (prefix)
-  std::vector<std::uint8_t> block_seed_, block_near_;  // coarse fluid occupancy of the padded frame
   std::vector<std::uint32_t> offsets_, indices_;
   std::uint64_t geometry_ = 0;
 };

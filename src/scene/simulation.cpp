@@ -49,6 +49,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.boundary.active = std::max(fluid.boundary.active, o.fluid.boundary.active);
   fluid.boundary.volumes_computed += o.fluid.boundary.volumes_computed;
   fluid.boundary.volumes_scaled += o.fluid.boundary.volumes_scaled;
+  fluid.boundary.volumes_kept += o.fluid.boundary.volumes_kept;
   fluid.boundary.binnings_reused += o.fluid.boundary.binnings_reused;
   detect.prepare_ms += o.detect.prepare_ms;
   detect.search_ms += o.detect.search_ms;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "../collision/simd.hpp"
@@ -74,7 +75,16 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   }
   first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());
-  binned_reusable_ = false;
+  have_last_vertices_ = false;
+  in_steady_.assign(tris.size(), 0);
+  moving_tris_ = tris.size();
+  moving_set_samples_ = tri_.size();
+  steady_tri_.assign(tris.size(), 0);
+  steady_valid_ = false;
+  last_volume_.assign(tri_.size(), 0.0f);
+  last_volume_bind_.assign(tri_.size(), kNoKey);
+  volume_epoch_.assign(tri_.size(), kNoKey);
+  volume_saw_moving_.assign(tri_.size(), 1);
   cached_volume_.assign(tri_.size(), 0.0f);
   volume_stamp_.assign(tri_.size(), kNoKey);
   volume_shape_.assign(tri_.size(), kNoKey);
@@ -105,17 +115,15 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
   const auto prev = surface.previous_vertices();
   const auto tris = surface.triangles();
   const float inv_dt = dt > 0.0f ? 1.0f / dt : 0.0f;
-  const std::int64_t nb = static_cast<std::int64_t>(bsrc_.size());
+  const std::int64_t na = static_cast<std::int64_t>(active_.size());
   still_ = surface.still();
-  if (still_) {  // a still surface: one pass over its vertices
-    std::fill(bvx_.begin(), bvx_.begin() + nb, 0.0f);
-    std::fill(bvy_.begin(), bvy_.begin() + nb, 0.0f);
-    std::fill(bvz_.begin(), bvz_.begin() + nb, 0.0f);
+  if (still_) {  // a still surface
+    for (const std::uint32_t b : active_) bvx_[b] = bvy_[b] = bvz_[b] = 0.0f;
     return;
   }
-#pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(nb) / 8)) schedule(static)
-  for (std::int64_t b = 0; b < nb; ++b) {
-    if (!used_[b]) continue;  // no fluid particle reads it
+#pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(na) / 2)) schedule(static)
+  for (std::int64_t a = 0; a < na; ++a) {
+    const std::uint32_t b = active_[a];
     const std::uint32_t k = bsrc_[b];
     const Triangle& f = tris[tri_[k]];
     const Vec3f& w = bary_[k];
@@ -127,16 +135,125 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
   }
 }
 
+// Called for every row of cells around every fluid cell and every summed sample: inlined.
+[[gnu::always_inline]] inline void BoundarySamples::row(const Bins& bins, int i0, int i1, int j, int k,
+                                                        std::uint32_t& s, std::uint32_t& e) const {
+  i0 = std::max(i0, bins.lo.x()) - bins.lo.x();
+  i1 = std::min(i1, bins.lo.x() + bins.ext.x() - 1) - bins.lo.x();
+  j -= bins.lo.y();
+  k -= bins.lo.z();
+  if (bins.begin == bins.end || i0 > i1 || j < 0 || k < 0 || j >= bins.ext.y() || k >= bins.ext.z()) {
+    s = e = 0;
+    return;
+  }
+  const std::uint64_t base = static_cast<std::uint64_t>(bins.ext.x()) *
+                             (static_cast<std::uint64_t>(j) + static_cast<std::uint64_t>(bins.ext.y()) * k);
+  if (bins.dense) {
+    s = bins.start[base + i0 + 1];  // the start of cell c is at [c + 1]
+    e = bins.start[base + i1 + 2];
+  } else {
+    const auto lo = std::lower_bound(bins.keys.begin(), bins.keys.end(), base + i0);
+    const auto hi = std::lower_bound(lo, bins.keys.end(), base + i1 + 1);
+    s = bins.begin + static_cast<std::uint32_t>(lo - bins.keys.begin());
+    e = bins.begin + static_cast<std::uint32_t>(hi - bins.keys.begin());
+  }
+}
+
+void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads) {
+  // The box of the part's cells, then every sample's key in it (kNoKey outside the frame).
+  std::size_t n = 0;  // samples in the frame
+  Vec3i lo = Vec3i::Constant(std::numeric_limits<int>::max()), hi = Vec3i::Constant(-1);
+  for (std::uint32_t t : tris)
+    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
+      const Vec3i& c = scratch_cells_[k];
+      if (c.x() < 0) continue;
+      lo = lo.cwiseMin(c), hi = hi.cwiseMax(c);
+      ++n;
+    }
+  if (n == 0) lo = hi = Vec3i::Zero();
+  bins.lo = lo;
+  bins.ext = n == 0 ? Vec3i::Zero() : Vec3i(hi - lo + Vec3i::Ones());
+  const std::uint64_t ex = bins.ext.x(), ey = bins.ext.y();
+  const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(bins.ext.z());
+  for (std::uint32_t t : tris)
+    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
+      const Vec3i c = scratch_cells_[k] - lo;
+      scratch_keys_[k] = scratch_cells_[k].x() < 0
+                             ? kNoKey
+                             : static_cast<std::uint64_t>(c.x()) + ex * (static_cast<std::uint64_t>(c.y()) + ey * c.z());
+    }
+  bins.dense = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (n + fluid));
+  bins.keys.clear();
+  const std::uint32_t offset = bins.begin;
+  if (bins.dense) {
+    // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
+    // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
+    // the start of cell c at [c + 1] and keeps the sampling order within a cell.
+    // Each thread owns a contiguous range of cells (its part of the array: no sharing); every
+    // thread reads all keys, but counts, sums and scatters only its own.
+    std::vector<std::uint32_t>& start = bins.start;
+    start.resize(cells + 2);
+    const int NT = (n > 20000 || cells > (std::uint64_t{1} << 18)) ? threads : 1;
+    part_end_.assign(NT + 1, 0);
+#pragma omp parallel num_threads(NT)
+    {
+      const int t = omp_get_thread_num();
+      const std::uint64_t c0 = cells * t / NT, c1 = cells * (t + 1) / NT;  // cells [c0, c1)
+      std::fill(start.begin() + c0 + 1, start.begin() + c1 + 1, 0u);
+      for (std::uint32_t tri : tris)
+        for (std::uint32_t k = first_[tri]; k < first_[tri + 1]; ++k) {
+          const std::uint64_t key = scratch_keys_[k];
+          if (key >= c0 && key < c1) ++start[key + 1];  // kNoKey is never below c1
+        }
+      for (std::uint64_t c = c0 + 1; c < c1; ++c) start[c + 1] += start[c];
+      part_end_[t + 1] = c1 > c0 ? start[c1] : 0;  // this part's count
+#pragma omp barrier
+#pragma omp single
+      {
+        for (int u = 0; u < NT; ++u) part_end_[u + 1] += part_end_[u];
+        start[0] = offset;
+        start[cells + 1] = offset + part_end_[NT];
+        bsrc_.resize(offset + part_end_[NT]);
+      }
+      const std::uint32_t shift = offset + part_end_[t];
+      if (shift != 0)
+        for (std::uint64_t c = c0; c < c1; ++c) start[c + 1] += shift;
+      for (auto it = tris.rbegin(); it != tris.rend(); ++it)
+        for (std::uint32_t k = first_[*it + 1]; k-- > first_[*it];) {
+          const std::uint64_t key = scratch_keys_[k];
+          if (key >= c0 && key < c1) bsrc_[--start[key + 1]] = k;
+        }
+    }
+  } else {
+    sparse_scratch_.clear();
+    for (std::uint32_t tri : tris)
+      for (std::uint32_t k = first_[tri]; k < first_[tri + 1]; ++k)
+        if (scratch_keys_[k] != kNoKey) sparse_scratch_.emplace_back(scratch_keys_[k], k);
+    std::sort(sparse_scratch_.begin(), sparse_scratch_.end());  // (key, sample): stable by sample
+    bsrc_.resize(offset + sparse_scratch_.size());
+    bins.keys.resize(sparse_scratch_.size());
+    for (std::size_t q = 0; q < sparse_scratch_.size(); ++q) {
+      bins.keys[q] = sparse_scratch_[q].first;
+      bsrc_[offset + q] = sparse_scratch_[q].second;
+    }
+  }
+  bins.end = static_cast<std::uint32_t>(bsrc_.size());
+}
+
 Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads_req,
                              BoundaryStats& stats) {
   const double t0 = omp_get_wtime();
   const std::size_t nf = grid.particle_count();
   offsets_.assign(nf + 1, 0);
   indices_.clear();
+  active_.clear();
   stats.samples = tri_.size();
+  ++bind_serial_;
   if (nf == 0 || tri_.empty()) {
     bsrc_.clear();
-    binned_reusable_ = false;
+    steady_ = moving_ = {};
+    steady_valid_ = false;
+    have_last_vertices_ = false;
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
   }
@@ -149,179 +266,181 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   pad_dims_ = dims + Vec3i::Constant(2 * pad_);
   const Vec3f origin = grid.origin();
   const float inv = grid.inverse_cell_size();
-  const std::uint64_t ex = pad_dims_.x(), ey = pad_dims_.y();
-  const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(pad_dims_.z());
 
   if (!surface_) return Status::error("boundary samples: bind before place");
   const auto verts = at_previous_ ? surface_->previous_vertices() : surface_->vertices();
   const auto tris = surface_->triangles();
-  const std::int64_t ns = static_cast<std::int64_t>(tri_.size());
-  // The binning below depends only on the placed shape and the grid's frame. On a still surface
-  // and a lattice-aligned grid (GridSettings::lattice_origin) the frame stays the same while the
-  // fluid stays within the same cells, so the last binning is reused as it is; it then keeps
-  // every sample of the padded frame (not only those near the fluid's blocks, which move).
-  const BinFrame frame{origin, dims, grid.cell_size(), pad_, geometry_, at_previous_};
-  const bool reuse = binned_reusable_ && frame == binned_frame_;
-  stats.binnings_reused += reuse;
-  if (!reuse) {
-    const bool keep_all = surface_->still();
-    // Key of every sample in the padded frame, or kNoKey when it is too far from the fluid.
-    // Triangles whose box misses the padded grid are skipped whole (their samples not even placed).
-    scratch_keys_.assign(ns, kNoKey);
-    bsrc_.clear();
-    const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
-    const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
-    // Coarse occupancy: blocks of kBlock^3 padded cells holding fluid, dilated by one block, so a
-    // triangle that touches no marked block has no sample within 2h of any particle (a sample's
-    // volume needs its own neighbours within h). A block is as long as the padding (2 reach cells):
-    // a sample within 2h of a particle lies in the particle's block or the next one. (Blocks of 4
-    // cells binned 79k samples in the realtime bench, blocks of 2 binned 56k: same lists.)
-    const int kBlock = pad_;
-    const Vec3i bdims = (pad_dims_ + Vec3i::Constant(kBlock - 1)) / kBlock;
-    const std::size_t nblocks = static_cast<std::size_t>(bdims.x()) * bdims.y() * bdims.z();
-    auto block_index = [&](int i, int j, int k) {
-      return static_cast<std::size_t>(i) + bdims.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(bdims.y()) * k);
-    };
-    if (!keep_all) {  // keep_all bins every sample of the frame: no blocks needed
-      block_seed_.assign(nblocks, 0);
-      for (const OccupiedCell& cell : grid.occupied_cells()) {
-        const Vec3i c = (cell.coords + Vec3i::Constant(pad_)) / kBlock;
-        block_seed_[block_index(c.x(), c.y(), c.z())] = 1;
-      }
-      block_near_.assign(nblocks, 0);
-      for (int k = 0; k < bdims.z(); ++k)
-        for (int j = 0; j < bdims.y(); ++j)
-          for (int i = 0; i < bdims.x(); ++i) {
-            if (!block_seed_[block_index(i, j, k)]) continue;
-            for (int dk = std::max(k - 1, 0); dk <= std::min(k + 1, bdims.z() - 1); ++dk)
-              for (int dj = std::max(j - 1, 0); dj <= std::min(j + 1, bdims.y() - 1); ++dj)
-                for (int di = std::max(i - 1, 0); di <= std::min(i + 1, bdims.x() - 1); ++di)
-                  block_near_[block_index(di, dj, dk)] = 1;
-          }
-    }
-    const float block_len = kBlock * grid.cell_size();
-    const std::int64_t nt = static_cast<std::int64_t>(tris.size());
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) if (ns > 20000)
-    for (std::int64_t t = 0; t < nt; ++t) {
-      if (first_[t] == first_[t + 1]) continue;
-      const Vec3f& a = verts[tris[t][0]];
-      const Vec3f& b = verts[tris[t][1]];
-      const Vec3f& c = verts[tris[t][2]];
-      const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
-      if ((hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any()) continue;
-      if (!keep_all) {
-        Vec3i b0, b1;
-        for (int ax = 0; ax < 3; ++ax) {
-          b0[ax] = std::clamp(static_cast<int>(std::floor((lo[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
-          b1[ax] = std::clamp(static_cast<int>(std::floor((hi[ax] - box_lo[ax]) / block_len)), 0, bdims[ax] - 1);
-        }
-        bool near = false;
-        for (int k = b0.z(); k <= b1.z() && !near; ++k)
-          for (int j = b0.y(); j <= b1.y() && !near; ++j)
-            for (int i = b0.x(); i <= b1.x() && !near; ++i) near = block_near_[block_index(i, j, k)] != 0;
-        if (!near) continue;
-      }
-      for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
-        const Vec3f& w = bary_[k];
-        const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
-        pos_[k] = p;
-        std::uint64_t key = 0, stride = 1;
-        for (int ax = 0; ax < 3; ++ax) {
-          // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
-          const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
-          if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
-            key = kNoKey;
-            break;
-          }
-          key += stride * static_cast<std::uint64_t>(q);
-          stride *= static_cast<std::uint64_t>(pad_dims_[ax]);
-        }
-        scratch_keys_[k] = key;
-      }
-    }
+  const auto prev = surface_->previous_vertices();
+  const auto cur = surface_->vertices();
+  const std::int64_t nt = static_cast<std::int64_t>(tris.size());
 
-    // Sort the kept samples by cell (stable: sampling order within a cell).
-    dense_ = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (tri_.size() + nf));
-    keys_.clear();
-    if (dense_) {
-      // Counting sort without a cursor copy of the (large, mostly empty) cell array: counts at
-      // [c + 1], inclusive prefix sums (the end of cell c), then a backward scatter that leaves
-      // the start of cell c at [c + 1] and keeps the sampling order within a cell.
-      // Each thread owns a contiguous range of cells (its part of the array: no sharing); every
-      // thread reads all keys, but counts, sums and scatters only its own.
-      start_.resize(cells + 2);
-      const int NT = ns > 20000 ? threads : 1;
-      part_end_.assign(NT + 1, 0);
-#pragma omp parallel num_threads(NT)
-      {
-        const int t = omp_get_thread_num();
-        const std::uint64_t c0 = cells * t / NT, c1 = cells * (t + 1) / NT;  // cells [c0, c1)
-        std::fill(start_.begin() + c0 + 1, start_.begin() + c1 + 1, 0u);
-        for (std::int64_t k = 0; k < ns; ++k) {
-          const std::uint64_t key = scratch_keys_[k];
-          if (key >= c0 && key < c1) ++start_[key + 1];  // kNoKey is never below c1
-        }
-        for (std::uint64_t c = c0 + 1; c < c1; ++c) start_[c + 1] += start_[c];
-        part_end_[t + 1] = c1 > c0 ? start_[c1] : 0;  // this part's count
-#pragma omp barrier
-#pragma omp single
-        {
-          for (int u = 0; u < NT; ++u) part_end_[u + 1] += part_end_[u];
-          start_[0] = 0;
-          start_[cells + 1] = part_end_[NT];
-          bsrc_.resize(part_end_[NT]);
-        }
-        const std::uint32_t offset = part_end_[t];
-        if (offset != 0)
-          for (std::uint64_t c = c0; c < c1; ++c) start_[c + 1] += offset;
-        for (std::int64_t k = ns - 1; k >= 0; --k) {
-          const std::uint64_t key = scratch_keys_[k];
-          if (key >= c0 && key < c1) bsrc_[--start_[key + 1]] = static_cast<std::uint32_t>(k);
-        }
-      }
-    } else {
-      for (std::int64_t k = 0; k < ns; ++k)
-        if (scratch_keys_[k] != kNoKey) bsrc_.push_back(static_cast<std::uint32_t>(k));
-      std::stable_sort(bsrc_.begin(), bsrc_.end(),
-                       [&](std::uint32_t a, std::uint32_t b) { return scratch_keys_[a] < scratch_keys_[b]; });
-      keys_.resize(bsrc_.size());
-      for (std::size_t b = 0; b < bsrc_.size(); ++b) keys_[b] = scratch_keys_[bsrc_[b]];
+  // Which triangles are where they were at the last bind (the first bind: those that did not
+  // move over the surface's last step), and whether the steady part still holds: same frame,
+  // none of its triangles moved.
+  const BinFrame frame{origin, dims, grid.cell_size(), pad_};
+  bool set_holds = steady_valid_;  // no triangle of the steady set moved
+  std::size_t newly_steady = 0;    // samples of steady triangles outside the steady set
+  if (have_last_vertices_ && geometry_ == last_bind_geometry_) {  // the same shape: nothing moved
+    std::fill(steady_tri_.begin(), steady_tri_.end(), std::uint8_t{1});
+    newly_steady = moving_set_samples_;
+  } else {
+    // Which vertices moved since the last bind (the first bind: over the surface's last step).
+    const std::int64_t nv = static_cast<std::int64_t>(verts.size());
+    last_vertices_.resize(nv);
+    vertex_moved_.resize(nv);
+    const bool have_last = have_last_vertices_;
+#pragma omp parallel for num_threads(threads) schedule(static) if (nv > 8000)
+    for (std::int64_t v = 0; v < nv; ++v) {
+      vertex_moved_[v] = have_last ? last_vertices_[v] != verts[v] : prev[v] != cur[v];
+      last_vertices_[v] = verts[v];
     }
-    const std::size_t nb = bsrc_.size();
-    bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
-    std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
-    std::fill(by_.begin() + nb, by_.end(), 1e30f);
-    std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
-    bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
-    const std::int64_t nbi = static_cast<std::int64_t>(nb);
-#pragma omp parallel for num_threads(threads) schedule(static) if (nb > 20000)
-    for (std::int64_t b = 0; b < nbi; ++b) {
-      const Vec3f& p = pos_[bsrc_[b]];
-      bx_[b] = p.x(), by_[b] = p.y(), bz_[b] = p.z();
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(&& : set_holds) \
+    reduction(+ : newly_steady) if (nt > 8000)
+    for (std::int64_t t = 0; t < nt; ++t) {
+      const Triangle& f = tris[t];
+      const bool same = !(vertex_moved_[f[0]] | vertex_moved_[f[1]] | vertex_moved_[f[2]]);
+      steady_tri_[t] = same;
+      if (in_steady_[t] && !same) set_holds = false;
+      if (!in_steady_[t] && same) newly_steady += first_[t + 1] - first_[t];
     }
-    binned_frame_ = frame;
-    binned_reusable_ = keep_all;
   }
-  const std::size_t nb = bsrc_.size();
-  bvol_.assign(nb, 0.0f);
-  stats.binned = nb;
-  // Samples of padded cells (i0..i1, j, k), as a range of binned indices.
-  auto row = [&](int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) {
-    i0 = std::max(i0, 0);
-    i1 = std::min(i1, pad_dims_.x() - 1);
-    if (i0 > i1 || j < 0 || k < 0 || j >= pad_dims_.y() || k >= pad_dims_.z()) {
-      s = e = 0;
-      return;
-    }
-    const std::uint64_t base = ex * (static_cast<std::uint64_t>(j) + ey * static_cast<std::uint64_t>(k));
-    if (dense_) {
-      s = start_[base + i0 + 1];  // the start of cell c is at [c + 1]
-      e = start_[base + i1 + 2];
-    } else {
-      s = static_cast<std::uint32_t>(std::lower_bound(keys_.begin(), keys_.end(), base + i0) - keys_.begin());
-      e = static_cast<std::uint32_t>(std::lower_bound(keys_.begin() + s, keys_.end(), base + i1 + 1) - keys_.begin());
+  last_bind_geometry_ = geometry_;
+  have_last_vertices_ = true;
+  // Samples that came to rest outside the set are binned every bind until the set is made again
+  // (which bins all of its samples once): made again when the samples binned so (summed over the
+  // binds) reach its size, so that neither costs more than twice what the best choice would have.
+  if (set_holds) {
+    newly_carried_ += newly_steady;
+    if (newly_carried_ > std::max<std::size_t>(2048, steady_.end - steady_.begin)) set_holds = false;
+  }
+  if (!set_holds) newly_carried_ = 0;
+  // A new set is a new epoch (the samples' neighbourhoods may have changed, see the volumes);
+  // the same set binned in another frame is not.
+  if (!set_holds) ++steady_epoch_;
+  const bool steady_holds = set_holds && frame == steady_frame_;
+  stats.binnings_reused += steady_holds && steady_.end > steady_.begin;
+
+  const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
+  const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
+  scratch_keys_.resize(tri_.size());
+  scratch_cells_.resize(tri_.size());
+  // Positions and padded cells of triangle t's samples (kNoKey outside the padded frame).
+  auto key_samples = [&](std::int64_t t) {
+    const Vec3f& a = verts[tris[t][0]];
+    const Vec3f& b = verts[tris[t][1]];
+    const Vec3f& c = verts[tris[t][2]];
+    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
+      const Vec3f& w = bary_[k];
+      const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
+      pos_[k] = p;
+      Vec3i cell = Vec3i::Zero();
+      for (int ax = 0; ax < 3; ++ax) {
+        // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
+        const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+        if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
+          cell.x() = -1;
+          break;
+        }
+        cell[ax] = static_cast<int>(q);
+      }
+      scratch_cells_[k] = cell;
     }
   };
+  auto misses_frame = [&](std::int64_t t, Vec3f& lo, Vec3f& hi) {
+    const Vec3f& a = verts[tris[t][0]];
+    const Vec3f& b = verts[tris[t][1]];
+    const Vec3f& c = verts[tris[t][2]];
+    lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+    return (hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any();
+  };
+  // Copies the binned positions of [b0, b1).
+  auto copy_positions = [&](std::uint32_t b0, std::uint32_t b1) {
+    const std::int64_t n = static_cast<std::int64_t>(b1) - b0;
+#pragma omp parallel for num_threads(threads) schedule(static) if (n > 20000)
+    for (std::int64_t q = 0; q < n; ++q) {
+      const Vec3f& p = pos_[bsrc_[b0 + q]];
+      bx_[b0 + q] = p.x(), by_[b0 + q] = p.y(), bz_[b0 + q] = p.z();
+    }
+  };
+
+  if (!steady_holds) {
+    // The steady part: every sample in the padded frame of the steady set's triangles, so that
+    // it serves every fluid within this frame. A new set: the triangles steady now; the same set
+    // in a new frame: the same triangles.
+    part_tris_.clear();
+    moving_tris_ = 0;
+    moving_set_samples_ = 0;
+    for (std::int64_t t = 0; t < nt; ++t) {
+      // 1: in the steady part; 2: steady too, but no samples in the frame (when it moves, the
+      // part is made again like for any of its triangles); 0: moving.
+      const bool member = set_holds ? in_steady_[t] != 0 : steady_tri_[t] != 0;
+      in_steady_[t] = member ? 2 : 0;
+      moving_tris_ += !member;
+      if (!member) moving_set_samples_ += first_[t + 1] - first_[t];
+      Vec3f lo, hi;
+      if (!member || first_[t] == first_[t + 1] || misses_frame(t, lo, hi)) continue;
+      in_steady_[t] = 1;
+      part_tris_.push_back(static_cast<std::uint32_t>(t));
+    }
+    const std::int64_t np = static_cast<std::int64_t>(part_tris_.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64) if (np > 2000)
+    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q]);
+    bsrc_.clear();
+    steady_.begin = 0;
+    sort_bins(steady_, part_tris_, nf, threads);
+    bx_.resize(steady_.end), by_.resize(steady_.end), bz_.resize(steady_.end);
+    copy_positions(steady_.begin, steady_.end);
+    steady_frame_ = frame;
+    steady_valid_ = true;
+  }
+
+  // The moving part: the samples of the other triangles within 2h of a particle (a sample's
+  // volume needs its own neighbours within h), found by the grid's coarse occupancy: first for
+  // the surface's spatial chunks, then for the triangles of the chunks that pass.
+  part_tris_.clear();
+  if (moving_tris_ > 0) {
+    const auto order = surface_->spatial_order();
+    const auto chunk_start = surface_->chunk_vertex_start();
+    const auto chunk_verts = surface_->chunk_vertices();
+    constexpr std::int64_t kChunk = TissueSurface::kChunk;
+    const std::int64_t chunks = (nt + kChunk - 1) / kChunk;
+    const Vec3f grow = Vec3f::Constant(2.0f * h * (1.0f + 1e-3f));
+    near_tri_.assign(nt, 0);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 16) if (nt > 4000)
+    for (std::int64_t ch = 0; ch < chunks; ++ch) {
+      Aabb box;
+      for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) box.extend(verts[chunk_verts[q]]);
+      Vec3i ca, cb;
+      if (!grid.box_may_hold_particles(box.lo - grow, box.hi + grow, ca, cb)) continue;
+      for (std::int64_t k = ch * kChunk; k < std::min(nt, (ch + 1) * kChunk); ++k) {
+        const std::uint32_t t = order[k];
+        if (in_steady_[t] || first_[t] == first_[t + 1]) continue;
+        const Vec3f& v0 = verts[tris[t][0]];
+        const Vec3f& v1 = verts[tris[t][1]];
+        const Vec3f& v2 = verts[tris[t][2]];
+        near_tri_[t] = grid.box_may_hold_particles(v0.cwiseMin(v1).cwiseMin(v2) - grow, v0.cwiseMax(v1).cwiseMax(v2) + grow, ca, cb);
+      }
+    }
+    for (std::int64_t t = 0; t < nt; ++t)
+      if (near_tri_[t]) part_tris_.push_back(static_cast<std::uint32_t>(t));
+  }
+  {
+    const std::int64_t np = static_cast<std::int64_t>(part_tris_.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64) if (np > 2000)
+    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q]);
+  }
+  bsrc_.resize(steady_.end);
+  moving_.begin = steady_.end;
+  sort_bins(moving_, part_tris_, nf, threads);
+  const std::size_t nb = bsrc_.size();
+  bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
+  copy_positions(moving_.begin, moving_.end);
+  std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
+  std::fill(by_.begin() + nb, by_.end(), 1e30f);
+  std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
+  bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
+  bvol_.assign(nb, 0.0f);
+  stats.binned = nb;
   if (nb == 0) {
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
@@ -338,6 +457,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   local_lists_.resize(threads);
   list_owner_.resize(nf);
   list_start_.resize(nf);
+  const Bins* parts[2];  // the parts that hold samples
+  int nparts = 0;
+  for (const Bins* bins : {&steady_, &moving_})
+    if (bins->begin < bins->end) parts[nparts++] = bins;
 #pragma omp parallel num_threads(threads)
   {
     const int tid = omp_get_thread_num();
@@ -351,9 +474,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       ranges.clear();
       for (int k = c.z() - reach; k <= c.z() + reach; ++k)
         for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
-          std::uint32_t rs = 0, re = 0;
-          row(c.x() - reach, c.x() + reach, j, k, rs, re);
-          if (rs < re) ranges.emplace_back(rs, re);
+          for (int part = 0; part < nparts; ++part) {
+            std::uint32_t rs = 0, re = 0;
+            row(*parts[part], c.x() - reach, c.x() + reach, j, k, rs, re);
+            if (rs < re) ranges.emplace_back(rs, re);
+          }
         }
       for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
         const std::size_t start = out.size();
@@ -385,23 +510,80 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     std::copy(src, src + (offsets_[p + 1] - offsets_[p]), indices_.data() + offsets_[p]);
   }
 
+  active_.resize(nb);  // the samples some fluid particle reads, in binned order (branch-free)
+  std::uint32_t na = 0;
+  for (std::uint32_t b = 0; b < nb; ++b) {
+    active_[na] = b;
+    na += used_[b];
+  }
+  active_.resize(na);
   set_velocities(*surface_, dt_);
 
-  // Akinci volumes of the samples that have fluid neighbours: cached while the shape is unchanged,
-  // scaled by the area ratio while the triangle has changed little (see the header), else summed.
-  std::size_t active = 0, computed = 0, scaled = 0;
-  const std::int64_t nbi = static_cast<std::int64_t>(nb);
+  // Akinci volumes of the samples that have fluid neighbours: cached while the shape is unchanged;
+  // kept for a steady sample while nothing within h of it moved since it was summed (its steady
+  // set is the same, and no moving sample was within h then or is now: it sees the same
+  // neighbours at the same places); scaled by the area ratio while the triangle has changed little
+  // (see the header); else summed.
+  std::size_t active = 0, computed = 0, scaled = 0, kept = 0;
+  const std::int64_t nai = static_cast<std::int64_t>(active_.size());
   const float inv_h = kernel.inverse_support();
   const detail::simd::f8 h2v = detail::simd::splat(h2);
   const detail::simd::i8 lane_index{0, 1, 2, 3, 4, 5, 6, 7};
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled)
-  for (std::int64_t b = 0; b < nbi; ++b) {
-    if (!used_[b]) continue;
+  // W of the samples of `bins` within h of binned sample b (cell c) into acc; whether there was any.
+  auto sum_part = [&](const Bins& bins, std::uint32_t b, const Vec3i& c, detail::simd::f8& acc, bool weigh) {
+    using namespace detail::simd;
+    const f8 px = splat(bx_[b]), py = splat(by_[b]), pz = splat(bz_[b]);
+    unsigned any = 0;
+    for (int k = c.z() - reach; k <= c.z() + reach; ++k)
+      for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
+        std::uint32_t s = 0, e = 0;
+        row(bins, c.x() - reach, c.x() + reach, j, k, s, e);
+        for (std::uint32_t q = s; q < e; q += 8) {
+          const f8 dx = px - load(bx_.data() + q), dy = py - load(by_.data() + q), dz = pz - load(bz_.data() + q);
+          const f8 r2 = dx * dx + dy * dy + dz * dz;
+          const auto in = (r2 < h2v) & (lane_index + static_cast<std::int32_t>(q) < static_cast<std::int32_t>(e));
+          any |= mask(in);
+          if (!weigh) continue;
+          const f8 qq = vsqrt(r2) * inv_h;
+          const f8 w = qq <= 0.5f ? kernel.inner(qq) : kernel.outer(qq);
+          acc += in ? w : f8{};
+        }
+      }
+    return any != 0;
+  };
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled, kept)
+  for (std::int64_t a = 0; a < nai; ++a) {
+    const std::uint32_t b = active_[a];
     ++active;
     const std::uint32_t src = bsrc_[b];
     if (volume_stamp_[src] == geometry_) {
       bvol_[b] = cached_volume_[src];
+      last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
       continue;
+    }
+    // A triangle where it was at the last bind gets the volume the carry below gave it then
+    // (same edges, same normal, same ratio), while the carry's age allows.
+    if (carry_volumes_ && steady_tri_[tri_[src]] && last_volume_bind_[src] == bind_serial_ - 1 &&
+        shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
+      ++scaled;
+      bvol_[b] = last_volume_[src];
+      last_volume_bind_[src] = bind_serial_;
+      continue;
+    }
+    const Vec3f pb(bx_[b], by_[b], bz_[b]);
+    Vec3i c;
+    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
+    const bool steady = b < steady_.end;
+    if (steady && volume_epoch_[src] == steady_epoch_ && !volume_saw_moving_[src]) {
+      detail::simd::f8 unused{};
+      if (!sum_part(moving_, b, c, unused, false)) {
+        ++kept;
+        bvol_[b] = cached_volume_[src];
+        last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+        volume_stamp_[src] = geometry_;
+        volume_shape_[src] = shape_serial_;
+        continue;
+      }
     }
     const Triangle& f = tris[tri_[src]];
     const Vec3f e0 = verts[f[1]] - verts[f[0]], e1 = verts[f[2]] - verts[f[1]], e2 = verts[f[0]] - verts[f[2]];
@@ -417,34 +599,22 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       if (small) {
         ++scaled;
         bvol_[b] = cached_volume_[src] * (a / a0);
+        last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
         continue;
       }
     }
     ++computed;
-    const Vec3f pb(bx_[b], by_[b], bz_[b]);
-    Vec3i c;
-    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
     // Eight neighbours at a time: W(r) lane-wise (CubicSplineKernel's pieces), over lanes within
-    // h and inside the row.
-    using namespace detail::simd;
-    const f8 px = splat(bx_[b]), py = splat(by_[b]), pz = splat(bz_[b]);
-    f8 acc{};
-    for (int k = c.z() - reach; k <= c.z() + reach; ++k)
-      for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
-        std::uint32_t s = 0, e = 0;
-        row(c.x() - reach, c.x() + reach, j, k, s, e);
-        for (std::uint32_t q = s; q < e; q += 8) {
-          const f8 dx = px - load(bx_.data() + q), dy = py - load(by_.data() + q), dz = pz - load(bz_.data() + q);
-          const f8 r2 = dx * dx + dy * dy + dz * dz;
-          const auto in = (r2 < h2v) & (lane_index + static_cast<std::int32_t>(q) < static_cast<std::int32_t>(e));
-          const f8 qq = vsqrt(r2) * inv_h;
-          const f8 w = qq <= 0.5f ? kernel.inner(qq) : kernel.outer(qq);
-          acc += in ? w : f8{};
-        }
-      }
+    // h and inside the row; the steady part's, then the moving part's.
+    detail::simd::f8 acc{};
+    (void)sum_part(steady_, b, c, acc, true);
+    const bool saw_moving = sum_part(moving_, b, c, acc, true);
+    volume_epoch_[src] = steady ? steady_epoch_ : kNoKey;
+    volume_saw_moving_[src] = saw_moving;
     float sum = 0.0f;
     for (int k = 0; k < 8; ++k) sum += acc[k];
     bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
+    last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
     cached_volume_[src] = bvol_[b];
     volume_stamp_[src] = geometry_;
     volume_shape_[src] = shape_serial_;
@@ -454,6 +624,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   stats.active = active;
   stats.volumes_computed = computed;
   stats.volumes_scaled = scaled;
+  stats.volumes_kept = kept;
   stats.ms += 1e3 * (omp_get_wtime() - t0);
   return {};
 }

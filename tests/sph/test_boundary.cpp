@@ -336,7 +336,9 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
   ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
   EXPECT_EQ(st.binnings_reused, 0u) << "another frame";
   expect_same_as_fresh(s, g3, "new frame");
-  // The surface moves (same frame): redone, and not kept.
+  // The surface moves (same frame): redone. The next bind at the same positions (the surface
+  // has not moved since the last bind, though its last step's motion is not zero) keeps all of
+  // it in a steady part, which the binds after it reuse.
   std::vector<Vec3f> verts = mesh.vertices;
   for (Vec3f& v : verts) v.x() += 1e-4f;
   ASSERT_TRUE(liver.set_positions(verts).ok());
@@ -345,19 +347,125 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
     st = {};
     ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
     EXPECT_EQ(st.binnings_reused, 0u) << "a moving surface, bind " << k;
+    EXPECT_EQ(s.steady_count(), k == 0 ? 0u : s.binned_count()) << "bind " << k;
   }
-  // Still again (same positions once more): binned once, then reused.
-  ASSERT_TRUE(liver.set_positions(verts).ok());
-  s.place(liver, d, 0.001f);
-  st = {};
-  ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
-  EXPECT_EQ(st.binnings_reused, 0u);
-  s.place(liver, d, 0.001f);
-  ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
-  EXPECT_EQ(st.binnings_reused, 1u);
+  ASSERT_TRUE(liver.set_positions(verts).ok());  // still now
+  for (int k = 0; k < 2; ++k) {
+    s.place(liver, d, 0.001f);
+    st = {};
+    ASSERT_TRUE(s.bind(g3, W, 0, st).ok());
+    EXPECT_EQ(st.binnings_reused, 1u) << "still, bind " << k;
+  }
   // Its volumes were summed while it moved (another binned order) and are cached for this shape:
   // equal to rounding.
   expect_same_as_fresh(s, g3, "still again", false);
+}
+
+// A still tray under a moving liver, one surface: the tray's samples stay binned (the steady
+// part) while the liver's are binned every bind, and the tray's volumes are kept exactly while no
+// liver sample comes within h of them. Every bind, also after the fluid's frame grew, gives what a
+// fresh BoundarySamples gives for the same shape and grid: the same samples listed for every
+// particle, with exactly summed volumes (area carry off, so nothing is approximate).
+TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh liver_mesh;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver_mesh).ok());
+  Aabb lb;
+  for (const Vec3f& v : liver_mesh.vertices) lb.extend(v);
+  // Tray floor 1 mm under the liver's lowest point, walls around it.
+  const SurfaceMesh tray = apps::open_box(Vec3f(lb.lo.x() - 0.01f, lb.lo.y() - 0.01f, lb.lo.z() - 0.001f),
+                                          Vec3f(lb.hi.x() + 0.01f, lb.hi.y() + 0.01f, lb.hi.z()), 0.02f);
+  SurfaceMesh mesh = liver_mesh;
+  const auto v0 = static_cast<std::uint32_t>(mesh.vertices.size());
+  mesh.vertices.insert(mesh.vertices.end(), tray.vertices.begin(), tray.vertices.end());
+  for (const Triangle& t : tray.triangles) mesh.triangles.push_back({t[0] + v0, t[1] + v0, t[2] + v0});
+  TissueSurface surface;
+  ASSERT_TRUE(surface.set_mesh(mesh).ok());
+  // Blood on and around the liver and on the floor, far from the liver too.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1, 1), unit(0, 1);
+  std::vector<Vec3f> pts;
+  for (std::size_t v = 0; v < liver_mesh.vertices.size(); v += 5)
+    pts.push_back(liver_mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  for (int i = 0; i < 1500; ++i)
+    pts.emplace_back(lb.lo.x() - 0.008f + unit(rng) * (lb.hi.x() - lb.lo.x() + 0.016f),
+                     lb.lo.y() - 0.008f + unit(rng) * (lb.hi.y() - lb.lo.y() + 0.016f), lb.lo.z() + 0.3f * h * unit(rng));
+  const CubicSplineKernel W(h);
+  GridSettings gs;
+  gs.cell_size = h;
+  gs.lattice_origin = true;
+  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) {
+    std::vector<float> x, y, z;
+    for (const Vec3f& q : p) x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
+    ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), p.size(), gs).ok());
+  };
+  // Per particle: its samples as (position, volume), sorted.
+  auto listed = [](const BoundarySamples& b, std::uint32_t s) {
+    std::vector<std::array<float, 4>> out;
+    for (std::uint32_t k = b.offsets()[s]; k < b.offsets()[s + 1]; ++k) {
+      const std::uint32_t q = b.indices()[k];
+      out.push_back({b.x()[q], b.y()[q], b.z()[q], b.volume()[q]});
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  UniformGrid grid;
+  build(grid, pts);
+  BoundarySamples sampled;  // placed on the rest shape, never bound
+  sampled.place(surface, d, 0.001f);
+  BoundarySamples s;
+  s.set_carry_volumes(false);
+  std::size_t reused = 0, kept = 0, pairs = 0;
+  std::vector<Vec3f> verts = mesh.vertices;
+  for (int bind = 0; bind < 12; ++bind) {
+    SCOPED_TRACE(bind);
+    // The liver rests on the floor first (steady like the tray), is then lifted by 0.6 h
+    // (the floor's samples under it lose neighbours they had) and sinks and spreads a little every
+    // step; the tray stays.
+    for (std::size_t v = 0; bind > 0 && v < liver_mesh.vertices.size(); ++v) {
+      const Vec3f& r = liver_mesh.vertices[v];
+      const float a = 0.004f * bind;
+      verts[v] = Vec3f(r.x() * (1 + 0.5f * a), r.y() * (1 + 0.5f * a),
+                       lb.lo.z() + 0.6f * h + (r.z() - lb.lo.z()) * (1 - a));
+    }
+    ASSERT_TRUE(surface.set_positions(verts).ok());
+    if (bind == 8) {  // a drop far out: the frame grows, its origin moves
+      pts.push_back(lb.lo - Vec3f::Constant(3 * h));
+      build(grid, pts);
+    }
+    s.place(surface, d, 0.001f);
+    BoundaryStats st;
+    ASSERT_TRUE(s.bind(grid, W, 0, st).ok());
+    reused += st.binnings_reused;
+    kept += st.volumes_kept;
+    if (bind > 0) {
+      EXPECT_GT(s.steady_count(), 0u) << "the tray's samples are steady";
+    }
+    // Sampled on the first shape like s (the samples keep their barycentric coordinates), bound
+    // for the first time now.
+    BoundarySamples fresh = sampled;
+    fresh.set_carry_volumes(false);
+    fresh.place(surface, d, 0.001f);
+    BoundaryStats fs;
+    ASSERT_TRUE(fresh.bind(grid, W, 0, fs).ok());
+    ASSERT_EQ(s.indices().size(), fresh.indices().size());
+    for (std::uint32_t p = 0; p < pts.size(); ++p) {
+      const auto a = listed(s, p), b = listed(fresh, p);
+      ASSERT_EQ(a.size(), b.size()) << "particle " << p;
+      for (std::size_t k = 0; k < a.size(); ++k) {
+        ASSERT_EQ(a[k][0], b[k][0]);
+        ASSERT_EQ(a[k][1], b[k][1]);
+        ASSERT_EQ(a[k][2], b[k][2]);
+        // Summed in another order where the parts differ: equal to rounding. A missing or stale
+        // neighbour would change it by percents.
+        ASSERT_NEAR(a[k][3], b[k][3], 1e-5f * b[k][3]) << "volume, particle " << p;
+      }
+      pairs += a.size();
+    }
+  }
+  EXPECT_GE(reused, 9u) << "the steady part is kept between binds (and rebuilt for the new frame)";
+  EXPECT_GT(kept, 1000u) << "tray volumes kept exactly";
+  EXPECT_GT(pairs, 20000u);
 }
 
 TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
