@@ -55,8 +55,10 @@ struct OccupiedCell {
 };
 
 /// One byte per block of kCells^3 grid cells: which blocks hold something (the grid's particles;
-/// the collision detector's fast particles). Cell coordinates must lie in the dims it was reset
-/// for.
+/// the collision detector's fast particles), and after finish() a summed-volume table of them, so
+/// that any() answers for a box of any size with eight loads (the detector and the boundary
+/// binning ask it for every triangle, several times). Cell coordinates must lie in the dims it
+/// was reset for.
 class CellBlocks {
  public:
   static constexpr int kShift = 1;
@@ -65,25 +67,31 @@ class CellBlocks {
   void reset(const Vec3i& cell_dims) {
     dims_ = (cell_dims.array() + (kCells - 1)) / kCells;
     bits_.assign(static_cast<std::size_t>(dims_.x()) * dims_.y() * dims_.z(), 0);
+    sums_.clear();
   }
   void clear() {
     dims_ = Vec3i::Zero();
     bits_.clear();
+    sums_.clear();
   }
   /// Marks the block of a cell; threads may mark the same block at once (relaxed stores of 1).
   void mark(const Vec3i& cell) {
     std::atomic_ref<std::uint8_t>(bits_[index(cell.x() >> kShift, cell.y() >> kShift, cell.z() >> kShift)])
         .store(1, std::memory_order_relaxed);
   }
-  /// Whether any block overlapping cells a..b is marked.
+  /// After the last mark: the summed-volume table any() reads.
+  void finish();
+  /// Whether any block overlapping cells a..b (inside the dims) is marked: eight loads after
+  /// finish(), a scan of the blocks before it.
   bool any(const Vec3i& a, const Vec3i& b) const {
-    for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
-      for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j) {
-        const std::uint8_t* row = bits_.data() + index(0, j, k);
-        for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
-          if (row[i]) return true;
-      }
-    return false;
+    if (sums_.empty()) return any_marked(a, b);  // not finished (or no blocks)
+    const std::size_t i0 = a.x() >> kShift, i1 = (b.x() >> kShift) + 1;
+    const std::size_t j0 = a.y() >> kShift, j1 = (b.y() >> kShift) + 1;
+    const std::size_t k0 = a.z() >> kShift, k1 = (b.z() >> kShift) + 1;
+    // Inclusion-exclusion over the corners (unsigned: exact modulo 2^32, counts are smaller).
+    const std::uint32_t n = sum_at(i1, j1, k1) - sum_at(i0, j1, k1) - sum_at(i1, j0, k1) - sum_at(i1, j1, k0) +
+                            sum_at(i0, j0, k1) + sum_at(i0, j1, k0) + sum_at(i1, j0, k0) - sum_at(i0, j0, k0);
+    return n != 0;
   }
 
  private:
@@ -91,8 +99,22 @@ class CellBlocks {
     return static_cast<std::size_t>(i) +
            static_cast<std::size_t>(dims_.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims_.y()) * k);
   }
+  bool any_marked(const Vec3i& a, const Vec3i& b) const {
+    if (bits_.empty()) return false;
+    for (int k = a.z() >> kShift; k <= b.z() >> kShift; ++k)
+      for (int j = a.y() >> kShift; j <= b.y() >> kShift; ++j)
+        for (int i = a.x() >> kShift; i <= b.x() >> kShift; ++i)
+          if (bits_[index(i, j, k)]) return true;
+    return false;
+  }
+  // Marked blocks with block coordinates below (i, j, k) on every axis.
+  std::uint32_t sum_at(std::size_t i, std::size_t j, std::size_t k) const {
+    return sums_[i + sx_ * (j + sy_ * k)];
+  }
   Vec3i dims_{Vec3i::Zero()};
   std::vector<std::uint8_t> bits_;
+  std::vector<std::uint32_t> sums_;  // (dims + 1)^3, zero on the low faces
+  std::size_t sx_ = 0, sy_ = 0;
 };
 
 class UniformGrid {

@@ -456,6 +456,7 @@ class ReusedDetector final : public DetectorBase {
       if (cm > slow2) fast_.blocks.mark(cells[q].coords);
       m = std::max(m, cm);
     }
+    fast_.blocks.finish();
     s2.max_displacement = std::sqrt(m);
     fast_.active = m > slow2;
   }

@@ -10,6 +10,32 @@
 #include "hemo/parallel.hpp"
 
 namespace hemo {
+
+void CellBlocks::finish() {
+  sx_ = static_cast<std::size_t>(dims_.x()) + 1;
+  sy_ = static_cast<std::size_t>(dims_.y()) + 1;
+  const std::size_t sz = static_cast<std::size_t>(dims_.z()) + 1;
+  sums_.assign(sx_ * sy_ * sz, 0);
+  // The marks, then prefix sums along x, y and z in turn.
+  for (int k = 0; k < dims_.z(); ++k)
+    for (int j = 0; j < dims_.y(); ++j) {
+      const std::uint8_t* in = bits_.data() + index(0, j, k);
+      std::uint32_t* out = sums_.data() + 1 + sx_ * (j + 1 + sy_ * (k + 1));
+      std::uint32_t run = 0;
+      for (int i = 0; i < dims_.x(); ++i) out[i] = run += in[i];
+    }
+  for (std::size_t k = 1; k < sz; ++k)
+    for (std::size_t j = 2; j < sy_; ++j) {
+      std::uint32_t* row = sums_.data() + sx_ * (j + sy_ * k);
+      const std::uint32_t* below = row - sx_;
+      for (std::size_t i = 1; i < sx_; ++i) row[i] += below[i];
+    }
+  for (std::size_t k = 2; k < sz; ++k) {
+    std::uint32_t* slab = sums_.data() + sx_ * sy_ * k;
+    const std::uint32_t* below = slab - sx_ * sy_;
+    for (std::size_t q = 0; q < sx_ * sy_; ++q) slab[q] += below[q];
+  }
+}
 namespace {
 
 constexpr std::size_t kParallelBuildThreshold = 50000;
@@ -123,6 +149,7 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   if (dense_) {
     blocks_.reset(dims_);
     build_dense(x, y, z, n, threads);
+    blocks_.finish();
   } else {
     build_sparse(x, y, z, n);
   }

@@ -225,12 +225,14 @@ TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
       };
       std::mt19937 rng(17);
       std::size_t empty_boxes = 0;
-      for (int q = 0; q < 400; ++q) {
+      for (int q = 0; q < 800; ++q) {
         Vec3i a, b;
+        // Small boxes, and (every other one) boxes of up to 10 cells a side over many blocks.
+        const int span = q % 2 ? 9 : 2;
         for (int ax = 0; ax < 3; ++ax) {
           const int lim = std::min(dims[ax], 12);  // the corner of a sparse cloud's huge box holds its particles
           a[ax] = std::uniform_int_distribution<int>(0, lim - 1)(rng);
-          b[ax] = std::min(dims[ax] - 1, a[ax] + std::uniform_int_distribution<int>(0, 2)(rng));
+          b[ax] = std::min(dims[ax] - 1, a[ax] + std::uniform_int_distribution<int>(0, span)(rng));
         }
         const bool any = g.blocks_hold_particles(a, b);
         if (occupied(a, b)) {
