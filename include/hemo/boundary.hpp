@@ -160,7 +160,7 @@ class BoundarySamples {
     std::vector<std::uint32_t> start;
     std::vector<std::uint64_t> keys;
   };
-  /// Samples of triangles `tris` (ascending) inside the padded frame (scratch_cells_), sorted by
+  /// Samples of triangles `tris` (ascending) with a key in bins' box (scratch_keys_), sorted by
   /// cell (stable: sampling order within a cell) into bsrc_ from bins.begin on.
   void sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads);
   /// Binned indices of padded cells (i0..i1, j, k) in `bins`.
@@ -197,8 +197,7 @@ class BoundarySamples {
   std::vector<CacheAligned<std::vector<std::uint32_t>>> local_lists_;  // per thread, during bind
   std::vector<std::uint16_t> list_owner_;                // per fluid particle: thread of its list
   std::vector<std::uint32_t> list_start_;                // and where it starts there
-  std::vector<Vec3i> scratch_cells_;         // per sample: its padded cell (x < 0: outside)
-  std::vector<std::uint64_t> scratch_keys_;  // and its key in its part's box
+  std::vector<std::uint64_t> scratch_keys_;  // per sample: its key in its part's box, or none
   std::vector<std::pair<std::uint64_t, std::uint32_t>> sparse_scratch_;
   std::vector<std::uint32_t> part_end_;  // dense binning: samples in each thread's cells (prefix)
   std::vector<std::uint32_t> offsets_, indices_;

@@ -160,28 +160,11 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
 }
 
 void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads) {
-  // The box of the part's cells, then every sample's key in it (kNoKey outside the frame).
-  std::size_t n = 0;  // samples in the frame
-  Vec3i lo = Vec3i::Constant(std::numeric_limits<int>::max()), hi = Vec3i::Constant(-1);
-  for (std::uint32_t t : tris)
-    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
-      const Vec3i& c = scratch_cells_[k];
-      if (c.x() < 0) continue;
-      lo = lo.cwiseMin(c), hi = hi.cwiseMax(c);
-      ++n;
-    }
-  if (n == 0) lo = hi = Vec3i::Zero();
-  bins.lo = lo;
-  bins.ext = n == 0 ? Vec3i::Zero() : Vec3i(hi - lo + Vec3i::Ones());
-  const std::uint64_t ex = bins.ext.x(), ey = bins.ext.y();
-  const std::uint64_t cells = ex * ey * static_cast<std::uint64_t>(bins.ext.z());
-  for (std::uint32_t t : tris)
-    for (std::uint32_t k = first_[t]; k < first_[t + 1]; ++k) {
-      const Vec3i c = scratch_cells_[k] - lo;
-      scratch_keys_[k] = scratch_cells_[k].x() < 0
-                             ? kNoKey
-                             : static_cast<std::uint64_t>(c.x()) + ex * (static_cast<std::uint64_t>(c.y()) + ey * c.z());
-    }
+  // The keys (scratch_keys_) are in the part's box (bins.lo, bins.ext), set by the caller.
+  std::size_t n = 0;  // samples of the triangles (an upper bound of those kept)
+  for (std::uint32_t t : tris) n += first_[t + 1] - first_[t];
+  const std::uint64_t cells =
+      static_cast<std::uint64_t>(bins.ext.x()) * bins.ext.y() * static_cast<std::uint64_t>(bins.ext.z());
   bins.dense = cells <= std::max<std::uint64_t>(std::uint64_t{1} << 22, 8 * (n + fluid));
   bins.keys.clear();
   const std::uint32_t offset = bins.begin;
@@ -323,9 +306,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
   const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
   scratch_keys_.resize(tri_.size());
-  scratch_cells_.resize(tri_.size());
-  // Positions and padded cells of triangle t's samples (kNoKey outside the padded frame).
-  auto key_samples = [&](std::int64_t t) {
+  // Positions and keys of triangle t's samples in the box of `bins` (kNoKey outside the padded
+  // frame; the box holds every sample of the part's triangles inside the frame).
+  auto key_samples = [&](std::int64_t t, const Bins& bins) {
     const Vec3f& a = verts[tris[t][0]];
     const Vec3f& b = verts[tris[t][1]];
     const Vec3f& c = verts[tris[t][2]];
@@ -333,17 +316,18 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       const Vec3f& w = bary_[k];
       const Vec3f p = w[0] * a + w[1] * b + w[2] * c;
       pos_[k] = p;
-      Vec3i cell = Vec3i::Zero();
+      std::uint64_t key = 0, stride = 1;
       for (int ax = 0; ax < 3; ++ax) {
         // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
         const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
         if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
-          cell.x() = -1;
+          key = kNoKey;
           break;
         }
-        cell[ax] = static_cast<int>(q);
+        key += stride * static_cast<std::uint64_t>(static_cast<int>(q) - bins.lo[ax]);
+        stride *= static_cast<std::uint64_t>(bins.ext[ax]);
       }
-      scratch_cells_[k] = cell;
+      scratch_keys_[k] = key;
     }
   };
   auto misses_frame = [&](std::int64_t t, Vec3f& lo, Vec3f& hi) {
@@ -383,8 +367,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       part_tris_.push_back(static_cast<std::uint32_t>(t));
     }
     const std::int64_t np = static_cast<std::int64_t>(part_tris_.size());
+    steady_.lo = Vec3i::Zero();  // the whole padded frame: the part serves any fluid in it
+    steady_.ext = pad_dims_;
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64) if (np > 2000)
-    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q]);
+    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q], steady_);
     bsrc_.clear();
     steady_.begin = 0;
     sort_bins(steady_, part_tris_, nf, threads);
@@ -425,9 +411,25 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       if (near_tri_[t]) part_tris_.push_back(static_cast<std::uint32_t>(t));
   }
   {
+    // The moving part's box: the cells of its triangles' boxes, one more on every side for the
+    // samples' rounding, within the padded frame.
+    Vec3i lo = pad_dims_, hi = Vec3i::Constant(-1);
+    for (const std::uint32_t t : part_tris_) {
+      for (int v = 0; v < 3; ++v) {
+        const Vec3f& p = verts[tris[t][v]];
+        for (int ax = 0; ax < 3; ++ax) {
+          const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+          const int c = static_cast<int>(std::clamp(q, -1.0f, static_cast<float>(pad_dims_[ax])));
+          lo[ax] = std::min(lo[ax], c - 1), hi[ax] = std::max(hi[ax], c + 1);
+        }
+      }
+    }
+    lo = lo.cwiseMax(Vec3i::Zero()), hi = hi.cwiseMin(pad_dims_ - Vec3i::Ones());
+    moving_.lo = lo;
+    moving_.ext = part_tris_.empty() ? Vec3i::Zero() : Vec3i((hi - lo + Vec3i::Ones()).cwiseMax(Vec3i::Zero()));
     const std::int64_t np = static_cast<std::int64_t>(part_tris_.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64) if (np > 2000)
-    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q]);
+    for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q], moving_);
   }
   bsrc_.resize(steady_.end);
   moving_.begin = steady_.end;
