@@ -404,7 +404,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
         const Vec3f& v0 = verts[tris[t][0]];
         const Vec3f& v1 = verts[tris[t][1]];
         const Vec3f& v2 = verts[tris[t][2]];
-        near_tri_[t] = grid.box_may_hold_particles(v0.cwiseMin(v1).cwiseMin(v2) - grow, v0.cwiseMax(v1).cwiseMax(v2) + grow, ca, cb);
+        near_tri_[t] = grid.box_may_hold_particles(v0.cwiseMin(v1).cwiseMin(v2) - grow,
+                                                   v0.cwiseMax(v1).cwiseMax(v2) + grow, ca, cb);
       }
     }
     for (std::int64_t t = 0; t < nt; ++t)

@@ -56,6 +56,33 @@ std::vector<Vec3f> random_points_in_box(std::span<const Vec3f> vertices, int cou
   return pts;
 }
 
+// Sorted particle s's boundary neighbours as (position, volume), sorted.
+std::vector<std::array<float, 4>> listed_samples(const BoundarySamples& b, std::uint32_t s) {
+  std::vector<std::array<float, 4>> out;
+  for (std::uint32_t k = b.offsets()[s]; k < b.offsets()[s + 1]; ++k) {
+    const std::uint32_t q = b.indices()[k];
+    out.push_back({b.x()[q], b.y()[q], b.z()[q], b.volume()[q]});
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Two bindings list the same samples for a particle: the same positions, and volumes equal to
+// rounding (summed in another binned order). A missing or stale neighbour sample would change a
+// volume by percents. Returns how many were compared.
+std::size_t expect_same_samples(const std::vector<std::array<float, 4>>& a, const std::vector<std::array<float, 4>>& b,
+                                std::uint32_t particle) {
+  EXPECT_EQ(a.size(), b.size()) << "particle " << particle;
+  if (a.size() != b.size()) return 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k][0], b[k][0]);
+    EXPECT_EQ(a[k][1], b[k][1]);
+    EXPECT_EQ(a[k][2], b[k][2]);
+    EXPECT_NEAR(a[k][3], b[k][3], 1e-5f * b[k][3]) << "volume of a sample of particle " << particle;
+  }
+  return a.size();
+}
+
 float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h) {
   const CubicSplineKernel W(h);
   float sum = 0.0f;
@@ -228,32 +255,15 @@ TEST(Boundary, SkippingFarTrianglesLosesNoNeighbourAndNoVolume) {
   bind_samples(few, liver, d, h, sparse);
   bind_samples(all, liver, d, h, dense);
   ASSERT_LT(sparse.stats.binned, dense.stats.binned / 2) << "the sparse fluid should skip most triangles";
-  // Per particle of `few`: its samples as (position, volume), sorted, in both bindings.
+  // Per particle of `few`: its samples in both bindings.
   auto samples_of = [](const Bound& b, std::uint32_t particle) {
     std::uint32_t s = 0;
     while (b.grid.order()[s] != particle) ++s;
-    std::vector<std::array<float, 4>> out;
-    for (std::uint32_t k = b.samples.offsets()[s]; k < b.samples.offsets()[s + 1]; ++k) {
-      const std::uint32_t q = b.samples.indices()[k];
-      out.push_back({b.samples.x()[q], b.samples.y()[q], b.samples.z()[q], b.samples.volume()[q]});
-    }
-    std::sort(out.begin(), out.end());
-    return out;
+    return listed_samples(b.samples, s);
   };
   std::size_t pairs = 0;
-  for (std::uint32_t i = 0; i < few.size(); ++i) {
-    const auto a = samples_of(sparse, i), b = samples_of(dense, i);
-    ASSERT_EQ(a.size(), b.size()) << "particle " << i;
-    for (std::size_t k = 0; k < a.size(); ++k) {
-      EXPECT_EQ(a[k][0], b[k][0]);
-      EXPECT_EQ(a[k][1], b[k][1]);
-      EXPECT_EQ(a[k][2], b[k][2]);
-      // Summed in another order (the binned order differs): equal to rounding. A missing
-      // neighbour sample would change it by a few percent.
-      EXPECT_NEAR(a[k][3], b[k][3], 1e-5f * b[k][3]) << "volume of a sample of particle " << i;
-    }
-    pairs += a.size();
-  }
+  for (std::uint32_t i = 0; i < few.size(); ++i)
+    pairs += expect_same_samples(samples_of(sparse, i), samples_of(dense, i), i);
   EXPECT_GT(pairs, 500u);
 }
 
@@ -389,7 +399,8 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
     pts.push_back(liver_mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
   for (int i = 0; i < 1500; ++i)
     pts.emplace_back(lb.lo.x() - 0.008f + unit(rng) * (lb.hi.x() - lb.lo.x() + 0.016f),
-                     lb.lo.y() - 0.008f + unit(rng) * (lb.hi.y() - lb.lo.y() + 0.016f), lb.lo.z() + 0.3f * h * unit(rng));
+                     lb.lo.y() - 0.008f + unit(rng) * (lb.hi.y() - lb.lo.y() + 0.016f),
+                     lb.lo.z() + 0.3f * h * unit(rng));
   const CubicSplineKernel W(h);
   GridSettings gs;
   gs.cell_size = h;
@@ -398,16 +409,6 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
     std::vector<float> x, y, z;
     for (const Vec3f& q : p) x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
     ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), p.size(), gs).ok());
-  };
-  // Per particle: its samples as (position, volume), sorted.
-  auto listed = [](const BoundarySamples& b, std::uint32_t s) {
-    std::vector<std::array<float, 4>> out;
-    for (std::uint32_t k = b.offsets()[s]; k < b.offsets()[s + 1]; ++k) {
-      const std::uint32_t q = b.indices()[k];
-      out.push_back({b.x()[q], b.y()[q], b.z()[q], b.volume()[q]});
-    }
-    std::sort(out.begin(), out.end());
-    return out;
   };
   UniformGrid grid;
   build(grid, pts);
@@ -449,19 +450,9 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
     BoundaryStats fs;
     ASSERT_TRUE(fresh.bind(grid, W, 0, fs).ok());
     ASSERT_EQ(s.indices().size(), fresh.indices().size());
-    for (std::uint32_t p = 0; p < pts.size(); ++p) {
-      const auto a = listed(s, p), b = listed(fresh, p);
-      ASSERT_EQ(a.size(), b.size()) << "particle " << p;
-      for (std::size_t k = 0; k < a.size(); ++k) {
-        ASSERT_EQ(a[k][0], b[k][0]);
-        ASSERT_EQ(a[k][1], b[k][1]);
-        ASSERT_EQ(a[k][2], b[k][2]);
-        // Summed in another order where the parts differ: equal to rounding. A missing or stale
-        // neighbour would change it by percents.
-        ASSERT_NEAR(a[k][3], b[k][3], 1e-5f * b[k][3]) << "volume, particle " << p;
-      }
-      pairs += a.size();
-    }
+    for (std::uint32_t p = 0; p < pts.size(); ++p)
+      pairs += expect_same_samples(listed_samples(s, p), listed_samples(fresh, p), p);
+    if (HasFailure()) return;  // one bind's differences are enough
   }
   EXPECT_GE(reused, 9u) << "the steady part is kept between binds (and rebuilt for the new frame)";
   EXPECT_GT(kept, 1000u) << "tray volumes kept exactly";
