@@ -63,6 +63,7 @@ class CellBlocks {
  public:
   static constexpr int kShift = 1;
   static constexpr int kCells = 1 << kShift;
+  static constexpr std::size_t kScanBlocks = 8;  // boxes of at most this many blocks are scanned
   /// All blocks empty, for a grid of cell_dims cells.
   void reset(const Vec3i& cell_dims) {
     dims_ = (cell_dims.array() + (kCells - 1)) / kCells;
@@ -81,13 +82,16 @@ class CellBlocks {
   }
   /// After the last mark: the summed-volume table any() reads.
   void finish();
-  /// Whether any block overlapping cells a..b (inside the dims) is marked: eight loads after
-  /// finish(), a scan of the blocks before it.
+  /// Whether any block overlapping cells a..b (inside the dims) is marked: a scan of its blocks
+  /// when they are few (or before finish()), else eight loads of the table.
   bool any(const Vec3i& a, const Vec3i& b) const {
-    if (sums_.empty()) return any_marked(a, b);  // not finished (or no blocks)
     const std::size_t i0 = a.x() >> kShift, i1 = (b.x() >> kShift) + 1;
     const std::size_t j0 = a.y() >> kShift, j1 = (b.y() >> kShift) + 1;
     const std::size_t k0 = a.z() >> kShift, k1 = (b.z() >> kShift) + 1;
+    // A box of a few blocks reads them (a cache line or two); a larger one the table's corners
+    // (eight loads, but scattered over a table four times the blocks' size: slower for small
+    // boxes of a large grid).
+    if (sums_.empty() || (i1 - i0) * (j1 - j0) * (k1 - k0) <= kScanBlocks) return any_marked(a, b);
     // Inclusion-exclusion over the corners (unsigned: exact modulo 2^32, counts are smaller).
     const std::uint32_t n = sum_at(i1, j1, k1) - sum_at(i0, j1, k1) - sum_at(i1, j0, k1) - sum_at(i1, j1, k0) +
                             sum_at(i0, j0, k1) + sum_at(i0, j1, k0) + sum_at(i1, j0, k0) - sum_at(i0, j0, k0);

@@ -456,9 +456,10 @@ class ReusedDetector final : public DetectorBase {
       if (cm > slow2) fast_.blocks.mark(cells[q].coords);
       m = std::max(m, cm);
     }
-    fast_.blocks.finish();
     s2.max_displacement = std::sqrt(m);
     fast_.active = m > slow2;
+    // The table for the triangles' (large) boxes; a pass over all blocks, so only when asked.
+    if (fast_.active) fast_.blocks.finish();
   }
 
   FastBlocks fast_;
