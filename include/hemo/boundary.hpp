@@ -172,8 +172,7 @@ class BoundarySamples {
   std::vector<std::uint8_t> vertex_moved_;
   bool have_last_vertices_ = false;
   std::vector<std::uint8_t> steady_tri_, in_steady_, near_tri_;
-  std::size_t moving_tris_ = 0;  // triangles outside the steady set (in_steady_ 0)
-  std::size_t moving_set_samples_ = 0;  // and their samples
+  std::size_t moving_set_samples_ = 0;  // samples of the triangles outside the steady set
   std::uint64_t last_bind_geometry_ = ~std::uint64_t{0};  // geometry_ at the last bind
   std::size_t newly_carried_ = 0;  // samples of steady triangles outside it, summed over the binds
   std::vector<std::uint32_t> part_tris_;

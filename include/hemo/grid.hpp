@@ -56,9 +56,8 @@ struct OccupiedCell {
 
 /// One byte per block of kCells^3 grid cells: which blocks hold something (the grid's particles;
 /// the collision detector's fast particles), and after finish() a summed-volume table of them, so
-/// that any() answers for a box of any size with eight loads (the detector and the boundary
-/// binning ask it for every triangle, several times). Cell coordinates must lie in the dims it
-/// was reset for.
+/// that any() answers for a large box with eight loads (the detector and the boundary binning ask
+/// it for every triangle, several times). Cell coordinates must lie in the dims it was reset for.
 class CellBlocks {
  public:
   static constexpr int kShift = 1;
@@ -172,9 +171,9 @@ class UniformGrid {
   /// filled by the build.
   static constexpr int kBlockCells = CellBlocks::kCells;
   /// Whether any block of cells overlapping cells a..b (already clamped to the grid) holds a
-  /// particle: conservative (a block holds more cells than the box may cover), one byte per
-  /// block, so a query over empty space reads a few bytes instead of the cell array. Always true
-  /// in sparse mode.
+  /// particle: conservative (a block holds more cells than the box may cover), so a query over
+  /// empty space reads a few bytes (CellBlocks::any) instead of the cell array. Always true in
+  /// sparse mode.
   bool blocks_hold_particles(const Vec3i& a, const Vec3i& b) const { return !dense_ || blocks_.any(a, b); }
   /// The cells a..b of the box [lo, hi] clamped to the grid; false if the box misses the grid or
   /// no block overlapping it holds a particle (blocks_hold_particles).

@@ -36,6 +36,7 @@ void CellBlocks::finish() {
     for (std::size_t q = 0; q < sx_ * sy_; ++q) slab[q] += below[q];
   }
 }
+
 namespace {
 
 constexpr std::size_t kParallelBuildThreshold = 50000;

@@ -77,7 +77,6 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   pos_.assign(tri_.size(), Vec3f::Zero());
   have_last_vertices_ = false;
   in_steady_.assign(tris.size(), 0);
-  moving_tris_ = tris.size();
   moving_set_samples_ = tri_.size();
   steady_tri_.assign(tris.size(), 0);
   steady_valid_ = false;
@@ -296,15 +295,20 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     newly_carried_ += newly_steady;
     if (newly_carried_ > std::max<std::size_t>(2048, steady_.end - steady_.begin)) set_holds = false;
   }
-  if (!set_holds) newly_carried_ = 0;
   // A new set is a new epoch (the samples' neighbourhoods may have changed, see the volumes);
   // the same set binned in another frame is not.
-  if (!set_holds) ++steady_epoch_;
+  if (!set_holds) {
+    newly_carried_ = 0;
+    ++steady_epoch_;
+  }
   const bool steady_holds = set_holds && frame == steady_frame_;
   stats.binnings_reused += steady_holds && steady_.end > steady_.begin;
 
   const Vec3f box_lo = origin - Vec3f::Constant(pad_ * grid.cell_size());
   const Vec3f box_hi = origin + (dims + Vec3i::Constant(pad_)).cast<float>() * grid.cell_size();
+  // Padded cell coordinate of x along axis ax: UniformGrid::cell_of's arithmetic, shifted by the
+  // padding (as a float: it may lie outside the padded frame).
+  auto padded_cell = [&](float x, int ax) { return std::floor((x - origin[ax]) * inv) + static_cast<float>(pad_); };
   scratch_keys_.resize(tri_.size());
   // Positions and keys of triangle t's samples in the box of `bins` (kNoKey outside the padded
   // frame; the box holds every sample of the part's triangles inside the frame).
@@ -318,8 +322,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       pos_[k] = p;
       std::uint64_t key = 0, stride = 1;
       for (int ax = 0; ax < 3; ++ax) {
-        // Same arithmetic as UniformGrid::cell_of, shifted by the padding.
-        const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+        const float q = padded_cell(p[ax], ax);
         if (!(q >= 0.0f && q < static_cast<float>(pad_dims_[ax]))) {
           key = kNoKey;
           break;
@@ -330,11 +333,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       scratch_keys_[k] = key;
     }
   };
-  auto misses_frame = [&](std::int64_t t, Vec3f& lo, Vec3f& hi) {
+  auto misses_frame = [&](std::int64_t t) {
     const Vec3f& a = verts[tris[t][0]];
     const Vec3f& b = verts[tris[t][1]];
     const Vec3f& c = verts[tris[t][2]];
-    lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+    const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
     return (hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any();
   };
   // Copies the binned positions of [b0, b1).
@@ -352,17 +355,14 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     // it serves every fluid within this frame. A new set: the triangles steady now; the same set
     // in a new frame: the same triangles.
     part_tris_.clear();
-    moving_tris_ = 0;
     moving_set_samples_ = 0;
     for (std::int64_t t = 0; t < nt; ++t) {
       // 1: in the steady part; 2: steady too, but no samples in the frame (when it moves, the
       // part is made again like for any of its triangles); 0: moving.
       const bool member = set_holds ? in_steady_[t] != 0 : steady_tri_[t] != 0;
       in_steady_[t] = member ? 2 : 0;
-      moving_tris_ += !member;
       if (!member) moving_set_samples_ += first_[t + 1] - first_[t];
-      Vec3f lo, hi;
-      if (!member || first_[t] == first_[t + 1] || misses_frame(t, lo, hi)) continue;
+      if (!member || first_[t] == first_[t + 1] || misses_frame(t)) continue;
       in_steady_[t] = 1;
       part_tris_.push_back(static_cast<std::uint32_t>(t));
     }
@@ -384,7 +384,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // volume needs its own neighbours within h), found by the grid's coarse occupancy: first for
   // the surface's spatial chunks, then for the triangles of the chunks that pass.
   part_tris_.clear();
-  if (moving_tris_ > 0) {
+  if (moving_set_samples_ > 0) {
     const auto order = surface_->spatial_order();
     const auto chunk_start = surface_->chunk_vertex_start();
     const auto chunk_verts = surface_->chunk_vertices();
@@ -419,7 +419,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       for (int v = 0; v < 3; ++v) {
         const Vec3f& p = verts[tris[t][v]];
         for (int ax = 0; ax < 3; ++ax) {
-          const float q = std::floor((p[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+          const float q = padded_cell(p[ax], ax);
           const int c = static_cast<int>(std::clamp(q, -1.0f, static_cast<float>(pad_dims_[ax])));
           lo[ax] = std::min(lo[ax], c - 1), hi[ax] = std::max(hi[ax], c + 1);
         }
@@ -575,7 +575,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     }
     const Vec3f pb(bx_[b], by_[b], bz_[b]);
     Vec3i c;
-    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor((pb[a] - origin[a]) * inv)) + pad_;
+    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(padded_cell(pb[a], a));
     const bool steady = b < steady_.end;
     if (steady && volume_epoch_[src] == steady_epoch_ && !volume_saw_moving_[src]) {
       detail::simd::f8 unused{};

@@ -23,14 +23,19 @@ struct Bound {
   BoundaryStats stats;
 };
 
+// Grid over the given points.
+void build_grid(UniformGrid& g, const std::vector<Vec3f>& pts, const GridSettings& gs) {
+  std::vector<float> x, y, z;
+  for (const Vec3f& p : pts) x.push_back(p.x()), y.push_back(p.y()), z.push_back(p.z());
+  ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), pts.size(), gs).ok());
+}
+
 // Grid over the given points (cell = h) and the samples bound to it.
 void bind_samples(const std::vector<Vec3f>& pts, const TissueSurface& surface, float spacing, float h, Bound& b,
                   int threads = 0, float kernel_support = 0.0f) {
-  std::vector<float> x, y, z;
-  for (const Vec3f& p : pts) x.push_back(p.x()), y.push_back(p.y()), z.push_back(p.z());
   GridSettings gs;
   gs.cell_size = h;
-  ASSERT_TRUE(b.grid.build(x.data(), y.data(), z.data(), pts.size(), gs).ok());
+  ASSERT_NO_FATAL_FAILURE(build_grid(b.grid, pts, gs));
   b.samples.place(surface, spacing, 0.001f);
   b.stats = {};
   ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(kernel_support > 0.0f ? kernel_support : h), threads, b.stats).ok());
@@ -284,11 +289,7 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
   GridSettings gs;
   gs.cell_size = h;
   gs.lattice_origin = true;
-  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) {
-    std::vector<float> x, y, z;
-    for (const Vec3f& q : p) x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
-    ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), p.size(), gs).ok());
-  };
+  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) { build_grid(g, p, gs); };
   // What a fresh BoundarySamples binds for the same shape and grid: lists, positions, volumes.
   auto expect_same_as_fresh = [&](const BoundarySamples& s, const UniformGrid& g, const char* when,
                                   bool exact_volumes = true) {
@@ -405,11 +406,7 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
   GridSettings gs;
   gs.cell_size = h;
   gs.lattice_origin = true;
-  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) {
-    std::vector<float> x, y, z;
-    for (const Vec3f& q : p) x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
-    ASSERT_TRUE(g.build(x.data(), y.data(), z.data(), p.size(), gs).ok());
-  };
+  auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) { build_grid(g, p, gs); };
   UniformGrid grid;
   build(grid, pts);
   BoundarySamples sampled;  // placed on the rest shape, never bound
