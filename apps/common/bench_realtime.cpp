@@ -120,6 +120,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"integrate_ms", f.integrate_ms / steps},
                      {"collision_ms", total.detect_ms / steps},
                      {"response_ms", total.response_ms / steps},
+                     {"collision_candidates_per_step", total.detect.candidates / steps},
+                     {"contacts_per_step", total.detect.contacts / steps},
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
                      {"boundary_samples_active", f.boundary.active},
@@ -151,7 +153,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")
       << " scaled by their triangle's area, " << ms("boundary_volumes_kept_per_step")
-      << " kept (steady, nothing near them moved)\n";
+      << " kept (steady, nothing near them moved); collision per step: " << ms("collision_candidates_per_step")
+      << " candidates, " << ms("contacts_per_step") << " contacts\n";
   return 0;
 }
 

@@ -152,8 +152,9 @@ class TriangleTester {
              detail::simd::load(buf[3]), detail::simd::load(buf[4]), detail::simd::load(buf[5])};
       }
       detail::PlaneDistances pd;
-      const unsigned cand = (pt_.moving ? detail::may_touch_moving8(planes_, L) : detail::may_touch_static8(planes_, L, pd)) &
-                            ((1u << len) - 1u);
+      const unsigned cand =
+          (pt_.moving ? detail::may_touch_moving8(planes_, L, pd) : detail::may_touch_static8(planes_, L, pd)) &
+          ((1u << len) - 1u);
       if (!buffered_) {  // decided in place: survivors sparse (a wide box, brute's run) or one run only
         if (cand != 0) {
           std::uint32_t seq[kLanes];
@@ -177,17 +178,13 @@ class TriangleTester {
     for (std::uint32_t q = 0; q < count_; q += kLanes) {
       const std::uint32_t len = std::min(kLanes, count_ - q);
       const unsigned lanes = (1u << len) - 1u;
-      if (pt_.moving) {  // no SIMD classification: every candidate gets the exact test
-        exact_tests(lanes, pending_ + q);
-        continue;
-      }
       // Lanes past len are not read (their indices may be stale): they hold zeros.
       using detail::simd::gather;
       const std::uint32_t* at = pending_ + q;
       const detail::Lanes L{gather(paths_.x0, at, len), gather(paths_.y0, at, len), gather(paths_.z0, at, len),
                             gather(paths_.x1, at, len), gather(paths_.y1, at, len), gather(paths_.z1, at, len)};
-      detail::PlaneDistances pd;
-      (void)detail::may_touch_static8(planes_, L, pd);  // the plane distances, as scan computed them
+      detail::PlaneDistances pd;  // the plane distances, as scan computed them
+      (void)(pt_.moving ? detail::may_touch_moving8(planes_, L, pd) : detail::may_touch_static8(planes_, L, pd));
       decide(L, pd, lanes, at);
     }
     candidates_ += count_;
@@ -200,8 +197,8 @@ class TriangleTester {
 
   /// Decides the candidates `lanes` of L (plane distances pd); lane k is sorted particle idx[k].
   void decide(const detail::Lanes& L, const detail::PlaneDistances& pd, unsigned lanes, const std::uint32_t* idx) {
-    if (pt_.moving) {
-      exact_tests(lanes, idx);
+    if (pt_.moving) {  // the clear ones in SIMD, the rest by the exact test
+      exact_tests(lanes & ~detail::clear_moving8(pt_, ctx_, L, pd, lanes), idx);
       return;
     }
     unsigned hit = 0, clear = 0;

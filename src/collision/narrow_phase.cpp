@@ -66,9 +66,10 @@ void set_edge_data(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle
 }
 }  // namespace
 
-void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
-  if (p.planes_ready) return;
-  p.planes_ready = true;
+namespace {
+
+/// The end-state planes of compute_planes.
+void compute_plane_data(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
   const Triangle& f = surface.triangles()[t];
   const auto V1 = surface.vertices();
   // Well-shaped triangles (smallest angle above ~0.6 degrees) in single precision: the plane's
@@ -135,6 +136,22 @@ void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTrian
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
   set_edge_data(V1, f, p);
+}
+
+}  // namespace
+
+void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
+  if (p.planes_ready) return;
+  p.planes_ready = true;
+  compute_plane_data(surface, t, p);
+  if (!p.moving) return;
+  const Triangle& f = surface.triangles()[t];
+  const auto V1 = surface.vertices();
+  const auto V0 = surface.previous_vertices();
+  for (int k = 0; k < 3; ++k) {
+    const Vec3f d = V1[f[k]] - V0[f[k]];
+    p.dvx[k] = d.x(), p.dvy[k] = d.y(), p.dvz[k] = d.z();
+  }
 }
 
 namespace {

@@ -23,6 +23,7 @@ struct PreparedTriangle {
   float inv_alt[3];                  ///< 1 / the distance of the vertex opposite edge k from edge k
   float vx[3], vy[3], vz[3];         ///< end-state vertices (edge k runs from vertex k to k + 1)
   float inv_len2[3];                 ///< 1 / squared length of edge k
+  float dvx[3], dvy[3], dvz[3];      ///< moving: each vertex's displacement over the step
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
   Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
   float margin;                      ///< float rounding margin of its reject tests (m)
@@ -154,14 +155,19 @@ inline unsigned may_touch_static8(const Planes& t, const Lanes& p, PlaneDistance
   return ~mask(beyond > 0.0f) & 0xffu;
 }
 /// Moving triangle: the end position must lie within R of the end-state slab and edge planes.
-inline unsigned may_touch_moving8(const Planes& t, const Lanes& p) {
+/// Fills the end's plane distances pd.sd1, pd.e1 (unless the triangle is always tested).
+inline unsigned may_touch_moving8(const Planes& t, const Lanes& p, PlaneDistances& pd) {
   using namespace simd;
-  if (t.always) return 0xffu;
+  if (t.always) {
+    pd = PlaneDistances{};
+    return 0xffu;
+  }
   const f8 R = splat(t.R), mR = -R;
   const f8 d = t.nx * p.x1 + t.ny * p.y1 + t.nz * p.z1 - t.nd;
   const f8 a = t.ex0 * p.x1 + t.ey0 * p.y1 + t.ez0 * p.z1 - t.ed0;
   const f8 b = t.ex1 * p.x1 + t.ey1 * p.y1 + t.ez1 * p.z1 - t.ed1;
   const f8 c = t.ex2 * p.x1 + t.ey2 * p.y1 + t.ez2 * p.z1 - t.ed2;
+  pd.sd1 = d, pd.e1[0] = a, pd.e1[1] = b, pd.e1[2] = c;
   return mask((vabs(d) <= R) & (a >= mR) & (b >= mR) & (c >= mR));
 }
 
@@ -254,6 +260,26 @@ inline void classify_static8(const PreparedTriangle& pt, const CallContext& ctx,
     const f8 low = s0 >= 0.0f ? d0 : (s1 <= 0.0f ? d1 : d0 + s0 * t);
     clear |= mask(start_clear & (low > th)) & open;
   }
+}
+
+/// For a moving, well-shaped triangle: among the candidates `cand`, those exact_test's first
+/// reject clears, decided the same way in SIMD: the distance between the point and the moving
+/// triangle is L-Lipschitz in time, L = max_k |(p1 - p0) - (v_k1 - v_k0)| (every point of the
+/// triangle moves by a convex combination of its vertices' displacements), so an end farther
+/// than r + L (+ delta, tolerance) was never within r. pd: the end's plane distances.
+inline unsigned clear_moving8(const PreparedTriangle& pt, const CallContext& ctx, const Lanes& p,
+                              const PlaneDistances& pd, unsigned cand) {
+  using namespace simd;
+  if (!pt.moving || pt.always_test || cand == 0) return 0;
+  const f8 d1 = distance8<false>(pt, p.x1, p.y1, p.z1, pd.sd1, pd.e1, cand);
+  const f8 dx = p.x1 - p.x0, dy = p.y1 - p.y0, dz = p.z1 - p.z0;
+  f8 L2{};
+  for (int k = 0; k < 3; ++k) {
+    const f8 ux = dx - pt.dvx[k], uy = dy - pt.dvy[k], uz = dz - pt.dvz[k];
+    L2 = vmax(L2, ux * ux + uy * uy + uz * uz);
+  }
+  const float thr = static_cast<float>(ctx.radius) + pt.delta + static_cast<float>(ctx.tolerance);
+  return mask(d1 - vsqrt(L2) > splat(thr)) & cand;
 }
 
 /// The exact continuous test for particle s (paths index) and triangle tri. On contact fills c
