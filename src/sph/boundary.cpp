@@ -16,6 +16,7 @@ namespace {
 
 constexpr int kMaxSamplesPerEdge = 256;
 constexpr std::uint64_t kNoKey = ~std::uint64_t{0};
+constexpr float kFloatMax = std::numeric_limits<float>::max();
 // The binned position arrays end in this many samples far from everything, so that the
 // neighbour scan reads whole blocks of eight.
 constexpr std::size_t kScanPad = 8;
@@ -384,6 +385,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // volume needs its own neighbours within h), found by the grid's coarse occupancy: first for
   // the surface's spatial chunks, then for the triangles of the chunks that pass.
   part_tris_.clear();
+  // The moving part's triangles' vertex bounds.
+  float vlo[3] = {kFloatMax, kFloatMax, kFloatMax}, vhi[3] = {-kFloatMax, -kFloatMax, -kFloatMax};
   if (moving_set_samples_ > 0) {
     const auto order = surface_->spatial_order();
     const auto chunk_start = surface_->chunk_vertex_start();
@@ -392,7 +395,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const std::int64_t chunks = (nt + kChunk - 1) / kChunk;
     const Vec3f grow = Vec3f::Constant(2.0f * h * (1.0f + 1e-3f));
     near_tri_.assign(nt, 0);
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 16) if (nt > 4000)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 16) if (nt > 4000) \
+    reduction(min : vlo[:3]) reduction(max : vhi[:3])
     for (std::int64_t ch = 0; ch < chunks; ++ch) {
       Aabb box;
       for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) box.extend(verts[chunk_verts[q]]);
@@ -404,8 +408,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
         const Vec3f& v0 = verts[tris[t][0]];
         const Vec3f& v1 = verts[tris[t][1]];
         const Vec3f& v2 = verts[tris[t][2]];
-        near_tri_[t] = grid.box_may_hold_particles(v0.cwiseMin(v1).cwiseMin(v2) - grow,
-                                                   v0.cwiseMax(v1).cwiseMax(v2) + grow, ca, cb);
+        const Vec3f lo = v0.cwiseMin(v1).cwiseMin(v2), hi = v0.cwiseMax(v1).cwiseMax(v2);
+        if (!grid.box_may_hold_particles(lo - grow, hi + grow, ca, cb)) continue;
+        near_tri_[t] = 1;
+        for (int ax = 0; ax < 3; ++ax) vlo[ax] = std::min(vlo[ax], lo[ax]), vhi[ax] = std::max(vhi[ax], hi[ax]);
       }
     }
     for (std::int64_t t = 0; t < nt; ++t)
@@ -413,18 +419,15 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   }
   {
     // The moving part's box: the cells of its triangles' boxes, one more on every side for the
-    // samples' rounding, within the padded frame.
+    // samples' rounding, within the padded frame (the cell of a bound is the bound of the
+    // vertices' cells: padded_cell is monotonic).
     Vec3i lo = pad_dims_, hi = Vec3i::Constant(-1);
-    for (const std::uint32_t t : part_tris_) {
-      for (int v = 0; v < 3; ++v) {
-        const Vec3f& p = verts[tris[t][v]];
-        for (int ax = 0; ax < 3; ++ax) {
-          const float q = padded_cell(p[ax], ax);
-          const int c = static_cast<int>(std::clamp(q, -1.0f, static_cast<float>(pad_dims_[ax])));
-          lo[ax] = std::min(lo[ax], c - 1), hi[ax] = std::max(hi[ax], c + 1);
-        }
+    if (!part_tris_.empty())
+      for (int ax = 0; ax < 3; ++ax) {
+        const float top = static_cast<float>(pad_dims_[ax]);
+        lo[ax] = static_cast<int>(std::clamp(padded_cell(vlo[ax], ax), -1.0f, top)) - 1;
+        hi[ax] = static_cast<int>(std::clamp(padded_cell(vhi[ax], ax), -1.0f, top)) + 1;
       }
-    }
     lo = lo.cwiseMax(Vec3i::Zero()), hi = hi.cwiseMin(pad_dims_ - Vec3i::Ones());
     moving_.lo = lo;
     moving_.ext = part_tris_.empty() ? Vec3i::Zero() : Vec3i((hi - lo + Vec3i::Ones()).cwiseMax(Vec3i::Zero()));
@@ -467,24 +470,30 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
 #pragma omp parallel num_threads(threads)
   {
     const int tid = omp_get_thread_num();
+    // The buffer keeps its size across binds (only `n` entries are this bind's): appending is
+    // branch-free, every lane of a block is written and only the near ones advance n (a loop
+    // over the near lanes' bits mispredicted on their unpredictable counts).
     std::vector<std::uint32_t>& out = local_lists_[tid];
-    out.clear();
+    std::size_t n = 0;
     std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
 #pragma omp for schedule(dynamic, 64)
     for (std::int64_t ci = 0; ci < nc; ++ci) {
       const OccupiedCell& cell = occupied[ci];
       const Vec3i c = cell.coords + Vec3i::Constant(pad_);
       ranges.clear();
+      std::size_t lanes = 0;  // lanes a particle of this cell writes at most
       for (int k = c.z() - reach; k <= c.z() + reach; ++k)
         for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
           for (int part = 0; part < nparts; ++part) {
             std::uint32_t rs = 0, re = 0;
             row(*parts[part], c.x() - reach, c.x() + reach, j, k, rs, re);
-            if (rs < re) ranges.emplace_back(rs, re);
+            if (rs < re) ranges.emplace_back(rs, re), lanes += (re - rs + 7) & ~7u;
           }
         }
       for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
-        const std::size_t start = out.size();
+        const std::size_t start = n;
+        if (out.size() < n + lanes) out.resize(std::max(2 * out.size(), n + lanes));
+        std::uint32_t* o = out.data();
         using namespace detail::simd;
         const f8 px = splat(fx[p]), py = splat(fy[p]), pz = splat(fz[p]), hh = splat(h2);
         for (const auto& [rs, re] : ranges)
@@ -492,15 +501,16 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
             const f8 dx = px - load(bx_.data() + b), dy = py - load(by_.data() + b), dz = pz - load(bz_.data() + b);
             unsigned near = mask(dx * dx + dy * dy + dz * dz < hh);
             if (re - b < 8) near &= (1u << (re - b)) - 1u;  // lanes past the range belong to other cells
-            for (; near != 0; near &= near - 1) {
-              const std::uint32_t q = b + static_cast<std::uint32_t>(__builtin_ctz(near));
-              out.push_back(q);
-              std::atomic_ref<std::uint8_t>(used_[q]).store(1, std::memory_order_relaxed);
+            for (std::uint32_t k = 0; k < 8; ++k) {
+              o[n] = b + k;
+              n += (near >> k) & 1u;
             }
           }
+        for (std::size_t q = start; q < n; ++q)
+          std::atomic_ref<std::uint8_t>(used_[o[q]]).store(1, std::memory_order_relaxed);
         list_owner_[p] = static_cast<std::uint16_t>(tid);
         list_start_[p] = static_cast<std::uint32_t>(start);
-        offsets_[p + 1] = static_cast<std::uint32_t>(out.size() - start);
+        offsets_[p + 1] = static_cast<std::uint32_t>(n - start);
       }
     }
   }
