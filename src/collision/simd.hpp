@@ -1,6 +1,6 @@
 #pragma once
-// Internal: eight-lane float vectors for the narrow phase's reject tests, written with the GCC /
-// Clang vector extension so that the same code compiles to one AVX register (x86-64-v3) or two
+// Internal: eight-lane float vectors for the narrow phase, the boundary binning and the neighbour
+// lists, written with the GCC / Clang vector extension so that the same code compiles to one AVX register (x86-64-v3) or two
 // SSE registers (x86-64-v2) without run-time dispatch.
 #include <cstdint>
 #include <cstring>
@@ -58,6 +58,38 @@ inline unsigned mask(i8 m) {
   unsigned r = 0;
   for (int k = 0; k < 8; ++k) r |= static_cast<unsigned>(m[k] != 0) << k;
   return r;
+#endif
+}
+
+#if defined(__AVX2__)
+/// For each 8-bit lane mask, the lane indices of its set bits, left-packed.
+struct LeftPackTable {
+  alignas(32) std::uint32_t lanes[256][8];
+  constexpr LeftPackTable() : lanes{} {
+    for (int m = 0; m < 256; ++m) {
+      int k = 0;
+      for (int b = 0; b < 8; ++b)
+        if (m & (1 << b)) lanes[m][k++] = static_cast<std::uint32_t>(b);
+    }
+  }
+};
+inline constexpr LeftPackTable kLeftPack{};
+#endif
+
+/// Appends base + k for every bit k of `lanes` (8 bits), in order, without a branch per lane:
+/// all eight slots from `out` on may be written. Returns the new end.
+inline std::uint32_t* append_lanes(std::uint32_t* out, std::uint32_t base, unsigned lanes) {
+#if defined(__AVX2__)
+  const __m256i idx = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(base)), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+  const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[lanes]));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), _mm256_permutevar8x32_epi32(idx, perm));
+  return out + __builtin_popcount(lanes);
+#else
+  for (std::uint32_t k = 0; k < 8; ++k) {
+    *out = base + k;
+    out += (lanes >> k) & 1u;
+  }
+  return out;
 #endif
 }
 

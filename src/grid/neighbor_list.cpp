@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "../collision/simd.hpp"
 #include "hemo/parallel.hpp"
 
 #if defined(__AVX2__)
@@ -15,21 +16,6 @@
 namespace hemo {
 namespace {
 
-#if defined(__AVX2__)
-// For each 8-bit lane mask, the lane indices of its set bits, left-packed: used to compress the
-// indices of accepted candidates into the output without a branch per candidate.
-struct LeftPackTable {
-  alignas(32) std::uint32_t lanes[256][8];
-  constexpr LeftPackTable() : lanes{} {
-    for (int m = 0; m < 256; ++m) {
-      int k = 0;
-      for (int b = 0; b < 8; ++b)
-        if (m & (1 << b)) lanes[m][k++] = static_cast<std::uint32_t>(b);
-    }
-  }
-};
-constexpr LeftPackTable kLeftPack{};
-#endif
 
 /// Appends to out every s in [b, e), s != self, with |x_s - p|^2 < r2. Returns the new end.
 /// `out` must have room for e - b + 8 entries.
@@ -54,11 +40,7 @@ inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz
     const __m256 in = _mm256_cmp_ps(d2, vr2, _CMP_LT_OQ);
     const __m256 notself = _mm256_castsi256_ps(
         _mm256_xor_si256(_mm256_cmpeq_epi32(idx, vself), _mm256_set1_epi32(-1)));
-    const int mask = _mm256_movemask_ps(_mm256_and_ps(in, notself));
-    const __m256i perm =
-        _mm256_load_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask]));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), _mm256_permutevar8x32_epi32(idx, perm));
-    out += __builtin_popcount(static_cast<unsigned>(mask));
+    out = detail::simd::append_lanes(out, s, static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(in, notself))));
   }
 #endif
   for (; s < e; ++s) {

@@ -471,8 +471,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   {
     const int tid = omp_get_thread_num();
     // The buffer keeps its size across binds (only `n` entries are this bind's): appending is
-    // branch-free, every lane of a block is written and only the near ones advance n (a loop
-    // over the near lanes' bits mispredicted on their unpredictable counts).
+    // branch-free (append_lanes; a loop over the near lanes' bits mispredicted on their
+    // unpredictable counts).
     std::vector<std::uint32_t>& out = local_lists_[tid];
     std::size_t n = 0;
     std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
@@ -501,10 +501,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
             const f8 dx = px - load(bx_.data() + b), dy = py - load(by_.data() + b), dz = pz - load(bz_.data() + b);
             unsigned near = mask(dx * dx + dy * dy + dz * dz < hh);
             if (re - b < 8) near &= (1u << (re - b)) - 1u;  // lanes past the range belong to other cells
-            for (std::uint32_t k = 0; k < 8; ++k) {
-              o[n] = b + k;
-              n += (near >> k) & 1u;
-            }
+            n = static_cast<std::size_t>(append_lanes(o + n, b, near) - o);
           }
         for (std::size_t q = start; q < n; ++q)
           std::atomic_ref<std::uint8_t>(used_[o[q]]).store(1, std::memory_order_relaxed);
