@@ -1,7 +1,7 @@
 #pragma once
 // Internal: eight-lane float vectors for the narrow phase, the boundary binning and the neighbour
-// lists, written with the GCC / Clang vector extension so that the same code compiles to one AVX register (x86-64-v3) or two
-// SSE registers (x86-64-v2) without run-time dispatch.
+// lists, written with the GCC / Clang vector extension so that the same code compiles to one AVX
+// register (x86-64-v3) or two SSE registers (x86-64-v2) without run-time dispatch.
 #include <cstdint>
 #include <cstring>
 #if defined(__AVX__)
