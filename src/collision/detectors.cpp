@@ -165,10 +165,7 @@ class TriangleTester {
         continue;
       }
       // Branch-free append: every lane is written, only the candidates advance the cursor.
-      for (std::uint32_t k = 0; k < kLanes; ++k) {
-        pending_[count_] = s0 + k;
-        count_ += (cand >> k) & 1u;
-      }
+      count_ = static_cast<std::uint32_t>(detail::simd::append_lanes(pending_ + count_, s0, cand) - pending_);
       if (count_ > kBuffer - kLanes) finish();
     }
   }
