@@ -399,6 +399,8 @@ class ReusedDetector final : public DetectorBase {
             const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
             if (!grid.box_may_hold_particles(p.lo + shrink, p.hi - shrink, a, b)) continue;
             slack = fast_.slow;
+            // A moving triangle's reject reach holds the particles' displacement bound too.
+            if (p.moving) p.reach -= ctx_.max_disp - fast_.slow;
           }
           detail::compute_planes(surface, t, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a

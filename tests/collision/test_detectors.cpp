@@ -354,6 +354,13 @@ TEST(Detectors, FastDropsAmongRestingBloodAreFoundWhereverTheyEnd) {
   for (const Contact& c : brute.contacts)
     if (c.particle >= resting) fast_found.insert(c.particle);
   EXPECT_EQ(fast_found.size(), drops) << "every drop crosses or leaves the surface in the step";
+  // The same blood while the liver rises by 0.8 r and sweeps into the film: a moving triangle
+  // near no fast particle has its reject reach cut from the drops' displacement bound (6 r) to
+  // the resting blood's (r), and must still find every pair the brute force finds.
+  std::vector<Vec3f> below = m.vertices;
+  for (Vec3f& v : below) v.z() -= 0.8f * r;
+  const TissueSurface rising = surface_of(m, &below);
+  expect_identical(p, rising, r, h, 500);
 }
 
 TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
