@@ -31,10 +31,11 @@ struct GridSettings {
   /// OpenMP threads (0 = default). Builds of under ~50k particles run on one thread: measured
   /// faster here, the parallel counting sort does not pay at that size.
   int threads = 0;
-  /// Origin on the lattice of cell-size multiples (the largest lattice point at or below the
-  /// particles' minimum) instead of at the minimum itself: builds over a slowly changing fluid
+  /// Origin on the lattice of cell-size multiples (the largest multiple of
+  /// UniformGrid::kFrameSnap cells at or below the particles' minimum) instead of at the minimum
+  /// itself, and dims rounded up to multiples of kFrameSnap: builds over a slowly changing fluid
   /// then share their cells exactly (same origin and dims while the fluid stays in the same
-  /// lattice cells), which lets the boundary binning reuse its work on a still surface. Off: the
+  /// blocks of lattice cells), which lets the boundary binning reuse its work. Off: the
   /// grid spans the fluid's min/max (the paper's frame). Ignored for coordinates beyond 2^22
   /// cells from zero, where a float cannot hold the lattice point.
   bool lattice_origin = false;
@@ -125,6 +126,9 @@ class UniformGrid {
   /// Largest number of cells along one axis (2^21): positions spanning more than this many cells
   /// are rejected as out of range instead of overflowing cell keys.
   static constexpr std::int64_t kMaxCellsPerAxis = std::int64_t{1} << 21;
+  /// With GridSettings::lattice_origin, the frame's origin and far end lie on multiples of this
+  /// many cells, so that a fluid whose extent changes by a cell keeps its frame.
+  static constexpr int kFrameSnap = 4;
 
   /// Builds the grid over n particles given as three coordinate arrays. Fails (and leaves the
   /// grid empty) for a non-positive cell size, non-finite positions or positions spread over more

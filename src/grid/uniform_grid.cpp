@@ -119,12 +119,15 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   origin_ = Vec3f(lo[0], lo[1], lo[2]);
   bounds_.lo = origin_;
   bounds_.hi = Vec3f(hi[0], hi[1], hi[2]);
+  // With a lattice origin, the frame snaps to whole blocks of kFrameSnap cells (origin and far
+  // end): it changes only when the fluid crosses into another block, not at every cell.
+  const bool snap = settings.lattice_origin;
   if (settings.lattice_origin)
     for (int a = 0; a < 3; ++a) {
-      const double q = std::floor(static_cast<double>(lo[a]) / cell_);
+      const double q = kFrameSnap * std::floor(static_cast<double>(lo[a]) / (kFrameSnap * static_cast<double>(cell_)));
       if (!(std::fabs(q) < 4194304.0)) continue;  // 2^22 cells: a float no longer holds the lattice
       float o = static_cast<float>(q * cell_);
-      if (o > lo[a]) o = static_cast<float>((q - 1.0) * cell_);  // rounding: stay at or below
+      if (o > lo[a]) o = static_cast<float>((q - kFrameSnap) * cell_);  // rounding: stay at or below
       origin_[a] = o;
     }
   std::uint64_t ncells = 1;
@@ -140,6 +143,7 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
     }
     // +1: the cell of the maximum itself. Computed through cell_of's arithmetic.
     dims_[a] = static_cast<int>(std::floor((hi[a] - origin_[a]) * inv_cell_)) + 1;
+    if (snap) dims_[a] = (dims_[a] + kFrameSnap - 1) / kFrameSnap * kFrameSnap;
     ncells *= static_cast<std::uint64_t>(dims_[a]);
   }
   const std::uint64_t cap = settings.max_dense_cells

@@ -269,11 +269,18 @@ TEST(Grid, LatticeOriginIsAMultipleOfTheCellBelowTheMinimum) {
     s.lattice_origin = true;
     ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
     const Aabb& b = g.particle_bounds();
+    // The frame snaps to blocks of kFrameSnap cells: the origin is the largest such multiple at
+    // or below the minimum, and the far end the smallest beyond the maximum.
+    const float block = UniformGrid::kFrameSnap * h;
     for (int a = 0; a < 3; ++a) {
       EXPECT_LE(g.origin()[a], b.lo[a]);
-      EXPECT_GT(g.origin()[a], b.lo[a] - 1.0001f * h);
-      const double q = static_cast<double>(g.origin()[a]) / h;
+      EXPECT_GT(g.origin()[a], b.lo[a] - 1.0001f * block);
+      const double q = static_cast<double>(g.origin()[a]) / block;
       EXPECT_NEAR(q, std::round(q), 1e-3) << "axis " << a << ", shift " << shift;
+      EXPECT_EQ(g.dims()[a] % UniformGrid::kFrameSnap, 0) << "axis " << a;
+      const float end = g.origin()[a] + g.dims()[a] * h;
+      EXPECT_GT(end, b.hi[a]);
+      EXPECT_LE(end, b.hi[a] + 1.0001f * block);
     }
     for (std::size_t i = 0; i < c.size(); ++i) {
       const Vec3i cell = g.cell_of(Vec3f(c.x[i], c.y[i], c.z[i]));

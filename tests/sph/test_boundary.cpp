@@ -428,8 +428,10 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
     }
     ASSERT_TRUE(surface.set_positions(verts).ok());
     if (bind == 8) {  // a drop far out: the frame grows, its origin moves
-      pts.push_back(lb.lo - Vec3f::Constant(3 * h));
+      const Vec3f before = grid.origin();
+      pts.push_back(lb.lo - Vec3f::Constant(3 * UniformGrid::kFrameSnap * h));
       build(grid, pts);
+      ASSERT_NE(grid.origin(), before);
     }
     s.place(surface, d, 0.001f);
     BoundaryStats st;
