@@ -16,7 +16,6 @@
 namespace hemo {
 namespace {
 
-
 /// Appends to out every s in [b, e), s != self, with |x_s - p|^2 < r2. Returns the new end.
 /// `out` must have room for e - b + 8 entries.
 inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz, std::uint32_t b,
