@@ -5,6 +5,7 @@ set(HEMO_TEST_SOURCES
   core/test_particles.cpp
   core/test_parallel.cpp
   core/test_radix_sort.cpp
+  core/test_simd.cpp
   grid/test_grid.cpp
   sph/test_kernels.cpp
   sph/test_wcsph.cpp
