@@ -104,6 +104,11 @@ void TissueSurface::clear_impulses() { std::fill(impulses_.begin(), impulses_.en
 
 void TissueSurface::classify(bool previous_flat, bool same) {
   auto flat = [](const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+    // In float first: an area well above float rounding (|ab x ac| > 1e-6 of the squared longest
+    // edge, where the rounding is below 4e-7 of it) is not flat; only the rest in double.
+    const Vec3f fab = b - a, fac = c - a;
+    const float fscale = std::max({fab.squaredNorm(), fac.squaredNorm(), (fac - fab).squaredNorm()});
+    if (fab.cross(fac).squaredNorm() > 1e-12f * fscale * fscale) return false;
     const Vec3d ab = (b - a).cast<double>(), ac = (c - a).cast<double>();
     const double scale = std::max({ab.squaredNorm(), ac.squaredNorm(), (ac - ab).squaredNorm()});
     return !(ab.cross(ac).squaredNorm() > 1e-24 * scale * scale);

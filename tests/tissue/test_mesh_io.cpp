@@ -263,3 +263,18 @@ TEST(TissueSurface, DegenerateOnlyWhileFlatAtBothEndsOfTheStep) {
   ASSERT_TRUE(s.set_mesh(m, open).ok());
   EXPECT_FALSE(s.degenerate(0));
 }
+
+TEST(TissueSurface, FlatMeansAreaBelowAMillionthOfAMillionthOfTheSquaredLongestEdge) {
+  // A triangle (0,0,0) (1,0,0) (2,d,0): |ab x ac|^2 = d^2 against 1e-24 (longest edge^2)^2 = 1.6e-23,
+  // so it is flat up to d = 4e-12. Near that threshold the decision is the double-precision
+  // one, whatever a cheaper first test does.
+  for (const auto& [d, flat] : {std::pair{1e-12f, true}, std::pair{3e-12f, true}, std::pair{1e-10f, false},
+                                std::pair{1e-6f, false}, std::pair{1e-3f, false}}) {
+    SurfaceMesh m;
+    m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(2, d, 0)};
+    m.triangles = {{0, 1, 2}};
+    TissueSurface s;
+    ASSERT_TRUE(s.set_mesh(m).ok());
+    EXPECT_EQ(s.degenerate(0), flat) << "d = " << d;
+  }
+}
