@@ -122,7 +122,7 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   // With a lattice origin, the frame snaps to whole blocks of kFrameSnap cells (origin and far
   // end): it changes only when the fluid crosses into another block, not at every cell.
   const bool snap = settings.lattice_origin;
-  if (settings.lattice_origin)
+  if (snap)
     for (int a = 0; a < 3; ++a) {
       const double q = kFrameSnap * std::floor(static_cast<double>(lo[a]) / (kFrameSnap * static_cast<double>(cell_)));
       if (!(std::fabs(q) < 4194304.0)) continue;  // 2^22 cells: a float no longer holds the lattice

@@ -334,11 +334,16 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       scratch_keys_[k] = key;
     }
   };
-  auto misses_frame = [&](std::int64_t t) {
+  // Bounds of triangle t's vertices.
+  auto tri_box = [&](std::int64_t t, Vec3f& lo, Vec3f& hi) {
     const Vec3f& a = verts[tris[t][0]];
     const Vec3f& b = verts[tris[t][1]];
     const Vec3f& c = verts[tris[t][2]];
-    const Vec3f lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+    lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+  };
+  auto misses_frame = [&](std::int64_t t) {
+    Vec3f lo, hi;
+    tri_box(t, lo, hi);
     return (hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any();
   };
   // Copies the binned positions of [b0, b1).
@@ -405,10 +410,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       for (std::int64_t k = ch * kChunk; k < std::min(nt, (ch + 1) * kChunk); ++k) {
         const std::uint32_t t = order[k];
         if (in_steady_[t] || first_[t] == first_[t + 1]) continue;
-        const Vec3f& v0 = verts[tris[t][0]];
-        const Vec3f& v1 = verts[tris[t][1]];
-        const Vec3f& v2 = verts[tris[t][2]];
-        const Vec3f lo = v0.cwiseMin(v1).cwiseMin(v2), hi = v0.cwiseMax(v1).cwiseMax(v2);
+        Vec3f lo, hi;
+        tri_box(t, lo, hi);
         if (!grid.box_may_hold_particles(lo - grow, hi + grow, ca, cb)) continue;
         near_tri_[t] = 1;
         for (int ax = 0; ax < 3; ++ax) vlo[ax] = std::min(vlo[ax], lo[ax]), vhi[ax] = std::max(vhi[ax], hi[ax]);
@@ -430,7 +433,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       }
     lo = lo.cwiseMax(Vec3i::Zero()), hi = hi.cwiseMin(pad_dims_ - Vec3i::Ones());
     moving_.lo = lo;
-    moving_.ext = part_tris_.empty() ? Vec3i::Zero() : Vec3i((hi - lo + Vec3i::Ones()).cwiseMax(Vec3i::Zero()));
+    moving_.ext = (hi - lo + Vec3i::Ones()).cwiseMax(Vec3i::Zero());  // empty: hi < lo
     const std::int64_t np = static_cast<std::int64_t>(part_tris_.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64) if (np > 2000)
     for (std::int64_t q = 0; q < np; ++q) key_samples(part_tris_[q], moving_);
@@ -534,7 +537,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // set is the same, and no moving sample was within h then or is now: it sees the same
   // neighbours at the same places); scaled by the area ratio while the triangle has changed little
   // (see the header); else summed.
-  std::size_t active = 0, computed = 0, scaled = 0, kept = 0;
+  std::size_t computed = 0, scaled = 0, kept = 0;
   const std::int64_t nai = static_cast<std::int64_t>(active_.size());
   const float inv_h = kernel.inverse_support();
   const detail::simd::f8 h2v = detail::simd::splat(h2);
@@ -561,10 +564,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       }
     return any != 0;
   };
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : active, computed, scaled, kept)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : computed, scaled, kept)
   for (std::int64_t a = 0; a < nai; ++a) {
     const std::uint32_t b = active_[a];
-    ++active;
     const std::uint32_t src = bsrc_[b];
     if (volume_stamp_[src] == geometry_) {
       bvol_[b] = cached_volume_[src];
@@ -631,7 +633,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     volume_edges_[src] = edges;
     volume_normal_[src] = normal;
   }
-  stats.active = active;
+  stats.active = active_.size();
   stats.volumes_computed = computed;
   stats.volumes_scaled = scaled;
   stats.volumes_kept = kept;
