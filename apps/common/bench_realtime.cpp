@@ -130,8 +130,6 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"contacts_per_step", total.detect.contacts / steps},
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
-                     {"density_error_max", f.density_error},
-                     {"density_deferred_max", f.density_deferred},
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},

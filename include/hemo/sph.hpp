@@ -128,10 +128,6 @@ struct StepStats {
   // divergence: relative density change over the step).
   int pressure_iterations = 0, divergence_iterations = 0;
   float density_error = 0.0f, divergence_error = 0.0f;
-  /// Implicit solver: mean start-of-step compression beyond what one step removes (2% per
-  /// particle), left for the next steps; 0 unless the fluid was suddenly compressed (an initial
-  /// state packed against walls). density_error is the solve's error without it.
-  float density_deferred = 0.0f;
   BoundaryStats boundary;
   double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;
   double total_ms() const {
@@ -256,11 +252,8 @@ class DfsphSolver final : public FluidSolver {
   /// solver's factors alpha, in one pass over the neighbours.
   void compute_density_gradients_and_factors(ParticleSet& ps);
   /// Mean (over particles) of the clamped error for the current velocities, per particle in err:
-  /// density = true: predicted compression after dt, of which at most kMaxCompressionPerStep
-  /// (dfsph.cpp) from the start of the step (the mean excess into deferred_out); false: density
-  /// change rate (1/s).
-  float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err,
-                float* deferred_out = nullptr) const;
+  /// density = true: predicted compression after dt; false: density change rate (1/s).
+  float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;
   /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b s V_b k_i grad W_b with k = err * alpha * factor.
   void correct(ParticleSet& ps, float factor, bool density);
   /// The velocity update for the k already in kappa_ (and adds them to the step's sum).

@@ -42,7 +42,6 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.pressure_iterations += o.fluid.pressure_iterations;
   fluid.divergence_iterations += o.fluid.divergence_iterations;
   fluid.density_error = std::max(fluid.density_error, o.fluid.density_error);
-  fluid.density_deferred = std::max(fluid.density_deferred, o.fluid.density_deferred);
   fluid.divergence_error = std::max(fluid.divergence_error, o.fluid.divergence_error);
   fluid.boundary.ms += o.fluid.boundary.ms;
   fluid.boundary.samples = o.fluid.boundary.samples;

@@ -28,17 +28,6 @@ constexpr std::uint32_t kMinDivergenceNeighbors = 20;
 constexpr float kMinDenominator = 1.0f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
-// Most of a particle's start-of-step compression (rho / rho0 - 1) the density solver removes in
-// one step; the rest is left for the next steps (StepStats::density_deferred), while new
-// compression by the step's velocities is always removed. Removing a large compression at once
-// takes velocities of ~compression x spacing / dt, and the first-order prediction fails for
-// them: a DFSPH dam break whose walls are sampled finely (tiles of one spacing) starts with its
-// wall layers ~6% compressed (one Akinci layer a spacing off: +6.4%, corners +17%), and the
-// first 1.8 ms step's corrections squeezed the bulk behind them to +28%, then +73%; within 4 ms
-// particles flew at 100 m/s. Measured on that dam break (32 per a): a cap of 8% still blew up;
-// 4% held (worst error 8.8%); 2% 7.7% (40 per a: 6.9%). With the usual coarse walls the cap
-// changes the dam break's worst error from 5.4% / 4.7% to 4.7% / 4.4% (32 / 40 per a).
-constexpr float kMaxCompressionPerStep = 0.02f;
 // Boundary samples take the particle's own k (Akinci et al. 2012), which keeps the pressure
 // force the gradient of the density constraint. Measured on a tank at rest, any other factor c
 // (mirrored 2 k, 1.3 k, 1.5 k; with volumes scaled to match) left particles jittering at
@@ -142,8 +131,7 @@ void DfsphSolver::boundary_velocity_terms(const ParticleSet& ps) {
   }
 }
 
-float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err,
-                           float* deferred_out) const {
+float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
@@ -154,8 +142,8 @@ float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::v
   const BoundarySamples* bd = boundary_;
   const float *bgrad = boundary_gradient_.data(), *bvel = boundary_velocity_term_.data();
   err.resize(n);
-  double total = 0.0, deferred = 0.0;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total, deferred)
+  double total = 0.0;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
   for (std::int64_t i = 0; i < n; ++i) {
     float div = 0.0f;
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
@@ -172,16 +160,13 @@ float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::v
     }
     float e;
     if (density) {
-      const float c = rho[i] * inv_rho0 - 1.0f;
-      deferred += std::max(c - kMaxCompressionPerStep, 0.0f);
-      e = std::max(std::min(c, kMaxCompressionPerStep) + dt * div, 0.0f);
+      e = std::max(rho[i] * inv_rho0 + dt * div - 1.0f, 0.0f);
     } else {
       e = count >= kMinDivergenceNeighbors ? std::max(div, 0.0f) : 0.0f;
     }
     err[i] = e;
     total += e;
   }
-  if (deferred_out) *deferred_out = n > 0 ? static_cast<float>(deferred / n) : 0.0f;
   return n > 0 ? static_cast<float>(total / n) : 0.0f;
 }
 
@@ -281,9 +266,7 @@ void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     apply_kappa(ps, true);
   }
   int it = 0;
-  float deferred = 0.0f;
-  float e = predict(ps, dt, true, err_, &deferred);
-  stats.density_deferred = deferred;
+  float e = predict(ps, dt, true, err_);
   while ((e > settings_.density_tolerance || it < 2) && it < settings_.max_iterations) {
     correct(ps, 1.0f / dt, true);  // k = e alpha / dt^2, times dt in the update
     ++it;

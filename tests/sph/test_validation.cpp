@@ -27,26 +27,6 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
   }
 }
 
-// A dam break whose walls are sampled finely (tiles of one spacing, so one Akinci sample per
-// half a spacing squared) starts with its wall layers ~6% compressed (corners +17%). Removed in
-// one 1.8 ms step, that compression squeezed the bulk to +28%, then +73%, and within 4 ms
-// particles flew at 100 m/s. The density solver removes at most 2% of a particle's compression
-// per step; the column must collapse no faster than free fall from its height allows.
-TEST(Validation, DfsphDamBreakOnFinelySampledWallsCollapsesWithoutBlowingUp) {
-  const float a = 0.05f;
-  const int per_a = 32;
-  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 0.7, 0, 0.0f, BoundaryModel::Akinci, a / per_a);
-  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
-  std::cout << "[ dam break dfsph, tiled walls ] " << r.cost.steps << " steps, fastest " << r.cost.max_speed
-            << " m/s, compression left for later steps up to " << r.cost.max_density_deferred << ", front Z "
-            << r.Z.back() << " at T " << r.T.back() << "\n";
-  EXPECT_GT(r.cost.max_density_deferred, 0.0f) << "the walls start the fluid compressed beyond one step's share";
-  EXPECT_LT(r.cost.max_speed, 1.5f * std::sqrt(2.0f * 9.81f * a)) << "faster than a fall from the column's top";
-  // Martin & Moyce: Z = 1.22 at T = 0.62, 1.44 at T = 0.80.
-  EXPECT_GT(r.Z.back(), 1.1f);
-  EXPECT_LT(r.Z.back(), 1.6f);
-}
-
 // The tank itself fails its goals (see the README); what is tested here is its gauge: a DFSPH
 // step's pressure is its impulse over dt, which varies from step to step, so a single end-of-run
 // snapshot read anywhere from +6% to +28% at the floor depending on where the run ended, and a
