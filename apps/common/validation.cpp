@@ -49,6 +49,7 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
     dt_sum += st.fluid.dt;
     it_sum += st.fluid.pressure_iterations;
     cost.max_density_error = std::max(cost.max_density_error, st.fluid.density_error);
+    cost.max_speed = std::max(cost.max_speed, st.fluid.max_speed);
     if (st.fluid.removed_non_finite > 0) {
       cost.error = "a particle's state became non-finite at t = " + std::to_string(sim.time());
       return Status::error(cost.error);
@@ -209,7 +210,7 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
 }
 
 DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads,
-                              float dfsph_cfl, BoundaryModel boundary) {
+                              float dfsph_cfl, BoundaryModel boundary, float wall_tile) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
@@ -222,7 +223,7 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
   // smooth), and a small numerical viscosity in the bulk.
   s.fluid.boundary_viscosity = 1e-3f;
   Simulation sim(s);
-  if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
+  if (!sim.tissue().set_mesh(open_box(lo, hi, wall_tile)).ok()) return res;
   add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
   const float tscale = std::sqrt(kG / a);
   res.T.push_back(0.0f);

@@ -21,6 +21,7 @@ struct RunCost {
   double mean_dt_ms = 0.0;
   double mean_pressure_iterations = 0.0;  ///< DFSPH density solver, per step
   float max_density_error = 0.0f;         ///< DFSPH: largest mean compression a solve ended with
+  float max_speed = 0.0f;                 ///< fastest particle after any step (m/s)
   std::string error;                      ///< why the run stopped early; empty if it ran to the end
 };
 
@@ -56,8 +57,10 @@ struct DamBreakResult {
 };
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
+/// wall_tile > 0: the tank's faces split into quads of at most that size (finer boundary sampling
+/// than one quad per face; see open_box).
 DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0,
-                              float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
+                              float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci, float wall_tile = 0.0f);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {
