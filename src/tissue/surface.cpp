@@ -109,7 +109,7 @@ void TissueSurface::classify(bool previous_flat, bool same) {
     const Vec3f fab = b - a, fac = c - a;
     const float fscale = std::max({fab.squaredNorm(), fac.squaredNorm(), (fac - fab).squaredNorm()});
     if (fab.cross(fac).squaredNorm() > 1e-12f * fscale * fscale) return false;
-    const Vec3d ab = (b - a).cast<double>(), ac = (c - a).cast<double>();
+    const Vec3d ab = fab.cast<double>(), ac = fac.cast<double>();  // the same float edges, widened
     const double scale = std::max({ab.squaredNorm(), ac.squaredNorm(), (ac - ab).squaredNorm()});
     return !(ab.cross(ac).squaredNorm() > 1e-24 * scale * scale);
   };
