@@ -262,6 +262,18 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
   // Narrowing pays only for boxes at least three cells long in x.
   const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f && b.x() - a.x() >= 2;
   const float inv_nx = narrow ? 1.0f / p.nx : 0.0f;
+  if (!grid.dense()) {
+    // A sparse grid finds a row's cells one hash lookup at a time. Where the box holds more
+    // cells than the grid has occupied ones (cells far smaller than the triangles, a few
+    // particles spread far apart), scanning the occupied cells is the cheaper, bounded walk.
+    const std::int64_t box_cells = std::int64_t{b.x() - a.x() + 1} * (b.y() - a.y() + 1) * (b.z() - a.z() + 1);
+    const std::span<const OccupiedCell> cells = grid.occupied_cells();
+    if (box_cells > static_cast<std::int64_t>(cells.size())) {
+      for (const OccupiedCell& c : cells)
+        if ((c.coords.array() >= a.array()).all() && (c.coords.array() <= b.array()).all()) f(c.particles);
+      return;
+    }
+  }
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {
       int i0 = a.x(), i1 = b.x();

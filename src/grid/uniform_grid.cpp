@@ -136,8 +136,8 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
     if (span >= static_cast<double>(kMaxCellsPerAxis)) {
       std::ostringstream msg;
       msg << "grid build: particles spread over " << span << " cells along axis " << "xyz"[a]
-          << " (from " << lo[a] << " to " << hi[a] << " m, cell " << cell_
-          << " m); the limit is " << kMaxCellsPerAxis << ": particles far out of range";
+          << " (from " << lo[a] << " to " << hi[a] << ", cell " << cell_
+          << "); the limit is " << kMaxCellsPerAxis << ": particles far out of range";
       origin_ = Vec3f::Zero();
       return Status::error(msg.str());
     }

@@ -246,6 +246,27 @@ TEST(Detectors, FarOutlierParticleSparseGridSameContacts) {
   expect_identical(p, s, 0.002f, 0.008f, 100);
 }
 
+// Cells far smaller than the triangles (a support given far below the particle radius): the
+// grid goes sparse, and each triangle's box holds more cells than there are occupied ones, so the
+// detector walks the occupied cells in the box instead of hashing every cell of it (which took
+// ~0.4 s per call at 1/10 of the radius and grew with the cube of the ratio).
+TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
+  SurfaceMesh liver;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
+  const ParticleArrays p = apps::blood_on_organ(liver, 2000, 0.002f);
+  const TissueSurface s = surface_of(liver);
+  const float h = 0.00005f;  // 1/40 of the radius
+  ContactQuery q;
+  ASSERT_TRUE(q.build_grid(p, s, h, DetectorKind::Reused).ok());
+  ASSERT_FALSE(q.grid().dense());
+  const Result brute = run(DetectorKind::Brute, p, s, 0.002f, h);
+  const Result reused = run(DetectorKind::Reused, p, s, 0.002f, h);
+  const Result standalone = run(DetectorKind::Standalone, p, s, 0.002f, h);
+  EXPECT_GE(brute.pairs.size(), 100u);
+  EXPECT_EQ(reused.pairs, brute.pairs);
+  EXPECT_EQ(standalone.pairs, brute.pairs);
+}
+
 // Few contacts among many particles (the contacts are merged by per-thread radix sorts): the
 // same sorted records, field for field, for 1, 2 and 3 threads and every conservative detector.
 TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
