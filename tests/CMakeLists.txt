@@ -18,6 +18,7 @@ set(HEMO_TEST_SOURCES
   tissue/test_mesh_io.cpp
   collision/test_response.cpp
   apps/test_cli.cpp
+  apps/test_scene.cpp
 )
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})
 target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)

@@ -75,4 +75,16 @@ struct DetectOptions {
 };
 int detect_command(const DetectOptions& o, std::ostream& out, std::ostream& err);
 
+struct RunOptions {
+  std::string scene;       ///< scene file (JSON; scene_file.hpp)
+  std::string out_dir;     ///< empty: out/<scene file's stem>
+  bool overwrite = false;
+  double seconds = -1.0;   ///< >= 0: replaces the scene's duration
+  double fps = 0.0;        ///< > 0: replaces the scene's frame rate
+  int threads = 0;
+};
+/// Runs a scene file, writes ParaView frames of blood and tissue; exit 1 if a particle ends a
+/// frame inside a closed tissue part or becomes non-finite, 2 for a bad scene or folder.
+int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err);
+
 }  // namespace hemo::apps

@@ -1,4 +1,4 @@
-// hemo: the command-line tool. Subcommands: demo, bench nnps, bench collision, detect, validate.
+// hemo: the command-line tool. Subcommands: demo, run, bench nnps / collision / realtime, detect, validate.
 #include <CLI/CLI.hpp>
 #include <iostream>
 
@@ -75,6 +75,17 @@ int main(int argc, char** argv) {
   det_cmd->add_option("--out", det.out, "Output CSV (default: standard output)");
   det_cmd->add_option("--threads", det.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
+  hemo::apps::RunOptions run;
+  auto* run_cmd = app.add_subcommand("run", "Run a scene file (JSON) and write ParaView frames");
+  run_cmd->add_option("scene", run.scene, "Scene file (see scenes/ and the README)")->required()->check(CLI::ExistingFile);
+  run_cmd->add_option("--out", run.out_dir, "Output folder (default: out/<scene name>)");
+  run_cmd->add_flag("--overwrite", run.overwrite, "Replace files in a non-empty output folder");
+  run_cmd->add_option("--seconds", run.seconds, "Simulated time, replacing the scene's duration")
+      ->check(CLI::Range(0.0, 3600.0));
+  run_cmd->add_option("--fps", run.fps, "Frames per simulated second, replacing the scene's")
+      ->check(CLI::Range(1.0, 1000.0));
+  run_cmd->add_option("--threads", run.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
+
   hemo::apps::ValidateOptions val;
   auto* val_cmd = app.add_subcommand("validate", "Physical validation cases: report.md and CSV series");
   val_cmd->add_option("--out", val.out_dir, "Output folder")->capture_default_str();
@@ -87,6 +98,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   rt.boundary = !rt_no_boundary;
   if (rt_cmd->parsed()) return hemo::apps::bench_realtime(rt, std::cout, std::cerr);
+  if (run_cmd->parsed()) return hemo::apps::run_scene_command(run, std::cout, std::cerr);
   if (val_cmd->parsed()) return hemo::apps::validate_command(val, std::cout, std::cerr);
   if (det_cmd->parsed()) return hemo::apps::detect_command(det, std::cout, std::cerr);
   col.scaling = !no_scaling;

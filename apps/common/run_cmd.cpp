@@ -1,0 +1,150 @@
+// `hemo run SCENE.json`: a scene file stepped in host frames, written as ParaView frames (blood
+// and tissue), with a summary; a particle inside a closed tissue part at any frame is a failure.
+#include <omp.h>
+
+#include <ostream>
+
+#include "commands.hpp"
+#include "hemo/io.hpp"
+#include "scene_file.hpp"
+#include "workloads.hpp"
+
+namespace hemo::apps {
+namespace {
+
+int fail(std::ostream& err, const std::string& what, int code) {
+  err << "hemo run: " << what << "\n";
+  return code;
+}
+
+/// The closed parts, each as its own surface for the inside test (ray parity).
+struct InsideCheck {
+  std::vector<std::size_t> part;           // index into the scene's parts
+  std::vector<std::size_t> first_vertex;   // of the part in the combined surface
+  std::vector<TissueSurface> surface;
+  std::vector<std::size_t> worst;          // most particles inside at one frame
+  std::vector<Vec3f> slice;
+
+  void setup(const SceneFile& sc) {
+    std::size_t v0 = 0;
+    for (std::size_t k = 0; k < sc.tissue.size(); ++k) {
+      if (sc.tissue[k].closed) {
+        part.push_back(k);
+        first_vertex.push_back(v0);
+        surface.emplace_back();
+        (void)surface.back().set_mesh(sc.tissue[k].rest);
+        worst.push_back(0);
+      }
+      v0 += sc.tissue[k].rest.vertices.size();
+    }
+  }
+  /// Counts at the tissue's current positions; returns the frame's total.
+  std::size_t count(const SceneFile& sc, std::span<const Vec3f> vertices, const ParticleSet& ps) {
+    std::size_t total = 0;
+    for (std::size_t c = 0; c < part.size(); ++c) {
+      const std::size_t nv = sc.tissue[part[c]].rest.vertices.size();
+      slice.assign(vertices.begin() + first_vertex[c], vertices.begin() + first_vertex[c] + nv);
+      (void)surface[c].set_positions(slice);
+      const std::size_t n = count_inside(surface[c], ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size());
+      worst[c] = std::max(worst[c], n);
+      total += n;
+    }
+    return total;
+  }
+};
+
+}  // namespace
+
+int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err) {
+  SceneFile sc;
+  if (Status s = load_scene(o.scene, sc); !s) return fail(err, s.message(), 2);
+  if (o.seconds >= 0.0) sc.duration = o.seconds;
+  if (o.fps > 0.0) sc.fps = o.fps;
+  sc.settings.fluid.threads = o.threads;
+  const std::filesystem::path dir = o.out_dir.empty()
+                                        ? std::filesystem::path("out") / std::filesystem::path(o.scene).stem()
+                                        : std::filesystem::path(o.out_dir);
+  if (Status s = prepare_output_dir(dir, o.overwrite); !s) return fail(err, s.message(), 2);
+  if (Status s = write_resolved_scene(o.scene, dir / "scene.json"); !s) return fail(err, s.message(), 1);
+
+  Simulation sim(sc.settings);
+  for (const FluidBlock& b : sc.blocks) add_fluid_block(sim.particles(), sc.settings.fluid, b.lo, b.hi, b.velocity);
+  const std::size_t initial = sim.particles().size();
+  const bool has_tissue = !sc.tissue.empty();
+  if (has_tissue) {
+    if (Status s = sim.tissue().set_mesh(sc.combined_rest()); !s) return fail(err, s.message(), 2);
+  }
+  InsideCheck inside;
+  inside.setup(sc);
+  if (const std::size_t n = inside.count(sc, sim.tissue().vertices(), sim.particles()); n > 0)
+    return fail(err, "the blocks put " + std::to_string(n) + " particles inside a closed tissue part at the start", 2);
+
+  PvdSeries blood, tissue;
+  const int frames = static_cast<int>(std::lround(sc.duration * sc.fps));
+  SimulationStepStats total;
+  std::vector<Vec3f> target;
+  std::size_t frames_with_inside = 0;
+  double sim_wall = 0.0;
+  const double wall0 = omp_get_wtime();
+  for (int f = 0; f <= frames; ++f) {
+    if (f > 0) {
+      if (sc.tissue_moves()) sc.tissue_positions(f / sc.fps, target);
+      else target.clear();
+      const double a = omp_get_wtime();
+      if (Status s = sim.advance(1.0 / sc.fps, target, total); !s)
+        return fail(err, "frame " + std::to_string(f) + " (t = " + std::to_string(sim.time()) + " s): " + s.message(), 1);
+      sim_wall += omp_get_wtime() - a;
+    }
+    frames_with_inside += inside.count(sc, sim.tissue().vertices(), sim.particles()) > 0;
+    char name[64];
+    std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
+    if (Status s = write_particles_vtp(dir / name, sim.particles()); !s) return fail(err, s.message(), 1);
+    blood.add(sim.time(), name);
+    if (has_tissue) {
+      std::snprintf(name, sizeof name, "tissue_%04d.vtp", f);
+      if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s)
+        return fail(err, s.message(), 1);
+      tissue.add(sim.time(), name);
+    }
+  }
+  const double wall = omp_get_wtime() - wall0;
+  if (Status s = blood.write(dir / "blood.pvd"); !s) return fail(err, s.message(), 1);
+  if (has_tissue)
+    if (Status s = tissue.write(dir / "tissue.pvd"); !s) return fail(err, s.message(), 1);
+
+  const double steps = std::max(1, total.steps);
+  const FluidSettings& fs = sc.settings.fluid;
+  out << "Hemo run: " << o.scene << (sc.description.empty() ? "" : " (" + sc.description + ")") << "\n"
+      << "  solver           " << solver_name(fs.solver) << (sc.settings.tissue_boundary ? ", tissue as SPH boundary (" : "")
+      << (sc.settings.tissue_boundary ? std::string(boundary_model_name(fs.boundary_model)) + ")" : "")
+      << ", detector " << detector_name(sc.settings.detector) << "\n"
+      << "  particles        " << sim.particles().size() << " (blocks " << initial << ", emitted " << total.emitted
+      << ", removed " << total.fluid.removed_non_finite + total.fluid.removed_out_of_domain << ")\n"
+      << "  tissue           " << sim.tissue().triangle_count() << " triangles, parts " << sc.tissue.size() << " ("
+      << inside.part.size() << " closed)\n"
+      << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
+      << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
+      << (sim_wall > 0 ? sim.time() / sim_wall : 0.0) << "x real time; " << wall << " s with output)\n"
+      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
+      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
+      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
+      << ", pressure " << total.fluid.pressure_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
+      << ", collision " << total.detect_ms / steps << ", response " << total.response_ms / steps << "\n"
+      << "  fastest particle " << total.fluid.max_speed << " m/s\n";
+  if (fs.solver == SolverKind::Dfsph)
+    out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
+        << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
+        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%)\n";
+  for (std::size_t c = 0; c < inside.part.size(); ++c)
+    out << "  inside " << sc.tissue[inside.part[c]].name << ": " << inside.worst[c]
+        << " particles at most over " << frames + 1 << " frames (ray parity, independent of the detector)\n";
+  out << "  frames           " << frames + 1 << " in " << dir.string() << "/ (open blood.pvd"
+      << (has_tissue ? " and tissue.pvd" : "") << " in ParaView)\n";
+  if (total.fluid.removed_non_finite > 0)
+    return fail(err, std::to_string(total.fluid.removed_non_finite) + " particles became non-finite and were removed", 1);
+  if (frames_with_inside > 0)
+    return fail(err, "particles ended inside a closed tissue part in " + std::to_string(frames_with_inside) + " frames", 1);
+  return 0;
+}
+
+}  // namespace hemo::apps

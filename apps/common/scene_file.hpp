@@ -1,0 +1,71 @@
+#pragma once
+/// Scene files (JSON) for `hemo run`: the fluid's settings, blocks of blood and nozzles, the
+/// tissue (meshes and primitive boxes, each with a scripted motion standing in for a host's
+/// soft-body model) and how long to run. Every key is checked: an unknown or misspelt key, a
+/// wrong type or an out-of-range value is an error that names it. Format: README "Scene files".
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "hemo/simulation.hpp"
+
+namespace hemo::apps {
+
+/// How a tissue part moves (positions at time t from its rest positions).
+struct PartMotion {
+  enum class Kind { Still, Squash, Oscillate };
+  Kind kind = Kind::Still;
+  /// Squash: height about `center` scaled by 1 - A sin^2(2 pi f t), width by 1 + A/2 sin^2
+  /// (roughly volume-preserving); `center` defaults to the part's bottom centre.
+  float amplitude = 0.0f;
+  bool has_center = false;
+  Vec3f center{0, 0, 0};
+  /// Oscillate: rigid translation by `offset` sin(2 pi f t).
+  Vec3f offset{0, 0, 0};
+  float frequency = 0.0f;  ///< Hz
+};
+
+struct TissuePart {
+  std::string name;    ///< for messages and the summary (the mesh file's name, or "box")
+  SurfaceMesh rest;    ///< m
+  PartMotion motion;
+  bool closed = false; ///< every edge shared by exactly two triangles: an inside test applies
+  /// Positions at time t (s), rest.vertices.size() of them.
+  void positions(double t, std::vector<Vec3f>& out) const;
+};
+
+struct FluidBlock {
+  Vec3f lo{0, 0, 0}, hi{0, 0, 0}, velocity{0, 0, 0};
+};
+
+struct SceneFile {
+  std::string description;
+  double duration = 1.0;  ///< simulated seconds
+  double fps = 30.0;      ///< frames written per simulated second
+  SimulationSettings settings;
+  std::vector<FluidBlock> blocks;
+  std::vector<TissuePart> tissue;
+  /// The parts as one surface (the simulation's tissue): vertices and triangles in part order.
+  SurfaceMesh combined_rest() const;
+  /// Positions of the combined surface at time t.
+  void tissue_positions(double t, std::vector<Vec3f>& out) const;
+  bool tissue_moves() const;
+};
+
+/// Most particles a scene may ask for (blocks and nozzles together).
+constexpr std::size_t kMaxSceneParticles = 20'000'000;
+
+/// Reads and checks a scene file; mesh paths are relative to the file's folder. The message names
+/// the file and, for a bad value, its key path (e.g. `fluid.particle_radius`).
+Status load_scene(const std::filesystem::path& file, SceneFile& out);
+/// The same from text already read (base_dir resolves mesh paths).
+Status parse_scene(const std::string& text, const std::filesystem::path& base_dir, SceneFile& out);
+
+/// Writes the scene file `scene` (already loaded once) to `copy` with its mesh paths made absolute,
+/// so that the copy beside a run's frames runs again from anywhere (comments are dropped).
+Status write_resolved_scene(const std::filesystem::path& scene, const std::filesystem::path& copy);
+
+/// Whether every edge of the mesh is shared by exactly two triangles.
+bool is_closed(const SurfaceMesh& mesh);
+
+}  // namespace hemo::apps

@@ -1,0 +1,249 @@
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "commands.hpp"
+#include "scene_file.hpp"
+
+using namespace hemo;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path tmp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("hemo_scene_" + std::to_string(::getpid())) / name;
+  fs::create_directories(d.parent_path());
+  return d;
+}
+
+fs::path write_scene(const std::string& name, const std::string& text) {
+  const fs::path p = tmp_dir(name);
+  std::ofstream(p) << text;
+  return p;
+}
+
+std::string data_mesh(const std::string& file) { return (fs::path(HEMO_DATA_DIR) / "meshes" / file).string(); }
+
+/// parse_scene's message for `text` (empty if it parsed).
+std::string parse_error(const std::string& text) {
+  apps::SceneFile sc;
+  const Status s = apps::parse_scene(text, fs::path(HEMO_SCENES_DIR), sc);
+  return s ? "" : s.message();
+}
+
+const char* kMinimal = R"({ "fluid": { "particle_radius": 0.002 },
+  "blocks": [ { "min": [0, 0, 0], "max": [0.02, 0.02, 0.02] } ] })";
+
+struct RunResult {
+  int code;
+  std::string out, err;
+};
+
+RunResult run(apps::RunOptions o) {
+  std::ostringstream out, err;
+  const int code = apps::run_scene_command(o, out, err);
+  return {code, out.str(), err.str()};
+}
+
+}  // namespace
+
+TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
+  const std::string text = R"({
+    // comments are allowed
+    "description": "mapping", "duration": 0.25, "fps": 48,
+    "fluid": { "solver": "dfsph", "particle_radius": 0.0015, "rest_density": 1050,
+               "viscosity_model": "carreau", "carreau": { "mu0": 0.05, "n": 0.4 },
+               "cfl": 1.5, "density_tolerance": 0.0005, "max_iterations": 40, "adhesion": 2,
+               "boundary_model": "short", "gravity": [0, -9.81, 0],
+               "domain": { "min": [-1, -1, -1], "max": [1, 1, 1], "friction": 0.2 } },
+    "blocks": [ { "min": [0, 0, 0], "max": [0.03, 0.03, 0.03], "velocity": [0.1, 0, 0] } ],
+    "emitters": [ { "center": [0, 0, 0.5], "velocity": [0, 0, -1], "radius": 0.01,
+                    "start": 0.1, "stop": 0.2, "max_particles": 500 } ],
+    "tissue": { "boundary": true, "friction": 0.4, "restitution": 0.1, "detector": "standalone",
+                "parts": [ { "box": { "min": [-0.5, -0.5, -0.5], "max": [0.5, 0.5, 0.5] }, "tile": 0.25,
+                             "translate": [0, 0, 0.1],
+                             "motion": { "type": "oscillate", "offset": [0.01, 0, 0], "frequency": 2 } } ] }
+  })";
+  apps::SceneFile sc;
+  const Status st = apps::parse_scene(text, fs::path(HEMO_SCENES_DIR), sc);
+  ASSERT_TRUE(st.ok()) << st.message();
+  const SimulationSettings& s = sc.settings;
+  EXPECT_EQ(sc.description, "mapping");
+  EXPECT_DOUBLE_EQ(sc.duration, 0.25);
+  EXPECT_DOUBLE_EQ(sc.fps, 48.0);
+  EXPECT_EQ(s.fluid.solver, SolverKind::Dfsph);
+  EXPECT_FLOAT_EQ(s.fluid.particle_radius, 0.0015f);
+  EXPECT_FLOAT_EQ(s.fluid.rest_density, 1050.0f);
+  EXPECT_EQ(s.fluid.viscosity_model, ViscosityModel::Carreau);
+  EXPECT_FLOAT_EQ(s.fluid.carreau.mu0, 0.05f);
+  EXPECT_FLOAT_EQ(s.fluid.carreau.n, 0.4f);
+  EXPECT_FLOAT_EQ(s.fluid.carreau.mu_inf, CarreauParameters{}.mu_inf);  // untouched default
+  EXPECT_FLOAT_EQ(s.fluid.cfl, 1.5f);
+  EXPECT_FLOAT_EQ(s.fluid.density_tolerance, 0.0005f);
+  EXPECT_EQ(s.fluid.max_iterations, 40);
+  EXPECT_FLOAT_EQ(s.fluid.adhesion, 2.0f);
+  EXPECT_EQ(s.fluid.boundary_model, BoundaryModel::Short);
+  EXPECT_FLOAT_EQ(s.fluid.gravity.y(), -9.81f);
+  EXPECT_TRUE(s.fluid.domain.enabled);
+  EXPECT_FLOAT_EQ(s.fluid.domain.friction, 0.2f);
+  ASSERT_EQ(sc.blocks.size(), 1u);
+  EXPECT_FLOAT_EQ(sc.blocks[0].velocity.x(), 0.1f);
+  ASSERT_EQ(s.emitters.size(), 1u);
+  EXPECT_EQ(s.emitters[0].max_particles, 500u);
+  EXPECT_DOUBLE_EQ(s.emitters[0].start, 0.1);
+  EXPECT_TRUE(s.tissue_boundary);
+  EXPECT_FLOAT_EQ(s.friction, 0.4f);
+  EXPECT_FLOAT_EQ(s.restitution, 0.1f);
+  EXPECT_EQ(s.detector, DetectorKind::Standalone);
+  ASSERT_EQ(sc.tissue.size(), 1u);
+  EXPECT_FALSE(sc.tissue[0].closed);  // an open box
+  EXPECT_GT(sc.tissue[0].rest.triangles.size(), 10u);  // tiled
+  Aabb box;
+  for (const Vec3f& v : sc.tissue[0].rest.vertices) box.extend(v);
+  EXPECT_FLOAT_EQ(box.lo.z(), -0.4f);  // translated
+  // Oscillation: at a quarter period the whole part is shifted by the offset.
+  std::vector<Vec3f> at;
+  sc.tissue_positions(0.125, at);
+  ASSERT_EQ(at.size(), sc.tissue[0].rest.vertices.size());
+  for (std::size_t v = 0; v < at.size(); ++v) EXPECT_NEAR((at[v] - sc.tissue[0].rest.vertices[v]).x(), 0.01f, 1e-6f);
+  EXPECT_TRUE(sc.tissue_moves());
+}
+
+TEST(SceneFile, SquashScalesTheHeightAboutTheBottomCentre) {
+  const std::string text = R"({ "fluid": { "particle_radius": 0.002 },
+    "emitters": [ { "center": [0, 0, 0.3] } ],
+    "tissue": { "parts": [ { "mesh": ")" + data_mesh("liver_openhelp_2052.stl") + R"(", "scale": 0.001,
+                             "motion": { "type": "squash", "amplitude": 0.2, "frequency": 1 } } ] } })";
+  apps::SceneFile sc;
+  const Status st = apps::parse_scene(text, fs::path(HEMO_SCENES_DIR), sc);
+  ASSERT_TRUE(st.ok()) << st.message();
+  ASSERT_EQ(sc.tissue.size(), 1u);
+  EXPECT_TRUE(sc.tissue[0].closed);
+  Aabb rest, squashed;
+  for (const Vec3f& v : sc.tissue[0].rest.vertices) rest.extend(v);
+  std::vector<Vec3f> at;
+  sc.tissue_positions(0.25, at);  // sin^2 = 1: the peak of the squash
+  for (const Vec3f& v : at) squashed.extend(v);
+  EXPECT_NEAR(squashed.lo.z(), rest.lo.z(), 1e-6f);  // rests on its bottom
+  EXPECT_NEAR(squashed.hi.z() - squashed.lo.z(), 0.8f * (rest.hi.z() - rest.lo.z()), 1e-5f);
+  EXPECT_NEAR(squashed.hi.x() - squashed.lo.x(), 1.1f * (rest.hi.x() - rest.lo.x()), 1e-5f);
+}
+
+TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
+  EXPECT_EQ(parse_error(kMinimal), "");
+  struct Case {
+    std::string text, expect;
+  };
+  const std::vector<Case> cases = {
+      {"{ \"fluid\": { ", "not valid JSON"},
+      {"[1, 2]", "expected an object, got an array"},
+      {R"({ "fluid": { "particle_radus": 0.002 }, "blocks": [] })", "unknown key 'fluid.particle_radus'"},
+      {R"({ "fluid": { "particle_radius": "2mm" } })", "fluid.particle_radius: expected a number, got a string"},
+      {R"({ "fluid": { "particle_radius": -1 } })", "fluid.particle_radius: -1 is out of range"},
+      {R"({ "fluid": { "solver": "sph" } })", "fluid.solver: 'sph' is not wcsph or dfsph"},
+      {R"({ "fluid": { "gravity": [0, 0] } })", "fluid.gravity: expected [x, y, z]"},
+      {R"({ "fluid": { "max_iterations": 2.5 } })", "fluid.max_iterations: expected a whole number"},
+      {R"({ "fluid": { "particle_radius": 0.002 } })", "the scene has no blood"},
+      {R"({ "blocks": [ { "min": [0, 0, 0] } ] })", "blocks[0].max: missing (required)"},
+      {R"({ "blocks": [ { "min": [0, 0, 0], "max": [1, 0, 1] } ] })", "blocks[0]: min must be below max"},
+      {R"({ "blocks": [ { "min": [0, 0, 0], "max": [1, 1, 1], "colour": "red" } ] })", "unknown key 'blocks[0].colour'"},
+      // A block given in millimetres in a scene in metres: billions of particles, refused up front.
+      {R"({ "blocks": [ { "min": [0, 0, 0], "max": [100, 100, 100] } ] })", "the blocks hold over"},
+      {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.01, 0.01, 0.01] } }, "blocks": [ { "min": [0, 0, 0], "max": [0.02, 0.02, 0.02] } ] })",
+       "blocks[0]: lies partly outside fluid.domain"},
+      {R"({ "emitters": [ { "velocity": [0, 0, -1] } ] })", "emitters[0].center: missing (required)"},
+      {R"({ "emitters": [ { "center": [0, 0, 0], "velocity": [0, 0, 0] } ] })", "emitter 0: center must be finite and speed"},
+      {R"({ "emitters": [ { "center": [0, 0, 0], "start": 2, "stop": 1 } ] })", "emitters[0]: stop lies before start"},
+      {std::string(R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "mesh": "no_such_file.stl" } ] } })"),
+       "tissue.parts[0].mesh: "},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { } ] } })",
+       "tissue.parts[0]: give either \"mesh\" (a file) or \"box\""},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "detector": "fast", "parts": [] } })",
+       "tissue.detector: 'fast' is not reused"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] }, "motion": { "type": "spin" } } ] } })",
+       "tissue.parts[0].motion.type: 'spin' is not still, squash or oscillate"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] }, "motion": { "type": "still", "frequency": 3 } } ] } })",
+       "unknown key 'tissue.parts[0].motion.frequency'"},
+  };
+  for (const Case& c : cases) {
+    const std::string msg = parse_error(c.text);
+    EXPECT_NE(msg.find(c.expect), std::string::npos) << "scene: " << c.text << "\nmessage: '" << msg << "'";
+  }
+  // A mesh path with a broken file names the file and what is wrong with it.
+  const fs::path bad = write_scene("broken.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
+  const std::string msg = parse_error(R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "mesh": ")" +
+                                      bad.string() + R"(" } ] } })");
+  EXPECT_NE(msg.find("broken.obj"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("vertex 7"), std::string::npos) << msg;
+}
+
+TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
+  std::size_t scenes = 0;
+  for (const fs::directory_entry& e : fs::directory_iterator(HEMO_SCENES_DIR)) {
+    if (e.path().extension() != ".json") continue;
+    ++scenes;
+    apps::SceneFile sc;
+    const Status st = apps::load_scene(e.path(), sc);
+    ASSERT_TRUE(st.ok()) << st.message();
+    apps::RunOptions o;
+    o.scene = e.path().string();
+    o.out_dir = tmp_dir("out_" + e.path().stem().string()).string();
+    o.overwrite = true;
+    o.seconds = 0.1;
+    o.fps = 20;
+    const RunResult r = run(o);
+    EXPECT_EQ(r.code, 0) << e.path() << "\n" << r.out << r.err;
+    EXPECT_NE(r.out.find("frames           3 in"), std::string::npos) << r.out;
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood.pvd"));
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_0002.vtp"));
+    // The copy beside the frames loads from there (its mesh paths were made absolute).
+    apps::SceneFile again;
+    const Status copied = apps::load_scene(fs::path(o.out_dir) / "scene.json", again);
+    EXPECT_TRUE(copied.ok()) << copied.message();
+    EXPECT_EQ(again.tissue.size(), sc.tissue.size());
+    EXPECT_EQ(fs::exists(fs::path(o.out_dir) / "tissue.pvd"), !sc.tissue.empty());
+    for (const apps::TissuePart& p : sc.tissue) {
+      if (p.closed) {
+        EXPECT_NE(r.out.find("inside " + p.name + ": 0 particles"), std::string::npos) << r.out;
+      }
+    }
+  }
+  EXPECT_GE(scenes, 3u);
+}
+
+TEST(RunCli, RefusesBloodStartingInsideTissueAndANonEmptyFolder) {
+  // A block inside a closed organ: the run stops before the first step.
+  const fs::path inside = write_scene("inside.json", R"({ "fluid": { "particle_radius": 0.002 },
+    "blocks": [ { "min": [-0.03, 0.06, 0.1], "max": [-0.01, 0.08, 0.12] } ],
+    "tissue": { "parts": [ { "mesh": ")" + data_mesh("liver_openhelp_2052.stl") + R"(", "scale": 0.001 } ] } })");
+  apps::RunOptions o;
+  o.scene = inside.string();
+  o.out_dir = tmp_dir("out_inside").string();
+  o.overwrite = true;
+  RunResult r = run(o);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("particles inside a closed tissue part at the start"), std::string::npos) << r.err;
+
+  const fs::path ok = write_scene("ok.json", kMinimal);
+  const fs::path dir = tmp_dir("out_kept");
+  fs::create_directories(dir);
+  std::ofstream(dir / "mine.txt") << "keep me";
+  o.scene = ok.string();
+  o.out_dir = dir.string();
+  o.overwrite = false;
+  r = run(o);
+  EXPECT_EQ(r.code, 2);
+  std::ifstream in(dir / "mine.txt");
+  std::string kept;
+  std::getline(in, kept);
+  EXPECT_EQ(kept, "keep me");
+  EXPECT_FALSE(fs::exists(dir / "blood.pvd"));
+
+  o.scene = (fs::temp_directory_path() / "no_such_scene.json").string();
+  r = run(o);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("cannot open the file"), std::string::npos) << r.err;
+}
