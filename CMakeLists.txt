@@ -62,6 +62,7 @@ add_library(hemo
   src/collision/response.cpp
   src/collision/inside.cpp
   src/io/vtk_writer.cpp
+  src/surface/fluid_surface.cpp
   src/scene/simulation.cpp
 )
 add_library(hemo::hemo ALIAS hemo)

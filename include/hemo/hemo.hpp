@@ -13,3 +13,4 @@
 #include "hemo/collision.hpp"
 #include "hemo/surface.hpp"
 #include "hemo/geometry.hpp"
+#include "hemo/fluid_surface.hpp"
