@@ -87,7 +87,8 @@ if(HEMO_BUILD_CLI OR HEMO_BUILD_BENCHMARKS OR HEMO_BUILD_TESTS)
     apps/common/validate_cmd.cpp apps/common/bench_realtime.cpp apps/common/plot.cpp
     apps/common/scene_file.cpp apps/common/run_cmd.cpp)
   target_include_directories(hemo_apps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/apps/common)
-  target_link_libraries(hemo_apps PUBLIC hemo::hemo PRIVATE nlohmann_json::nlohmann_json)
+  find_package(ZLIB REQUIRED)
+  target_link_libraries(hemo_apps PUBLIC hemo::hemo PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
   target_compile_options(hemo_apps PRIVATE -Wall -Wextra ${HEMO_ARCH_FLAG})
   target_compile_definitions(hemo_apps PUBLIC HEMO_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     HEMO_SCENES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")

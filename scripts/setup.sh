@@ -6,7 +6,7 @@ set -euo pipefail
 PACKAGES=(
   ca-certificates git g++ make cmake ninja-build pkg-config
   libeigen3-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev nlohmann-json3-dev libtinyobjloader-dev
+  libcli11-dev nlohmann-json3-dev libtinyobjloader-dev zlib1g-dev
 )
 
 missing=()

@@ -22,7 +22,7 @@ set(HEMO_TEST_SOURCES
   surface/test_fluid_surface.cpp
 )
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})
-target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main)
+target_link_libraries(hemo_tests PRIVATE hemo_apps hemo::hemo GTest::gtest_main ZLIB::ZLIB)
 target_compile_options(hemo_tests PRIVATE -Wall -Wextra)
 # ctest runs two tests at a time on CI's 2 cores: each test gets one OpenMP thread by default (tests
 # that are about threading ask for their counts explicitly), and waiting threads sleep instead of

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <fstream>
 
+#include <zlib.h>
+
 namespace hemo::apps {
 namespace {
 
@@ -111,42 +113,37 @@ Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
       }
     }
   }
-  // PNG: signature, IHDR, one IDAT of stored deflate blocks (zlib header + Adler-32), IEND.
+  return write_png(path, c.w, c.h, c.rgb);
+}
+
+Status write_png(const std::filesystem::path& path, int width, int height, const std::vector<unsigned char>& rgb) {
+  if (width <= 0 || height <= 0 || rgb.size() != 3 * static_cast<std::size_t>(width) * height)
+    return Status::error("png '" + path.string() + "': the pixels do not match the size");
+  // Signature, IHDR, one IDAT (zlib stream of the filtered rows), IEND.
+  std::vector<unsigned char> raw;
+  raw.reserve(static_cast<std::size_t>(height) * (3 * width + 1));
+  for (int y = 0; y < height; ++y) {
+    raw.push_back(0);  // filter: none
+    raw.insert(raw.end(), rgb.begin() + 3 * static_cast<std::size_t>(y) * width,
+               rgb.begin() + 3 * static_cast<std::size_t>(y + 1) * width);
+  }
+  uLongf size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<unsigned char> z(size);
+  if (compress2(z.data(), &size, raw.data(), static_cast<uLong>(raw.size()), 6) != Z_OK)
+    return Status::error("png '" + path.string() + "': compression failed");
+  z.resize(size);
   std::ofstream f(path, std::ios::binary);
-  if (!f) return Status::error("cannot write plot '" + path.string() + "'");
+  if (!f) return Status::error("cannot write '" + path.string() + "'");
   const unsigned char sig[8] = {137, 'P', 'N', 'G', 13, 10, 26, 10};
   f.write(reinterpret_cast<const char*>(sig), 8);
   std::vector<unsigned char> ihdr;
-  put32(ihdr, static_cast<std::uint32_t>(c.w));
-  put32(ihdr, static_cast<std::uint32_t>(c.h));
+  put32(ihdr, static_cast<std::uint32_t>(width));
+  put32(ihdr, static_cast<std::uint32_t>(height));
   ihdr.insert(ihdr.end(), {8, 2, 0, 0, 0});  // 8 bit, RGB
   chunk(f, "IHDR", ihdr);
-  std::vector<unsigned char> raw;
-  raw.reserve(static_cast<std::size_t>(c.h) * (3 * c.w + 1));
-  for (int y = 0; y < c.h; ++y) {
-    raw.push_back(0);  // filter: none
-    raw.insert(raw.end(), c.rgb.begin() + 3 * static_cast<std::size_t>(y) * c.w,
-               c.rgb.begin() + 3 * static_cast<std::size_t>(y + 1) * c.w);
-  }
-  std::vector<unsigned char> z{0x78, 0x01};
-  for (std::size_t off = 0; off < raw.size(); off += 65535) {
-    const std::size_t len = std::min<std::size_t>(65535, raw.size() - off);
-    z.push_back(off + len == raw.size() ? 1 : 0);
-    z.push_back(static_cast<unsigned char>(len & 0xff));
-    z.push_back(static_cast<unsigned char>(len >> 8));
-    z.push_back(static_cast<unsigned char>(~len & 0xff));
-    z.push_back(static_cast<unsigned char>((~len >> 8) & 0xff));
-    z.insert(z.end(), raw.begin() + off, raw.begin() + off + len);
-  }
-  std::uint32_t a = 1, b = 0;
-  for (unsigned char ch : raw) {
-    a = (a + ch) % 65521;
-    b = (b + a) % 65521;
-  }
-  put32(z, (b << 16) | a);
   chunk(f, "IDAT", z);
   chunk(f, "IEND", {});
-  if (!f) return Status::error("error while writing plot '" + path.string() + "'");
+  if (!f) return Status::error("error while writing '" + path.string() + "'");
   return {};
 }
 

@@ -1,6 +1,5 @@
 #pragma once
-/// A small line/scatter plotter writing PNG (RGB, stored deflate blocks: no compression library
-/// needed), for the validation report. Axes with ticks and numeric labels; series are told apart
+/// A small line/scatter plotter writing PNG (RGB, zlib), for the validation report. Axes with ticks and numeric labels; series are told apart
 /// by colour, and the report's caption names them.
 #include <array>
 #include <filesystem>
@@ -26,5 +25,8 @@ struct Plot {
 
 /// Writes the plot as a PNG file; fails with a message if the file cannot be written.
 Status write_plot_png(const Plot& plot, const std::filesystem::path& path);
+
+/// Writes width x height RGB pixels (rows top to bottom, 3 bytes each) as a PNG file (zlib).
+Status write_png(const std::filesystem::path& path, int width, int height, const std::vector<unsigned char>& rgb);
 
 }  // namespace hemo::apps

@@ -6,6 +6,8 @@
 #include <random>
 #include <sstream>
 
+#include <zlib.h>
+
 #include "commands.hpp"
 #include "contact_query.hpp"
 #include "plot.hpp"
@@ -249,26 +251,32 @@ TEST(Plot, WritesAWellFormedPng) {
   EXPECT_EQ(std::string(b.begin() + 12, b.begin() + 16), "IHDR");
   EXPECT_EQ(be32(16), 120u);
   EXPECT_EQ(be32(20), 80u);
-  // Walk the chunks: lengths add up to the file, IDAT holds stored blocks covering every scanline.
-  std::size_t o = 8, payload = 0;
+  // Walk the chunks: lengths add up to the file; IDAT inflates to every scanline, each with its
+  // filter byte, and the plot's red line is in the pixels.
+  std::size_t o = 8;
   bool end = false;
+  std::vector<unsigned char> raw(80u * (3u * 120u + 1u) + 16u);
+  uLongf raw_size = 0;
   while (o + 12 <= b.size()) {
     const std::uint32_t len = be32(o);
     const std::string type(b.begin() + o + 4, b.begin() + o + 8);
     if (type == "IDAT") {
-      std::size_t q = o + 8 + 2;  // zlib header
-      for (bool last = false; !last;) {
-        last = b[q] & 1;
-        const std::size_t n = b[q + 1] | (b[q + 2] << 8);
-        EXPECT_EQ(n ^ 0xffffu, static_cast<std::size_t>(b[q + 3] | (b[q + 4] << 8)));
-        payload += n;
-        q += 5 + n;
-      }
+      raw_size = raw.size();
+      EXPECT_EQ(uncompress(raw.data(), &raw_size, b.data() + o + 8, len), Z_OK);
     }
     if (type == "IEND") end = true;
     o += 12 + len;
   }
   EXPECT_TRUE(end);
   EXPECT_EQ(o, b.size());
-  EXPECT_EQ(payload, 80u * (3u * 120u + 1u));
+  ASSERT_EQ(raw_size, 80u * (3u * 120u + 1u));
+  std::size_t red = 0;
+  for (std::size_t row = 0; row < 80; ++row) {
+    EXPECT_EQ(raw[row * 361], 0u);
+    for (std::size_t px = 0; px < 120; ++px) {
+      const unsigned char* c = &raw[row * 361 + 1 + 3 * px];
+      red += c[0] == 255 && c[1] == 0 && c[2] == 0;
+    }
+  }
+  EXPECT_GT(red, 20u);
 }
