@@ -19,6 +19,7 @@ set(HEMO_TEST_SOURCES
   collision/test_response.cpp
   apps/test_cli.cpp
   apps/test_scene.cpp
+  apps/test_render.cpp
   surface/test_fluid_surface.cpp
 )
 add_executable(hemo_tests ${HEMO_TEST_SOURCES})

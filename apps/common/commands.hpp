@@ -24,6 +24,7 @@ struct DemoOptions {
   bool overwrite = false;
   double seconds = 2.0;   ///< simulated time
   double fps = 30.0;      ///< frames written per simulated second
+  bool images = false;    ///< liver scene: also a rendered picture per frame (frame_NNNN.png)
   int threads = 0;
 };
 int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err);
@@ -81,6 +82,8 @@ struct RunOptions {
   bool overwrite = false;
   double seconds = -1.0;   ///< >= 0: replaces the scene's duration
   double fps = 0.0;        ///< > 0: replaces the scene's frame rate
+  bool surface = false;    ///< also write the blood's reconstructed surface (blood_surface_NNNN.vtp)
+  bool images = false;     ///< also write a rendered picture of every frame (frame_NNNN.png)
   int threads = 0;
 };
 /// Runs a scene file, writes ParaView frames of blood and tissue; exit 1 if a particle ends a

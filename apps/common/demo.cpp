@@ -4,9 +4,11 @@
 #include <ostream>
 
 #include "commands.hpp"
+#include "hemo/fluid_surface.hpp"
 #include "hemo/io.hpp"
 #include "hemo/sph.hpp"
 #include "hemo/simulation.hpp"
+#include "render.hpp"
 #include "workloads.hpp"
 
 namespace hemo::apps {
@@ -90,6 +92,15 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   const int frames = static_cast<int>(std::lround(o.seconds * o.fps));
   SimulationStepStats total;
   std::vector<Vec3f> target;
+  // Pictures (--images): the blood's reconstructed surface on the liver, one camera for the run.
+  const Camera camera = camera_for_box(scene.settings.fluid.domain.box);
+  const PicturePart liver_part{0, scene.rest.triangles.size(), true, Vec3f::Zero()};
+  FluidSurfaceSettings surface_settings;
+  surface_settings.particle_radius = scene.settings.fluid.particle_radius;
+  surface_settings.support = scene.settings.fluid.support();
+  surface_settings.threads = o.threads;
+  SurfaceMesh blood_surface;
+  double picture_s = 0.0;
   std::size_t max_inside = 0, inside_checks = 0;
   float max_vertex_speed = 0.0f;
   const double wall0 = omp_get_wtime();
@@ -115,6 +126,18 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
     if (Status s = write_particles_vtp(dir / name, ps); !s) return fail(err, s, 1);
     blood.add(sim.time(), name);
+    if (o.images) {
+      const double a = omp_get_wtime();
+      if (Status s = reconstruct_fluid_surface(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(),
+                                               surface_settings, blood_surface); !s)
+        return fail(err, s, 1);
+      std::snprintf(name, sizeof name, "frame_%04d.png", f);
+      if (Status s = write_picture(camera, sim.tissue().vertices(), sim.tissue().triangles(),
+                                   std::span<const PicturePart>(&liver_part, 1), blood_surface, dir / name,
+                                   &scene.settings.fluid.domain.box); !s)
+        return fail(err, s, 1);
+      picture_s += omp_get_wtime() - a;
+    }
     std::snprintf(name, sizeof name, "liver_%04d.vtp", f);
     if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s) return fail(err, s, 1);
     liver.add(sim.time(), name);
@@ -141,6 +164,9 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       << " frame checks (ray parity, independent of the detector)\n"
       << "  frames           " << frames + 1 << " in " << o.out_dir
       << "/ (open blood.pvd and liver.pvd in ParaView)\n";
+  if (o.images)
+    out << "  pictures         frame_NNNN.png: blood surface and picture " << 1e3 * picture_s / (frames + 1)
+        << " ms per frame (last surface: " << blood_surface.triangles.size() << " triangles)\n";
   return max_inside == 0 && total.fluid.removed_non_finite == 0 ? 0 : 1;
 }
 

@@ -5,7 +5,9 @@
 #include <ostream>
 
 #include "commands.hpp"
+#include "hemo/fluid_surface.hpp"
 #include "hemo/io.hpp"
+#include "render.hpp"
 #include "scene_file.hpp"
 #include "workloads.hpp"
 
@@ -53,6 +55,31 @@ struct InsideCheck {
   }
 };
 
+/// The camera and parts of a run's pictures: one camera for the whole run, framing the fluid's
+/// domain (else the tissue and blood at the start), up against gravity.
+struct Pictures {
+  Camera camera;
+  std::vector<PicturePart> parts;
+  void setup(const SceneFile& sc, const Simulation& sim) {
+    Aabb box = sc.settings.fluid.domain.enabled ? sc.settings.fluid.domain.box : Aabb{};
+    if (!sc.settings.fluid.domain.enabled) {
+      for (const Vec3f& v : sim.tissue().vertices()) box.extend(v);
+      const ParticleSet& ps = sim.particles();
+      for (std::size_t i = 0; i < ps.size(); ++i) box.extend(Vec3f(ps.data(Field::X)[i], ps.data(Field::Y)[i], ps.data(Field::Z)[i]));
+      for (const Emitter& e : sc.settings.emitters) box.extend(e.center);
+    }
+    const Vec3f g = sc.settings.fluid.gravity;
+    camera = camera_for_box(box, g.norm() > 0.0f ? Vec3f(-g) : Vec3f(0, 0, 1));
+    std::size_t t = 0;
+    for (const TissuePart& p : sc.tissue) {
+      Aabb b;
+      for (const Vec3f& v : p.rest.vertices) b.extend(v);
+      parts.push_back(PicturePart{t, p.rest.triangles.size(), p.closed, 0.5f * (b.lo + b.hi)});
+      t += p.rest.triangles.size();
+    }
+  }
+};
+
 }  // namespace
 
 int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err) {
@@ -79,7 +106,15 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   if (const std::size_t n = inside.count(sc, sim.tissue().vertices(), sim.particles()); n > 0)
     return fail(err, "the blocks put " + std::to_string(n) + " particles inside a closed tissue part at the start", 2);
 
-  PvdSeries blood, tissue;
+  Pictures pictures;
+  if (o.images) pictures.setup(sc, sim);
+  FluidSurfaceSettings surface_settings;
+  surface_settings.particle_radius = sc.settings.fluid.particle_radius;
+  surface_settings.support = sc.settings.fluid.support();
+  surface_settings.threads = o.threads;
+  SurfaceMesh blood_surface;
+  double surface_ms = 0.0, image_ms = 0.0;
+  PvdSeries blood, tissue, surface;
   const int frames = static_cast<int>(std::lround(sc.duration * sc.fps));
   SimulationStepStats total;
   std::vector<Vec3f> target;
@@ -100,6 +135,29 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
     if (Status s = write_particles_vtp(dir / name, sim.particles()); !s) return fail(err, s.message(), 1);
     blood.add(sim.time(), name);
+    if (o.surface || o.images) {
+      const ParticleSet& ps = sim.particles();
+      FluidSurfaceStats fst;
+      if (Status s = reconstruct_fluid_surface(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(),
+                                               surface_settings, blood_surface, &fst); !s)
+        return fail(err, s.message(), 1);
+      surface_ms += fst.ms;
+    }
+    if (o.surface) {
+      std::snprintf(name, sizeof name, "blood_surface_%04d.vtp", f);
+      if (Status s = write_surface_vtp(dir / name, blood_surface.vertices, blood_surface.triangles); !s)
+        return fail(err, s.message(), 1);
+      surface.add(sim.time(), name);
+    }
+    if (o.images) {
+      const double a = omp_get_wtime();
+      std::snprintf(name, sizeof name, "frame_%04d.png", f);
+      if (Status s = write_picture(pictures.camera, sim.tissue().vertices(), sim.tissue().triangles(), pictures.parts,
+                                   blood_surface, dir / name,
+                                   sc.settings.fluid.domain.enabled ? &sc.settings.fluid.domain.box : nullptr); !s)
+        return fail(err, s.message(), 1);
+      image_ms += 1e3 * (omp_get_wtime() - a);
+    }
     if (has_tissue) {
       std::snprintf(name, sizeof name, "tissue_%04d.vtp", f);
       if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s)
@@ -111,6 +169,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   if (Status s = blood.write(dir / "blood.pvd"); !s) return fail(err, s.message(), 1);
   if (has_tissue)
     if (Status s = tissue.write(dir / "tissue.pvd"); !s) return fail(err, s.message(), 1);
+  if (o.surface)
+    if (Status s = surface.write(dir / "blood_surface.pvd"); !s) return fail(err, s.message(), 1);
 
   const double steps = std::max(1, total.steps);
   const FluidSettings& fs = sc.settings.fluid;
@@ -138,8 +198,12 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   for (std::size_t c = 0; c < inside.part.size(); ++c)
     out << "  inside " << sc.tissue[inside.part[c]].name << ": " << inside.worst[c]
         << " particles at most over " << frames + 1 << " frames (ray parity, independent of the detector)\n";
+  if (o.surface || o.images)
+    out << "  blood surface    " << surface_ms / (frames + 1) << " ms per frame (last: " << blood_surface.triangles.size()
+        << " triangles)" << (o.images ? ", picture " + std::to_string(image_ms / (frames + 1)) + " ms per frame" : "") << "\n";
   out << "  frames           " << frames + 1 << " in " << dir.string() << "/ (open blood.pvd"
-      << (has_tissue ? " and tissue.pvd" : "") << " in ParaView)\n";
+      << (o.surface ? ", blood_surface.pvd" : "") << (has_tissue ? " and tissue.pvd" : "") << " in ParaView"
+      << (o.images ? "; frame_NNNN.png" : "") << ")\n";
   if (total.fluid.removed_non_finite > 0)
     return fail(err, std::to_string(total.fluid.removed_non_finite) + " particles became non-finite and were removed", 1);
   if (frames_with_inside > 0)

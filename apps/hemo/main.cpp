@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 600.0))->capture_default_str();
   demo_cmd->add_option("--fps", demo.fps, "Frames written per simulated second")
       ->check(CLI::Range(1.0, 1000.0))->capture_default_str();
+  demo_cmd->add_flag("--images", demo.images, "Liver scene: also write a rendered picture of every frame (frame_NNNN.png)");
   demo_cmd->add_option("--threads", demo.threads, "OpenMP threads (0 = all)")
       ->check(CLI::Range(0, 1024));
 
@@ -84,6 +85,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 3600.0));
   run_cmd->add_option("--fps", run.fps, "Frames per simulated second, replacing the scene's")
       ->check(CLI::Range(1.0, 1000.0));
+  run_cmd->add_flag("--surface", run.surface, "Also write the blood's surface (blood_surface_NNNN.vtp)");
+  run_cmd->add_flag("--images", run.images, "Also write a rendered picture of every frame (frame_NNNN.png)");
   run_cmd->add_option("--threads", run.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   hemo::apps::ValidateOptions val;

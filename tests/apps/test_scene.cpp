@@ -194,11 +194,15 @@ TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
     o.overwrite = true;
     o.seconds = 0.1;
     o.fps = 20;
+    o.surface = o.images = true;
     const RunResult r = run(o);
     EXPECT_EQ(r.code, 0) << e.path() << "\n" << r.out << r.err;
     EXPECT_NE(r.out.find("frames           3 in"), std::string::npos) << r.out;
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood.pvd"));
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_0002.vtp"));
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_surface_0002.vtp"));
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_surface.pvd"));
+    EXPECT_GT(fs::file_size(fs::path(o.out_dir) / "frame_0002.png"), 1000u);
     // The copy beside the frames loads from there (its mesh paths were made absolute).
     apps::SceneFile again;
     const Status copied = apps::load_scene(fs::path(o.out_dir) / "scene.json", again);

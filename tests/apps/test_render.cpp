@@ -1,0 +1,72 @@
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "render.hpp"
+#include "validation.hpp"
+
+using namespace hemo;
+using apps::Camera;
+using apps::Image;
+using apps::RenderMesh;
+
+namespace {
+
+/// The 12 triangles of the closed box [lo, hi].
+SurfaceMesh cube(const Vec3f& lo, const Vec3f& hi) {
+  SurfaceMesh m;
+  for (int k = 0; k < 8; ++k) m.vertices.push_back(Vec3f(k & 1 ? hi.x() : lo.x(), k & 2 ? hi.y() : lo.y(), k & 4 ? hi.z() : lo.z()));
+  const int faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : faces) {
+    m.triangles.push_back({std::uint32_t(f[0]), std::uint32_t(f[1]), std::uint32_t(f[2])});
+    m.triangles.push_back({std::uint32_t(f[0]), std::uint32_t(f[2]), std::uint32_t(f[3])});
+  }
+  return m;
+}
+
+RenderMesh mesh_of(const SurfaceMesh& m, std::array<float, 3> color) { return RenderMesh{m.vertices, m.triangles, color, 0.0f}; }
+
+bool reddish(const unsigned char* c) { return c[0] > 2 * c[1] && c[0] > 2 * c[2]; }
+bool bluish(const unsigned char* c) { return c[2] > 2 * c[0] && c[2] > 2 * c[1]; }
+
+}  // namespace
+
+TEST(Render, NearerSurfacesHideFartherOnesWhateverTheDrawingOrder) {
+  Camera cam;
+  cam.eye = Vec3f(0, -1, 0);
+  cam.target = Vec3f(0, 0, 0);
+  cam.width = 160, cam.height = 120;
+  const SurfaceMesh near_red = cube(Vec3f(-0.1f, -0.1f, -0.1f), Vec3f(0.1f, 0.0f, 0.1f));
+  const SurfaceMesh far_blue = cube(Vec3f(0.0f, 0.2f, -0.3f), Vec3f(0.5f, 0.3f, 0.3f));
+  for (int order = 0; order < 2; ++order) {
+    std::vector<RenderMesh> meshes = {mesh_of(near_red, {1, 0, 0}), mesh_of(far_blue, {0, 0, 1})};
+    if (order) std::swap(meshes[0], meshes[1]);
+    const Image img = apps::render(meshes, cam);
+    ASSERT_EQ(img.rgb.size(), 3u * 160 * 120);
+    EXPECT_TRUE(reddish(img.at(82, 60))) << "order " << order;  // both cover it: the red one is nearer
+    EXPECT_TRUE(bluish(img.at(130, 60))) << "order " << order;  // only the blue one
+    const unsigned char* bg = img.at(2, 2);
+    EXPECT_FALSE(reddish(bg) || bluish(bg));
+  }
+}
+
+TEST(Render, TheBoxCameraFramesTheBoxAndTheCutawayShowsWhatIsInside) {
+  const Vec3f lo(0.1f, -0.2f, 0.0f), hi(0.4f, 0.1f, 0.25f);
+  const Camera cam = apps::camera_for_box(Aabb{lo, hi}, Vec3f(0, 0, 1), 200, 150);
+  const SurfaceMesh tray = apps::open_box(lo, hi);
+  const Vec3f c = 0.5f * (lo + hi);
+  const SurfaceMesh organ = cube(c - Vec3f(0.03f, 0.03f, 0.03f), c + Vec3f(0.03f, 0.03f, 0.03f));
+  RenderMesh walls = mesh_of(tray, {0.6f, 0.6f, 0.6f});
+  const RenderMesh red = mesh_of(organ, {1, 0, 0});
+  // Without the cut-away the near walls hide the organ; the whole box lies inside the picture.
+  Image img = apps::render(std::vector<RenderMesh>{walls, red}, cam);
+  EXPECT_FALSE(reddish(img.at(100, 75)));
+  const Image background = apps::render(std::vector<RenderMesh>{}, cam);
+  for (int x = 0; x < 200; ++x)
+    for (int y : {0, 149}) EXPECT_TRUE(std::equal(img.at(x, y), img.at(x, y) + 3, background.at(x, y))) << x << "," << y;
+  EXPECT_FALSE(std::equal(img.at(100, 75), img.at(100, 75) + 3, background.at(100, 75)));
+  walls.cutaway = true;
+  walls.cutaway_center = c;
+  img = apps::render(std::vector<RenderMesh>{walls, red}, cam);
+  EXPECT_TRUE(reddish(img.at(100, 75)));
+}
