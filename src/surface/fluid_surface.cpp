@@ -34,10 +34,15 @@ class Blocks {
     std::sort(keys.begin(), keys.end());
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
     cells_.reserve(keys.size());
-    index_.reserve(2 * keys.size());
+    const std::int64_t space = static_cast<std::int64_t>(dims_.x() + 4) * (dims_.y() + 4) * (dims_.z() + 4);
+    // A dense table of the key space where it is small (a dense grid's), else a hash table.
+    dense_ = space <= std::max<std::int64_t>(std::int64_t{1} << 22, 8 * static_cast<std::int64_t>(keys.size()));
+    if (dense_) table_.assign(static_cast<std::size_t>(space), -1);
+    else index_.reserve(2 * keys.size());
     for (std::size_t b = 0; b < keys.size(); ++b) {
       cells_.push_back(decode(keys[b]));
-      index_.emplace(keys[b], static_cast<std::uint32_t>(b));
+      if (dense_) table_[keys[b]] = static_cast<std::int32_t>(b);
+      else index_.emplace(keys[b], static_cast<std::uint32_t>(b));
     }
   }
   std::size_t count() const { return cells_.size(); }
@@ -47,6 +52,7 @@ class Blocks {
   /// Block of a cell, or -1.
   std::int64_t find(const Vec3i& c) const {
     if ((c.array() < -2).any() || (c.array() > dims_.array() + 1).any()) return -1;
+    if (dense_) return table_[key(c)];
     const auto it = index_.find(key(c));
     return it == index_.end() ? -1 : static_cast<std::int64_t>(it->second);
   }
@@ -73,6 +79,8 @@ class Blocks {
   int m_, m3_;
   Vec3i dims_;
   std::vector<Vec3i> cells_;
+  bool dense_ = false;
+  std::vector<std::int32_t> table_;
   std::unordered_map<std::int64_t, std::uint32_t> index_;
 };
 
@@ -99,7 +107,7 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   if (n == 0) return {};
   const float r = s.particle_radius, R = s.support > 0.0f ? s.support : 4.0f * r;
   const int m = std::clamp(static_cast<int>(std::lround(R / (s.node_spacing > 0.0f ? s.node_spacing : r))), 1, 64);
-  const float dx = R / static_cast<float>(m), R2 = R * R, inv_R2 = 1.0f / R2;
+  const float dx = R / static_cast<float>(m), inv_dx = 1.0f / dx, R2 = R * R, inv_R2 = 1.0f / R2;
 
   UniformGrid grid;
   GridSettings gs;
@@ -122,7 +130,7 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   const int threads = threads_for(s.threads, nb * 8);
 #pragma omp parallel num_threads(threads)
   {
-    std::vector<float> px, py, pz;
+    std::vector<float> px, py, pz, wsum, wx, wy, wz;
 #pragma omp for schedule(dynamic, 16)
     for (std::int64_t b = 0; b < static_cast<std::int64_t>(nb); ++b) {
       const Vec3i c = blocks.cell(b);
@@ -132,49 +140,107 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
         py.insert(py.end(), sy + run.begin, sy + run.end);
         pz.insert(pz.end(), sz + run.begin, sz + run.end);
       });
+      // Each particle adds its weight to the block's nodes within R of it only: the nodes of its
+      // box [x - R, x + R] that lie in this block.
+      wsum.assign(m3, 0.0f), wx.assign(m3, 0.0f), wy.assign(m3, 0.0f), wz.assign(m3, 0.0f);
+      const Vec3f corner = node_position(c * m);
+      for (std::size_t j = 0; j < px.size(); ++j) {
+        const Vec3f q(px[j], py[j], pz[j]);
+        int lo[3], hi[3];
+        bool empty = false;
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = std::max(0, static_cast<int>(std::ceil((q[a] - R - corner[a]) * inv_dx)));
+          hi[a] = std::min(m - 1, static_cast<int>(std::floor((q[a] + R - corner[a]) * inv_dx)));
+          empty |= lo[a] > hi[a];
+        }
+        if (empty) continue;
+        for (int lz = lo[2]; lz <= hi[2]; ++lz)
+          for (int ly = lo[1]; ly <= hi[1]; ++ly) {
+            const float ey = corner.y() + ly * dx - q.y(), ez = corner.z() + lz * dx - q.z();
+            const float r2yz = ey * ey + ez * ez;
+            if (r2yz >= R2) continue;
+            int l = blocks.local(Vec3i(lo[0], ly, lz));
+            for (int lx = lo[0]; lx <= hi[0]; ++lx, ++l) {
+              const float ex = corner.x() + lx * dx - q.x();
+              const float d2 = ex * ex + r2yz;
+              if (d2 >= R2) continue;
+              const float t = 1.0f - d2 * inv_R2, k = t * t * t;
+              wsum[l] += k, wx[l] += k * q.x(), wy[l] += k * q.y(), wz[l] += k * q.z();
+            }
+          }
+      }
       float* out_phi = phi.data() + b * m3;
       for (int lz = 0; lz < m; ++lz)
         for (int ly = 0; ly < m; ++ly)
           for (int lx = 0; lx < m; ++lx) {
-            const Vec3f p = node_position(c * m + Vec3i(lx, ly, lz));
-            float w = 0.0f, ax = 0.0f, ay = 0.0f, az = 0.0f;
-            for (std::size_t j = 0; j < px.size(); ++j) {
-              const float ex = px[j] - p.x(), ey = py[j] - p.y(), ez = pz[j] - p.z();
-              const float d2 = ex * ex + ey * ey + ez * ez;
-              if (d2 >= R2) continue;
-              const float q = 1.0f - d2 * inv_R2, k = q * q * q;
-              w += k, ax += k * px[j], ay += k * py[j], az += k * pz[j];
-            }
+            const int l = blocks.local(Vec3i(lx, ly, lz));
             float value = R;  // no particle within R: outside
-            if (w > 0.0f) {
-              const float iw = 1.0f / w;
-              value = (p - Vec3f(ax * iw, ay * iw, az * iw)).norm() - r;
+            if (wsum[l] > 0.0f) {
+              const Vec3f p = node_position(c * m + Vec3i(lx, ly, lz));
+              const float iw = 1.0f / wsum[l];
+              value = (p - Vec3f(wx[l] * iw, wy[l] * iw, wz[l] * iw)).norm() - r;
             }
-            out_phi[blocks.local(Vec3i(lx, ly, lz))] = value;
+            out_phi[l] = value;
           }
     }
   }
-  auto value_at = [&](const Vec3i& g) {
-    const std::int64_t k = blocks.slot(g);
-    return k < 0 ? R : phi[k];
+  // Which blocks hold inside (bit 0) and outside (bit 1) nodes: a cube or edge is crossed only
+  // where both meet, and most blocks near blood lie wholly outside it (or inside a pool).
+  std::vector<std::uint8_t> sign(nb);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t b = 0; b < static_cast<std::int64_t>(nb); ++b) {
+    std::uint8_t f = 0;
+    for (int l = 0; l < m3; ++l) f |= phi[b * m3 + l] < 0.0f ? 1 : 2;
+    sign[b] = f;
+  }
+  // Blocks where a crossed cube or edge can start: both signs among the block and its upper
+  // neighbours (b + {0,1}^3, which its cubes and edges reach; a missing block is outside).
+  std::vector<std::uint8_t> crossed(nb);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t b = 0; b < static_cast<std::int64_t>(nb); ++b) {
+    std::uint8_t f = sign[b];
+    for (int k = 1; k < 8 && f != 3; ++k) {
+      const std::int64_t q = blocks.find(blocks.cell(b) + Vec3i(k & 1, (k >> 1) & 1, (k >> 2) & 1));
+      f |= q < 0 ? 2 : sign[q];
+    }
+    crossed[b] = f == 3;
+  }
+  // The 27 blocks around block b (index (dx+1) + 3 (dy+1) + 9 (dz+1); -1: none).
+  auto neighbors = [&](std::size_t b, std::int64_t nbr[27]) {
+    for (int k = 0; k < 27; ++k) {
+      const Vec3i d(k % 3 - 1, (k / 3) % 3 - 1, k / 9 - 1);
+      nbr[k] = d.isZero() ? static_cast<std::int64_t>(b) : blocks.find(blocks.cell(b) + d);
+    }
+  };
+  // Slot of local node l (components -1..m) of the block whose neighbours are nbr; -1: none.
+  auto slot_near = [&](const std::int64_t nbr[27], Vec3i l) -> std::int64_t {
+    int k = 0, w = 1;
+    for (int a = 0; a < 3; ++a, w *= 3) {
+      const int d = l[a] < 0 ? -1 : (l[a] >= m ? 1 : 0);
+      l[a] -= d * m;
+      k += (d + 1) * w;
+    }
+    return nbr[k] < 0 ? -1 : nbr[k] * m3 + blocks.local(l);
   };
 
   // One vertex per lattice cube the surface crosses: the mean of its edge crossings.
   std::vector<std::int32_t> cube_vertex(nb * m3, -1);
   static constexpr int kEdges[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
                                         {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+  std::int64_t nbr[27];
   for (std::size_t b = 0; b < nb; ++b) {
+    if (!crossed[b]) continue;
+    neighbors(b, nbr);
     const Vec3i c = blocks.cell(b);
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
-          const Vec3i g = c * m + Vec3i(lx, ly, lz);
+          const Vec3i l(lx, ly, lz);
           float v[8];
-          const bool interior = lx < m - 1 && ly < m - 1 && lz < m - 1;
           int inside = 0;
           for (int k = 0; k < 8; ++k) {
-            const Vec3i d(k & 1, (k >> 1) & 1, (k >> 2) & 1);
-            v[k] = interior ? phi[b * m3 + blocks.local(Vec3i(lx, ly, lz) + d)] : value_at(g + d);
+            const std::int64_t q = slot_near(nbr, l + Vec3i(k & 1, (k >> 1) & 1, (k >> 2) & 1));
+            v[k] = q < 0 ? R : phi[q];
             inside += v[k] < 0.0f;
           }
           if (inside == 0 || inside == 8) continue;
@@ -189,29 +255,32 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
             ++crossings;
           }
           const Vec3f local_pos = sum / static_cast<float>(crossings);
-          cube_vertex[b * m3 + blocks.local(Vec3i(lx, ly, lz))] = static_cast<std::int32_t>(out.vertices.size());
-          out.vertices.push_back(node_position(g) + dx * local_pos);
+          cube_vertex[b * m3 + blocks.local(l)] = static_cast<std::int32_t>(out.vertices.size());
+          out.vertices.push_back(node_position(c * m + l) + dx * local_pos);
         }
   }
 
   // One quad per crossed lattice edge, between the four cubes around it, facing the outside.
-  auto vertex_of = [&](const Vec3i& g) -> std::int32_t {
-    const std::int64_t k = blocks.slot(g);
-    return k < 0 ? -1 : cube_vertex[k];
-  };
   std::size_t missing = 0;
   for (std::size_t b = 0; b < nb; ++b) {
-    const Vec3i c = blocks.cell(b);
+    if (!crossed[b]) continue;
+    neighbors(b, nbr);
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
-          const Vec3i g = c * m + Vec3i(lx, ly, lz);
-          const float v0 = phi[b * m3 + blocks.local(Vec3i(lx, ly, lz))];
+          const Vec3i l(lx, ly, lz);
+          const float v0 = phi[b * m3 + blocks.local(l)];
           for (int a = 0; a < 3; ++a) {
             const Vec3i ea = Vec3i::Unit(a), eb = Vec3i::Unit((a + 1) % 3), ec = Vec3i::Unit((a + 2) % 3);
-            const float v1 = value_at(g + ea);
+            const std::int64_t k1 = slot_near(nbr, l + ea);
+            const float v1 = k1 < 0 ? R : phi[k1];
             if ((v0 < 0.0f) == (v1 < 0.0f)) continue;
-            std::int32_t q[4] = {vertex_of(g), vertex_of(g - eb), vertex_of(g - eb - ec), vertex_of(g - ec)};
+            std::int32_t q[4];
+            const Vec3i around[4] = {l, l - eb, l - eb - ec, l - ec};
+            for (int i = 0; i < 4; ++i) {
+              const std::int64_t k = slot_near(nbr, around[i]);
+              q[i] = k < 0 ? -1 : cube_vertex[k];
+            }
             if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[3] < 0) {
               ++missing;  // cannot happen for the blocks above; counted, not silently mended
               continue;
