@@ -25,24 +25,39 @@ class Blocks {
     // Cells whose nodes can be inside the blood are within one cell of a particle's; a lattice
     // cube or edge the surface crosses starts at most one node below such a node, so one more cell
     // on the low side holds every cube and edge that the extraction visits.
+    const auto occupied = grid.occupied_cells();
+    const std::int64_t space = static_cast<std::int64_t>(dims_.x() + 4) * (dims_.y() + 4) * (dims_.z() + 4);
+    // A dense table of the key space where it is small (a dense grid's), else a hash table. Either
+    // way the blocks are numbered in key order.
+    dense_ = space <= std::max<std::int64_t>(std::int64_t{1} << 22, 64 * static_cast<std::int64_t>(occupied.size()));
+    if (dense_) {
+      table_.assign(static_cast<std::size_t>(space), -1);
+      for (const OccupiedCell& oc : occupied)
+        for (int dz = -2; dz <= 1; ++dz)
+          for (int dy = -2; dy <= 1; ++dy) {
+            const std::int64_t k0 = key(oc.coords + Vec3i(-2, dy, dz));
+            for (int dx = 0; dx < 4; ++dx) table_[k0 + dx] = 0;
+          }
+      for (std::int64_t k = 0; k < space; ++k)
+        if (table_[k] == 0) {
+          table_[k] = static_cast<std::int32_t>(cells_.size());
+          cells_.push_back(decode(k));
+        }
+      return;
+    }
     std::vector<std::int64_t> keys;
-    keys.reserve(grid.occupied_cells().size() * 64);
-    for (const OccupiedCell& oc : grid.occupied_cells())
+    keys.reserve(occupied.size() * 64);
+    for (const OccupiedCell& oc : occupied)
       for (int dz = -2; dz <= 1; ++dz)
         for (int dy = -2; dy <= 1; ++dy)
           for (int dx = -2; dx <= 1; ++dx) keys.push_back(key(oc.coords + Vec3i(dx, dy, dz)));
     std::sort(keys.begin(), keys.end());
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
     cells_.reserve(keys.size());
-    const std::int64_t space = static_cast<std::int64_t>(dims_.x() + 4) * (dims_.y() + 4) * (dims_.z() + 4);
-    // A dense table of the key space where it is small (a dense grid's), else a hash table.
-    dense_ = space <= std::max<std::int64_t>(std::int64_t{1} << 22, 8 * static_cast<std::int64_t>(keys.size()));
-    if (dense_) table_.assign(static_cast<std::size_t>(space), -1);
-    else index_.reserve(2 * keys.size());
+    index_.reserve(2 * keys.size());
     for (std::size_t b = 0; b < keys.size(); ++b) {
       cells_.push_back(decode(keys[b]));
-      if (dense_) table_[keys[b]] = static_cast<std::int32_t>(b);
-      else index_.emplace(keys[b], static_cast<std::uint32_t>(b));
+      index_.emplace(keys[b], static_cast<std::uint32_t>(b));
     }
   }
   std::size_t count() const { return cells_.size(); }
@@ -228,10 +243,23 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   static constexpr int kEdges[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
                                         {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
   std::int64_t nbr[27];
+  // The block's nodes and its upper neighbours' first layers: (m + 1)^3 values, node l at
+  // local(l) with stride m + 1.
+  const int m1 = m + 1;
+  std::vector<float> cube_phi(static_cast<std::size_t>(m1) * m1 * m1);
+  std::vector<std::int32_t> lower_vertex(static_cast<std::size_t>(m1) * m1 * m1);
+  auto local1 = [m1](int x, int y, int z) { return x + m1 * (y + m1 * z); };
   for (std::size_t b = 0; b < nb; ++b) {
     if (!crossed[b]) continue;
     neighbors(b, nbr);
     const Vec3i c = blocks.cell(b);
+    for (int lz = 0; lz <= m; ++lz)
+      for (int ly = 0; ly <= m; ++ly)
+        for (int lx = 0; lx <= m; ++lx) {
+          const std::int64_t q = lx < m && ly < m && lz < m ? static_cast<std::int64_t>(b) * m3 + blocks.local(Vec3i(lx, ly, lz))
+                                                             : slot_near(nbr, Vec3i(lx, ly, lz));
+          cube_phi[local1(lx, ly, lz)] = q < 0 ? R : phi[q];
+        }
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
@@ -239,8 +267,7 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
           float v[8];
           int inside = 0;
           for (int k = 0; k < 8; ++k) {
-            const std::int64_t q = slot_near(nbr, l + Vec3i(k & 1, (k >> 1) & 1, (k >> 2) & 1));
-            v[k] = q < 0 ? R : phi[q];
+            v[k] = cube_phi[local1(lx + (k & 1), ly + ((k >> 1) & 1), lz + ((k >> 2) & 1))];
             inside += v[k] < 0.0f;
           }
           if (inside == 0 || inside == 8) continue;
@@ -265,22 +292,30 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   for (std::size_t b = 0; b < nb; ++b) {
     if (!crossed[b]) continue;
     neighbors(b, nbr);
+    // Values as in the vertex pass; cube vertices of the block and its lower neighbours' last
+    // layers: node l at local1(l + 1).
+    for (int lz = 0; lz <= m; ++lz)
+      for (int ly = 0; ly <= m; ++ly)
+        for (int lx = 0; lx <= m; ++lx) {
+          const std::int64_t q = lx < m && ly < m && lz < m ? static_cast<std::int64_t>(b) * m3 + blocks.local(Vec3i(lx, ly, lz))
+                                                             : slot_near(nbr, Vec3i(lx, ly, lz));
+          cube_phi[local1(lx, ly, lz)] = q < 0 ? R : phi[q];
+          const std::int64_t w = slot_near(nbr, Vec3i(lx - 1, ly - 1, lz - 1));
+          lower_vertex[local1(lx, ly, lz)] = w < 0 ? -1 : cube_vertex[w];
+        }
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
           const Vec3i l(lx, ly, lz);
-          const float v0 = phi[b * m3 + blocks.local(l)];
+          const float v0 = cube_phi[local1(lx, ly, lz)];
           for (int a = 0; a < 3; ++a) {
             const Vec3i ea = Vec3i::Unit(a), eb = Vec3i::Unit((a + 1) % 3), ec = Vec3i::Unit((a + 2) % 3);
-            const std::int64_t k1 = slot_near(nbr, l + ea);
-            const float v1 = k1 < 0 ? R : phi[k1];
+            const Vec3i l1 = l + ea;
+            const float v1 = cube_phi[local1(l1.x(), l1.y(), l1.z())];
             if ((v0 < 0.0f) == (v1 < 0.0f)) continue;
             std::int32_t q[4];
             const Vec3i around[4] = {l, l - eb, l - eb - ec, l - ec};
-            for (int i = 0; i < 4; ++i) {
-              const std::int64_t k = slot_near(nbr, around[i]);
-              q[i] = k < 0 ? -1 : cube_vertex[k];
-            }
+            for (int i = 0; i < 4; ++i) q[i] = lower_vertex[local1(around[i].x() + 1, around[i].y() + 1, around[i].z() + 1)];
             if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[3] < 0) {
               ++missing;  // cannot happen for the blocks above; counted, not silently mended
               continue;
