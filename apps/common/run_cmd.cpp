@@ -2,7 +2,10 @@
 // and tissue), with a summary; a particle inside a closed tissue part at any frame is a failure.
 #include <omp.h>
 
+#include <fstream>
 #include <ostream>
+
+#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "hemo/fluid_surface.hpp"
@@ -70,6 +73,11 @@ struct Pictures {
     }
     const Vec3f g = sc.settings.fluid.gravity;
     camera = camera_for_box(box, g.norm() > 0.0f ? Vec3f(-g) : Vec3f(0, 0, 1));
+    if (sc.camera.given) {
+      camera.eye = sc.camera.eye, camera.target = sc.camera.target, camera.up = sc.camera.up;
+      camera.fov_degrees = sc.camera.fov_degrees;
+    }
+    camera.width = sc.camera.width, camera.height = sc.camera.height;
     std::size_t t = 0;
     for (const TissuePart& p : sc.tissue) {
       Aabb b;
@@ -204,6 +212,44 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   out << "  frames           " << frames + 1 << " in " << dir.string() << "/ (open blood.pvd"
       << (o.surface ? ", blood_surface.pvd" : "") << (has_tissue ? " and tissue.pvd" : "") << " in ParaView"
       << (o.images ? "; frame_NNNN.png" : "") << ")\n";
+  // The same figures for tools: summary.json beside the frames.
+  nlohmann::json js{{"scene", o.scene},
+                    {"solver", std::string(solver_name(fs.solver))},
+                    {"tissue_boundary", sc.settings.tissue_boundary},
+                    {"detector", std::string(detector_name(sc.settings.detector))},
+                    {"particles", sim.particles().size()},
+                    {"emitted", total.emitted},
+                    {"removed", total.fluid.removed_non_finite + total.fluid.removed_out_of_domain},
+                    {"removed_non_finite", total.fluid.removed_non_finite},
+                    {"triangles", sim.tissue().triangle_count()},
+                    {"frames", frames + 1},
+                    {"steps", total.steps},
+                    {"simulated_s", sim.time()},
+                    {"wall_s", sim_wall},
+                    {"real_time_factor", sim_wall > 0 ? sim.time() / sim_wall : 0.0},
+                    {"mean_dt_ms", 1e3 * sim.time() / steps},
+                    {"max_speed", total.fluid.max_speed},
+                    {"frames_with_blood_inside", frames_with_inside}};
+  nlohmann::json phases{{"grid", total.fluid.grid_ms / steps},         {"neighbours", total.fluid.neighbor_ms / steps},
+                        {"boundary", total.fluid.boundary.ms / steps}, {"density", total.fluid.density_ms / steps},
+                        {"forces", total.fluid.force_ms / steps},      {"pressure", total.fluid.pressure_ms / steps},
+                        {"integrate", total.fluid.integrate_ms / steps}, {"collision", total.detect_ms / steps},
+                        {"response", total.response_ms / steps},       {"total", total.total_ms() / steps}};
+  js["ms_per_step"] = phases;
+  if (fs.solver == SolverKind::Dfsph) {
+    js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
+    js["divergence_iterations_per_step"] = total.fluid.divergence_iterations / steps;
+    js["worst_mean_compression"] = total.fluid.density_error;
+  }
+  nlohmann::json inside_js = nlohmann::json::array();
+  for (std::size_t c = 0; c < inside.part.size(); ++c)
+    inside_js.push_back({{"part", sc.tissue[inside.part[c]].name}, {"most_particles_inside", inside.worst[c]}});
+  js["closed_parts"] = inside_js;
+  {
+    std::ofstream f(dir / "summary.json");
+    f << js.dump(2) << "\n";
+    if (!f) return fail(err, "cannot write '" + (dir / "summary.json").string() + "'", 1);
+  }
   if (total.fluid.removed_non_finite > 0)
     return fail(err, std::to_string(total.fluid.removed_non_finite) + " particles became non-finite and were removed", 1);
   if (frames_with_inside > 0)

@@ -276,6 +276,24 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
     if (em.stop < em.start) fail(e.where() + "stop lies before start");
     s.emitters.push_back(em);
   });
+  r.object("camera", [&](Reader& c) {
+    const bool eye = c.find("eye") != nullptr, target = c.find("target") != nullptr, up = c.find("up") != nullptr;
+    if (eye != target || (up && !eye))
+      fail(c.where() + "give eye and target (and optionally up) together, or none (the default frames the domain)");
+    sc.camera.given = eye;
+    c.vec3("eye", sc.camera.eye);
+    c.vec3("target", sc.camera.target);
+    c.vec3("up", sc.camera.up);
+    c.number("fov", sc.camera.fov_degrees, 1.0, 170.0);
+    c.number("width", sc.camera.width, 16, 8192);
+    c.number("height", sc.camera.height, 16, 8192);
+    if (eye) {
+      const Vec3f view = sc.camera.target - sc.camera.eye;
+      if (!(view.norm() > 0.0f)) fail(c.where() + "eye and target must differ");
+      if (!(sc.camera.up.norm() > 0.0f) || view.normalized().cross(sc.camera.up.normalized()).norm() < 1e-3f)
+        fail(c.key_path("up") + ": must not be zero or along the view direction");
+    }
+  });
   r.object("tissue", [&](Reader& t) {
     t.boolean("boundary", s.tissue_boundary);
     t.number("friction", s.friction, 0.0, 100.0);

@@ -38,8 +38,17 @@ struct FluidBlock {
   Vec3f lo{0, 0, 0}, hi{0, 0, 0}, velocity{0, 0, 0};
 };
 
+/// Where `hemo run --images` looks from (default: framing the fluid's domain, see render.hpp).
+struct SceneCamera {
+  bool given = false;  ///< eye and target set by the scene
+  Vec3f eye{0, 0, 0}, target{0, 0, 0}, up{0, 0, 1};
+  float fov_degrees = 35.0f;
+  int width = 960, height = 720;
+};
+
 struct SceneFile {
   std::string description;
+  SceneCamera camera;
   double duration = 1.0;  ///< simulated seconds
   double fps = 30.0;      ///< frames written per simulated second
   SimulationSettings settings;

@@ -62,6 +62,7 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
     "blocks": [ { "min": [0, 0, 0], "max": [0.03, 0.03, 0.03], "velocity": [0.1, 0, 0] } ],
     "emitters": [ { "center": [0, 0, 0.5], "velocity": [0, 0, -1], "radius": 0.01,
                     "start": 0.1, "stop": 0.2, "max_particles": 500 } ],
+    "camera": { "eye": [0.3, -0.4, 0.2], "target": [0, 0, 0.05], "fov": 40, "width": 320, "height": 200 },
     "tissue": { "boundary": true, "friction": 0.4, "restitution": 0.1, "detector": "standalone",
                 "parts": [ { "box": { "min": [-0.5, -0.5, -0.5], "max": [0.5, 0.5, 0.5] }, "tile": 0.25,
                              "translate": [0, 0, 0.1],
@@ -94,6 +95,12 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
   ASSERT_EQ(s.emitters.size(), 1u);
   EXPECT_EQ(s.emitters[0].max_particles, 500u);
   EXPECT_DOUBLE_EQ(s.emitters[0].start, 0.1);
+  EXPECT_TRUE(sc.camera.given);
+  EXPECT_FLOAT_EQ(sc.camera.eye.y(), -0.4f);
+  EXPECT_FLOAT_EQ(sc.camera.target.z(), 0.05f);
+  EXPECT_FLOAT_EQ(sc.camera.fov_degrees, 40.0f);
+  EXPECT_EQ(sc.camera.width, 320);
+  EXPECT_EQ(sc.camera.height, 200);
   EXPECT_TRUE(s.tissue_boundary);
   EXPECT_FLOAT_EQ(s.friction, 0.4f);
   EXPECT_FLOAT_EQ(s.restitution, 0.1f);
@@ -167,6 +174,10 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
        "tissue.parts[0].motion.type: 'spin' is not still, squash or oscillate"},
       {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] }, "motion": { "type": "still", "frequency": 3 } } ] } })",
        "unknown key 'tissue.parts[0].motion.frequency'"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "camera": { "eye": [1, 0, 0] } })", "camera: give eye and target"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "camera": { "eye": [0, 0, 1], "target": [0, 0, 0] } })",
+       "camera.up: must not be zero or along the view direction"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "camera": { "width": 100000 } })", "camera.width: 100000 is out of range"},
   };
   for (const Case& c : cases) {
     const std::string msg = parse_error(c.text);
@@ -203,6 +214,13 @@ TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_surface_0002.vtp"));
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "blood_surface.pvd"));
     EXPECT_GT(fs::file_size(fs::path(o.out_dir) / "frame_0002.png"), 1000u);
+    // summary.json holds the run's figures for tools.
+    std::ifstream js(fs::path(o.out_dir) / "summary.json");
+    std::stringstream text;
+    text << js.rdbuf();
+    EXPECT_NE(text.str().find("\"real_time_factor\""), std::string::npos) << text.str();
+    EXPECT_NE(text.str().find("\"frames\": 3"), std::string::npos) << text.str();
+    EXPECT_NE(text.str().find("\"frames_with_blood_inside\": 0"), std::string::npos) << text.str();
     // The copy beside the frames loads from there (its mesh paths were made absolute).
     apps::SceneFile again;
     const Status copied = apps::load_scene(fs::path(o.out_dir) / "scene.json", again);
