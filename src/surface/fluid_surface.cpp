@@ -249,17 +249,25 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   std::vector<float> cube_phi(static_cast<std::size_t>(m1) * m1 * m1);
   std::vector<std::int32_t> lower_vertex(static_cast<std::size_t>(m1) * m1 * m1);
   auto local1 = [m1](int x, int y, int z) { return x + m1 * (y + m1 * z); };
-  for (std::size_t b = 0; b < nb; ++b) {
-    if (!crossed[b]) continue;
-    neighbors(b, nbr);
-    const Vec3i c = blocks.cell(b);
+  // Block b's values into cube_phi; with `vertices`, also its cube vertices and its lower
+  // neighbours' last layers into lower_vertex (node l at local1(l + 1)).
+  auto gather = [&](std::size_t b, bool vertices) {
     for (int lz = 0; lz <= m; ++lz)
       for (int ly = 0; ly <= m; ++ly)
         for (int lx = 0; lx <= m; ++lx) {
           const std::int64_t q = lx < m && ly < m && lz < m ? static_cast<std::int64_t>(b) * m3 + blocks.local(Vec3i(lx, ly, lz))
                                                              : slot_near(nbr, Vec3i(lx, ly, lz));
           cube_phi[local1(lx, ly, lz)] = q < 0 ? R : phi[q];
+          if (!vertices) continue;
+          const std::int64_t w = slot_near(nbr, Vec3i(lx - 1, ly - 1, lz - 1));
+          lower_vertex[local1(lx, ly, lz)] = w < 0 ? -1 : cube_vertex[w];
         }
+  };
+  for (std::size_t b = 0; b < nb; ++b) {
+    if (!crossed[b]) continue;
+    neighbors(b, nbr);
+    const Vec3i c = blocks.cell(b);
+    gather(b, false);
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
@@ -292,17 +300,7 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   for (std::size_t b = 0; b < nb; ++b) {
     if (!crossed[b]) continue;
     neighbors(b, nbr);
-    // Values as in the vertex pass; cube vertices of the block and its lower neighbours' last
-    // layers: node l at local1(l + 1).
-    for (int lz = 0; lz <= m; ++lz)
-      for (int ly = 0; ly <= m; ++ly)
-        for (int lx = 0; lx <= m; ++lx) {
-          const std::int64_t q = lx < m && ly < m && lz < m ? static_cast<std::int64_t>(b) * m3 + blocks.local(Vec3i(lx, ly, lz))
-                                                             : slot_near(nbr, Vec3i(lx, ly, lz));
-          cube_phi[local1(lx, ly, lz)] = q < 0 ? R : phi[q];
-          const std::int64_t w = slot_near(nbr, Vec3i(lx - 1, ly - 1, lz - 1));
-          lower_vertex[local1(lx, ly, lz)] = w < 0 ? -1 : cube_vertex[w];
-        }
+    gather(b, true);
     for (int lz = 0; lz < m; ++lz)
       for (int ly = 0; ly < m; ++ly)
         for (int lx = 0; lx < m; ++lx) {
