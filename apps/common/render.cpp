@@ -8,9 +8,10 @@
 
 namespace hemo::apps {
 
-Camera camera_for_box(const Aabb& box, const Vec3f& up_in, int width, int height) {
+Camera camera_for_box(const Aabb& box, const Vec3f& up_in, int width, int height, float fov_degrees) {
   Camera cam;
   cam.width = width, cam.height = height;
+  cam.fov_degrees = fov_degrees;
   const Vec3f up = up_in.norm() > 0.0f ? Vec3f(up_in.normalized()) : Vec3f(0, 0, 1);
   // Two horizontal directions: "right" and "back" (the viewer stands in front, at -back).
   const Vec3f seed = std::fabs(up.x()) < 0.9f ? Vec3f(1, 0, 0) : Vec3f(0, 1, 0);

@@ -20,7 +20,8 @@ struct Camera {
 };
 
 /// A camera that frames the box [lo, hi], looking from the front left and above (up = `up`).
-Camera camera_for_box(const Aabb& box, const Vec3f& up = Vec3f(0, 0, 1), int width = 960, int height = 720);
+Camera camera_for_box(const Aabb& box, const Vec3f& up = Vec3f(0, 0, 1), int width = 960, int height = 720,
+                      float fov_degrees = 35.0f);
 
 struct RenderMesh {
   std::span<const Vec3f> vertices;

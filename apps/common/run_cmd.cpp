@@ -72,12 +72,9 @@ struct Pictures {
       for (const Emitter& e : sc.settings.emitters) box.extend(e.center);
     }
     const Vec3f g = sc.settings.fluid.gravity;
-    camera = camera_for_box(box, g.norm() > 0.0f ? Vec3f(-g) : Vec3f(0, 0, 1));
-    if (sc.camera.given) {
-      camera.eye = sc.camera.eye, camera.target = sc.camera.target, camera.up = sc.camera.up;
-      camera.fov_degrees = sc.camera.fov_degrees;
-    }
-    camera.width = sc.camera.width, camera.height = sc.camera.height;
+    camera = camera_for_box(box, g.norm() > 0.0f ? Vec3f(-g) : Vec3f(0, 0, 1), sc.camera.width, sc.camera.height,
+                            sc.camera.fov_degrees);
+    if (sc.camera.given) camera.eye = sc.camera.eye, camera.target = sc.camera.target, camera.up = sc.camera.up;
     std::size_t t = 0;
     for (const TissuePart& p : sc.tissue) {
       Aabb b;
