@@ -96,7 +96,7 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   const Camera camera = camera_for_box(scene.settings.fluid.domain.box);
   const PicturePart liver_part{0, scene.rest.triangles.size(), true, Vec3f::Zero()};
   FluidSurfaceSettings surface_settings;
-  surface_settings.particle_radius = scene.settings.fluid.particle_radius;
+  surface_settings.particle_radius = kSurfaceRadius * scene.settings.fluid.particle_radius;
   surface_settings.support = scene.settings.fluid.support();
   surface_settings.threads = o.threads;
   SurfaceMesh blood_surface;

@@ -13,6 +13,11 @@
 
 namespace hemo::apps {
 
+/// Radius of the blood's surface around each particle in pictures and surface frames, in
+/// particle radii: at 1 a film one particle thick (centres 2 r apart) shows as touching spheres,
+/// full of holes; at 1.3 it is a sheet.
+inline constexpr float kSurfaceRadius = 1.3f;
+
 struct Camera {
   Vec3f eye{0, -1, 0.5f}, target{0, 0, 0}, up{0, 0, 1};
   float fov_degrees = 35.0f;  ///< vertical field of view

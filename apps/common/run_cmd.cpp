@@ -114,7 +114,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   Pictures pictures;
   if (o.images) pictures.setup(sc, sim);
   FluidSurfaceSettings surface_settings;
-  surface_settings.particle_radius = sc.settings.fluid.particle_radius;
+  surface_settings.particle_radius = kSurfaceRadius * sc.settings.fluid.particle_radius;
   surface_settings.support = sc.settings.fluid.support();
   surface_settings.threads = o.threads;
   SurfaceMesh blood_surface;
