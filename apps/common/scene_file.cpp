@@ -328,6 +328,11 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
            " particles at this particle_radius (check the units: the scene is in metres)");
     if (s.fluid.domain.enabled && !(s.fluid.domain.box.contains(b.lo) && s.fluid.domain.box.contains(b.hi)))
       fail("blocks[" + std::to_string(k) + "]: lies partly outside fluid.domain");
+    // Overlapping blocks would put particles on (or nearly on) each other, where the kernel's
+    // gradient vanishes and no pressure can part them.
+    for (std::size_t q = 0; q < k; ++q)
+      if ((b.lo.array() < sc.blocks[q].hi.array()).all() && (sc.blocks[q].lo.array() < b.hi.array()).all())
+        fail("blocks[" + std::to_string(k) + "]: overlaps blocks[" + std::to_string(q) + "]");
   }
   for (std::size_t k = 0; k < s.emitters.size(); ++k)
     if (s.emitters[k].max_particles > kMaxSceneParticles)

@@ -161,6 +161,9 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "blocks": [ { "min": [0, 0, 0], "max": [100, 100, 100] } ] })", "the blocks hold over"},
       {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.01, 0.01, 0.01] } }, "blocks": [ { "min": [0, 0, 0], "max": [0.02, 0.02, 0.02] } ] })",
        "blocks[0]: lies partly outside fluid.domain"},
+      {R"({ "blocks": [ { "min": [0, 0, 0], "max": [0.02, 0.02, 0.02] }, { "min": [0.01, 0.01, 0.01], "max": [0.03, 0.03, 0.03] } ] })",
+       "blocks[1]: overlaps blocks[0]"},
+      {R"({ "blocks": [ { "min": [0, 0, 0], "max": [0.02, 0.02, 0.02] }, { "min": [0.02, 0, 0], "max": [0.04, 0.02, 0.02] } ] })", ""},
       {R"({ "emitters": [ { "velocity": [0, 0, -1] } ] })", "emitters[0].center: missing (required)"},
       {R"({ "emitters": [ { "center": [0, 0, 0], "velocity": [0, 0, 0] } ] })", "emitter 0: center must be finite and speed"},
       {R"({ "emitters": [ { "center": [0, 0, 0], "start": 2, "stop": 1 } ] })", "emitters[0]: stop lies before start"},
@@ -181,7 +184,11 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
   };
   for (const Case& c : cases) {
     const std::string msg = parse_error(c.text);
-    EXPECT_NE(msg.find(c.expect), std::string::npos) << "scene: " << c.text << "\nmessage: '" << msg << "'";
+    if (c.expect.empty()) {
+      EXPECT_EQ(msg, "") << "scene: " << c.text;  // a valid scene: blocks that only touch
+    } else {
+      EXPECT_NE(msg.find(c.expect), std::string::npos) << "scene: " << c.text << "\nmessage: '" << msg << "'";
+    }
   }
   // A mesh path with a broken file names the file and what is wrong with it.
   const fs::path bad = write_scene("broken.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
