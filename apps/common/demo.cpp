@@ -128,8 +128,7 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     blood.add(sim.time(), name);
     if (o.images) {
       const double a = omp_get_wtime();
-      if (Status s = reconstruct_fluid_surface(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(),
-                                               surface_settings, blood_surface); !s)
+      if (Status s = reconstruct_fluid_surface(ps, surface_settings, blood_surface); !s)
         return fail(err, s, 1);
       std::snprintf(name, sizeof name, "frame_%04d.png", f);
       if (Status s = write_picture(camera, sim.tissue().vertices(), sim.tissue().triangles(),

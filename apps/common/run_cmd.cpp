@@ -143,8 +143,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     if (o.surface || o.images) {
       const ParticleSet& ps = sim.particles();
       FluidSurfaceStats fst;
-      if (Status s = reconstruct_fluid_surface(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(),
-                                               surface_settings, blood_surface, &fst); !s)
+      if (Status s = reconstruct_fluid_surface(ps, surface_settings, blood_surface, &fst); !s)
         return fail(err, s.message(), 1);
       surface_ms += fst.ms;
     }

@@ -12,6 +12,7 @@
 /// quad per crossed lattice edge): closed, welded, outward-oriented triangles.
 #include <cstddef>
 
+#include "hemo/particles.hpp"
 #include "hemo/status.hpp"
 #include "hemo/surface.hpp"
 
@@ -38,5 +39,8 @@ struct FluidSurfaceStats {
 Status reconstruct_fluid_surface(const float* x, const float* y, const float* z, std::size_t n,
                                  const FluidSurfaceSettings& settings, SurfaceMesh& out,
                                  FluidSurfaceStats* stats = nullptr);
+/// The same for a particle set's positions (e.g. Simulation::particles() after a frame).
+Status reconstruct_fluid_surface(const ParticleSet& particles, const FluidSurfaceSettings& settings,
+                                 SurfaceMesh& out, FluidSurfaceStats* stats = nullptr);
 
 }  // namespace hemo

@@ -344,4 +344,10 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   return {};
 }
 
+Status reconstruct_fluid_surface(const ParticleSet& ps, const FluidSurfaceSettings& settings, SurfaceMesh& out,
+                                 FluidSurfaceStats* stats) {
+  return reconstruct_fluid_surface(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), settings, out,
+                                   stats);
+}
+
 }  // namespace hemo

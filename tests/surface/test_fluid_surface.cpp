@@ -138,6 +138,12 @@ TEST(FluidSurface, SeparateDropsStaySeparateAndThreadsDoNotChangeTheMesh) {
   ASSERT_EQ(one.triangles.size(), two.triangles.size());
   for (std::size_t v = 0; v < one.vertices.size(); ++v) EXPECT_EQ(one.vertices[v], two.vertices[v]);
   for (std::size_t t = 0; t < one.triangles.size(); ++t) EXPECT_EQ(one.triangles[t], two.triangles[t]);
+  // A particle set's positions give the same surface.
+  ParticleSet ps;
+  for (std::size_t i = 0; i < p.size(); ++i) ps.add(Vec3f(p.x[i], p.y[i], p.z[i]), Vec3f::Zero(), 1.0f);
+  SurfaceMesh from_set;
+  ASSERT_TRUE(reconstruct_fluid_surface(ps, s, from_set).ok());
+  EXPECT_EQ(from_set.triangles, two.triangles);
 }
 
 TEST(FluidSurface, BadInputGivesAMessageAndNoParticlesGiveNoSurface) {
