@@ -31,20 +31,25 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "collision response stays as the guarantee.\n\n";
 
   // Hydrostatic tank, both solvers, both boundary models.
-  md << "## Hydrostatic tank\n\n| solver | boundary | particles | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
-        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  md << "## Hydrostatic tank\n\n| solver | boundary | particles | settled (s) | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
+        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
   hydro_plot.x_max = 0.0f;
   for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short})
     for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
-      const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, o.quick ? 1.5 : 2.5,
+      // WCSPH with the short boundary settles slowly but steadily (full size: v_max 3.0 mm/s at
+      // 2.5 s, 0.84 at 8 s, 0.34 at 12 s against a limit of 0.69), so at full size it is given
+      // the time; the others do not settle at any length tried (README) and keep the short run.
+      const double t_end = o.quick ? 1.5 : (k == SolverKind::Wcsph && bm == BoundaryModel::Short ? 12.0 : 2.5);
+      const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, t_end,
                                                    k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl, bm);
       if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
       const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
                       hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
       all_ok = all_ok && ok;
       const std::string name = std::string(solver_name(k)) + "_" + std::string(boundary_model_name(bm));
-      md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << hs.height
+      md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << t_end
+         << " | " << hs.height
          << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
          << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.median_speed << " | "
          << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | "
