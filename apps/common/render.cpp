@@ -4,6 +4,10 @@
 #include <cmath>
 #include <limits>
 
+#include <omp.h>
+
+#include "hemo/parallel.hpp"
+
 #include "plot.hpp"
 
 namespace hemo::apps {
@@ -46,6 +50,7 @@ Image render(std::span<const RenderMesh> meshes, const Camera& cam) {
   const float focal = 0.5f * H / std::tan(0.5f * cam.fov_degrees * 3.14159265f / 180.0f);
   // Key light from above, left and behind the viewer; the fill is a headlight.
   const Vec3f key = (0.8f * u - 0.45f * rt - 0.6f * f).normalized();
+  const int threads = threads_for(cam.threads, static_cast<std::size_t>(H) * 64);
 
   std::vector<Vec3f> normal, view;  // per vertex: world normal, camera coordinates (x, y, z)
   for (const RenderMesh& mesh : meshes) {
@@ -65,64 +70,74 @@ Image render(std::span<const RenderMesh> meshes, const Camera& cam) {
       normal[v] = len > 0.0f ? Vec3f(normal[v] / len) : Vec3f::Zero();
     }
     const Vec3f base(mesh.color[0], mesh.color[1], mesh.color[2]);
-    for (const Triangle& t : mesh.triangles) {
-      if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
-      const Vec3f* p[3] = {&view[t[0]], &view[t[1]], &view[t[2]]};
-      if (p[0]->z() <= 1e-6f || p[1]->z() <= 1e-6f || p[2]->z() <= 1e-6f) continue;  // behind the eye
-      float sx[3], sy[3], iz[3];
-      for (int k = 0; k < 3; ++k) {
-        iz[k] = 1.0f / p[k]->z();
-        sx[k] = 0.5f * W + p[k]->x() * iz[k] * focal;
-        sy[k] = 0.5f * H - p[k]->y() * iz[k] * focal;
-      }
-      const float area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
-      if (!(std::fabs(area) > 1e-12f)) continue;
-      const int x0 = std::max(0, static_cast<int>(std::floor(std::min({sx[0], sx[1], sx[2]}))));
-      const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
-      const int y0 = std::max(0, static_cast<int>(std::floor(std::min({sy[0], sy[1], sy[2]}))));
-      const int y1 = std::min(H - 1, static_cast<int>(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
-      const Vec3f* n[3] = {&normal[t[0]], &normal[t[1]], &normal[t[2]]};
-      const Vec3f* w[3] = {&mesh.vertices[t[0]], &mesh.vertices[t[1]], &mesh.vertices[t[2]]};
-      const Vec3f flat = (*w[1] - *w[0]).cross(*w[2] - *w[0]).normalized();
-      if (mesh.cutaway) {
-        const Vec3f centroid = (*w[0] + *w[1] + *w[2]) / 3.0f;
-        const Vec3f outer = flat.dot(centroid - mesh.cutaway_center) >= 0.0f ? flat : Vec3f(-flat);
-        if (outer.dot(cam.eye - centroid) > 0.0f) continue;
-      }
-      for (int y = y0; y <= y1; ++y)
-        for (int x = x0; x <= x1; ++x) {
-          const float px = x + 0.5f, py = y + 0.5f;
-          // Barycentric weights in screen space (edge functions), inside test with either winding.
-          float b[3];
-          b[0] = ((sx[1] - px) * (sy[2] - py) - (sx[2] - px) * (sy[1] - py)) / area;
-          b[1] = ((sx[2] - px) * (sy[0] - py) - (sx[0] - px) * (sy[2] - py)) / area;
-          b[2] = 1.0f - b[0] - b[1];
-          if (b[0] < 0.0f || b[1] < 0.0f || b[2] < 0.0f) continue;
-          const float z_inv = b[0] * iz[0] + b[1] * iz[1] + b[2] * iz[2];
-          const std::size_t pix = static_cast<std::size_t>(y) * W + x;
-          if (z_inv <= inv_depth[pix]) continue;  // something nearer is already there
-          inv_depth[pix] = z_inv;
-          // Perspective-correct weights for the normal and the position.
-          float q[3];
-          for (int k = 0; k < 3; ++k) q[k] = b[k] * iz[k] / z_inv;
-          Vec3f nn = q[0] * *n[0] + q[1] * *n[1] + q[2] * *n[2];
-          nn = nn.norm() > 1e-12f ? Vec3f(nn.normalized()) : flat;
-          const Vec3f pos = q[0] * *w[0] + q[1] * *w[1] + q[2] * *w[2];
-          const Vec3f to_eye = (cam.eye - pos).normalized();
-          if (nn.dot(to_eye) < 0.0f) nn = -nn;  // both sides lit (open meshes, the inside of a tray)
-          const float diffuse = std::max(0.0f, nn.dot(key)), fill = std::max(0.0f, nn.dot(to_eye));
-          const Vec3f half = (key + to_eye).normalized();
-          const float spec = mesh.specular * std::pow(std::max(0.0f, nn.dot(half)), 48.0f);
-          float* c = &color[3 * pix];
-          for (int k = 0; k < 3; ++k) c[k] = base[k] * (0.14f + 0.62f * diffuse + 0.30f * fill) + spec;
+    // Each thread draws every triangle into its own band of rows: no pixel is shared, and each
+    // pixel sees the triangles in the same order whatever the thread count.
+#pragma omp parallel num_threads(threads)
+    {
+      const int bands = omp_get_num_threads(), band = omp_get_thread_num();
+      const int band_lo = H * band / bands, band_hi = H * (band + 1) / bands - 1;
+      for (const Triangle& t : mesh.triangles) {
+        if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
+        const Vec3f* p[3] = {&view[t[0]], &view[t[1]], &view[t[2]]};
+        if (p[0]->z() <= 1e-6f || p[1]->z() <= 1e-6f || p[2]->z() <= 1e-6f) continue;  // behind the eye
+        float sx[3], sy[3], iz[3];
+        for (int k = 0; k < 3; ++k) {
+          iz[k] = 1.0f / p[k]->z();
+          sx[k] = 0.5f * W + p[k]->x() * iz[k] * focal;
+          sy[k] = 0.5f * H - p[k]->y() * iz[k] * focal;
         }
-    }
+        const float area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
+        if (!(std::fabs(area) > 1e-12f)) continue;
+        const int x0 = std::max(0, static_cast<int>(std::floor(std::min({sx[0], sx[1], sx[2]}))));
+        const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
+        const int y0 = std::max(band_lo, static_cast<int>(std::floor(std::min({sy[0], sy[1], sy[2]}))));
+        const int y1 = std::min(band_hi, static_cast<int>(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
+        if (y0 > y1) continue;
+        const Vec3f* n[3] = {&normal[t[0]], &normal[t[1]], &normal[t[2]]};
+        const Vec3f* w[3] = {&mesh.vertices[t[0]], &mesh.vertices[t[1]], &mesh.vertices[t[2]]};
+        const Vec3f flat = (*w[1] - *w[0]).cross(*w[2] - *w[0]).normalized();
+        if (mesh.cutaway) {
+          const Vec3f centroid = (*w[0] + *w[1] + *w[2]) / 3.0f;
+          const Vec3f outer = flat.dot(centroid - mesh.cutaway_center) >= 0.0f ? flat : Vec3f(-flat);
+          if (outer.dot(cam.eye - centroid) > 0.0f) continue;
+        }
+        for (int y = y0; y <= y1; ++y)
+          for (int x = x0; x <= x1; ++x) {
+            const float px = x + 0.5f, py = y + 0.5f;
+            // Barycentric weights in screen space (edge functions), inside test with either winding.
+            float b[3];
+            b[0] = ((sx[1] - px) * (sy[2] - py) - (sx[2] - px) * (sy[1] - py)) / area;
+            b[1] = ((sx[2] - px) * (sy[0] - py) - (sx[0] - px) * (sy[2] - py)) / area;
+            b[2] = 1.0f - b[0] - b[1];
+            if (b[0] < 0.0f || b[1] < 0.0f || b[2] < 0.0f) continue;
+            const float z_inv = b[0] * iz[0] + b[1] * iz[1] + b[2] * iz[2];
+            const std::size_t pix = static_cast<std::size_t>(y) * W + x;
+            if (z_inv <= inv_depth[pix]) continue;  // something nearer is already there
+            inv_depth[pix] = z_inv;
+            // Perspective-correct weights for the normal and the position.
+            float q[3];
+            for (int k = 0; k < 3; ++k) q[k] = b[k] * iz[k] / z_inv;
+            Vec3f nn = q[0] * *n[0] + q[1] * *n[1] + q[2] * *n[2];
+            nn = nn.norm() > 1e-12f ? Vec3f(nn.normalized()) : flat;
+            const Vec3f pos = q[0] * *w[0] + q[1] * *w[1] + q[2] * *w[2];
+            const Vec3f to_eye = (cam.eye - pos).normalized();
+            if (nn.dot(to_eye) < 0.0f) nn = -nn;  // both sides lit (open meshes, the inside of a tray)
+            const float diffuse = std::max(0.0f, nn.dot(key)), fill = std::max(0.0f, nn.dot(to_eye));
+            const Vec3f half = (key + to_eye).normalized();
+            const float c1 = std::max(0.0f, nn.dot(half)), c3 = c1 * c1 * c1, c6 = c3 * c3, c12 = c6 * c6, c24 = c12 * c12;
+            const float spec = mesh.specular * c24 * c24;  // Blinn-Phong, exponent 48
+            float* c = &color[3 * pix];
+            for (int k = 0; k < 3; ++k) c[k] = base[k] * (0.14f + 0.62f * diffuse + 0.30f * fill) + spec;
+          }
+      }
+    }  // omp parallel
   }
+  // To sRGB, roughly (gamma 2.2), through a table of 4096 steps.
+  std::array<unsigned char, 4097> to_srgb;
+  for (int i = 0; i <= 4096; ++i) to_srgb[i] = static_cast<unsigned char>(std::lround(255.0f * std::pow(i / 4096.0f, 1.0f / 2.2f)));
   img.rgb.resize(color.size());
-  for (std::size_t i = 0; i < color.size(); ++i) {
-    const float v = std::pow(std::clamp(color[i], 0.0f, 1.0f), 1.0f / 2.2f);  // to sRGB, roughly
-    img.rgb[i] = static_cast<unsigned char>(std::lround(255.0f * v));
-  }
+  for (std::size_t i = 0; i < color.size(); ++i)
+    img.rgb[i] = to_srgb[static_cast<int>(std::lround(4096.0f * std::clamp(color[i], 0.0f, 1.0f)))];
   return img;
 }
 

@@ -22,6 +22,7 @@ struct Camera {
   Vec3f eye{0, -1, 0.5f}, target{0, 0, 0}, up{0, 0, 1};
   float fov_degrees = 35.0f;  ///< vertical field of view
   int width = 960, height = 720;
+  int threads = 0;            ///< OpenMP threads drawing (0 = default); the image does not depend on it
 };
 
 /// A camera that frames the box [lo, hi], looking from the front left and above (up = `up`).

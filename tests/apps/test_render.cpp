@@ -69,4 +69,10 @@ TEST(Render, TheBoxCameraFramesTheBoxAndTheCutawayShowsWhatIsInside) {
   walls.cutaway_center = c;
   img = apps::render(std::vector<RenderMesh>{walls, red}, cam);
   EXPECT_TRUE(reddish(img.at(100, 75)));
+  // Drawn in bands of rows by threads: the same picture on one, two or three.
+  for (int threads : {1, 2, 3}) {
+    Camera c2 = cam;
+    c2.threads = threads;
+    EXPECT_EQ(apps::render(std::vector<RenderMesh>{walls, red}, c2).rgb, img.rgb) << threads << " threads";
+  }
 }
