@@ -21,7 +21,9 @@ namespace hemo {
 struct FluidSurfaceSettings {
   float particle_radius = 0.001f;  ///< r (m): the radius of an isolated particle's sphere
   float support = 0.0f;            ///< R (m) of the weights; 0 = 4 r
-  float node_spacing = 0.0f;       ///< lattice spacing (m), rounded so R is a whole multiple; 0 = r
+  /// Lattice spacing (m), rounded so R is a whole multiple; 0 = r. A lone particle's sphere needs
+  /// a finer one to come out at radius r (at r it is ~0.6 r; at r / 8 within 10%).
+  float node_spacing = 0.0f;
   int threads = 0;                 ///< OpenMP threads, 0 = default
   Status validate() const;
 };

@@ -128,14 +128,19 @@ Status reconstruct_fluid_surface(const float* x, const float* y, const float* z,
   GridSettings gs;
   gs.cell_size = R;
   gs.threads = s.threads;
+  // The lattice lies on multiples of R in the world, not at the particles' minimum: the surface
+  // of blood that stays put does not shift when blood elsewhere moves (no flicker in a film).
+  gs.lattice_origin = true;
   if (Status st = grid.build(x, y, z, n, gs); !st) return Status::error("fluid surface: " + st.message());
   const Blocks blocks(grid, m);
   const std::size_t nb = blocks.count();
   const int m3 = blocks.m3();
   const Vec3f o = grid.origin();
+  // In double: far from the origin a float product would round the node off the world lattice.
+  const double ddx = static_cast<double>(R) / m;
   auto node_position = [&](const Vec3i& g) {
-    return Vec3f(o.x() + static_cast<float>(g.x()) * dx, o.y() + static_cast<float>(g.y()) * dx,
-                 o.z() + static_cast<float>(g.z()) * dx);
+    return Vec3f(static_cast<float>(o.x() + g.x() * ddx), static_cast<float>(o.y() + g.y() * ddx),
+                 static_cast<float>(o.z() + g.z() * ddx));
   };
 
   // The field at every node of every block: a node of cell c has all particles within R in the

@@ -146,6 +146,29 @@ TEST(FluidSurface, SeparateDropsStaySeparateAndThreadsDoNotChangeTheMesh) {
   EXPECT_EQ(from_set.triangles, two.triangles);
 }
 
+TEST(FluidSurface, AParticleFlungFarAwayIsItsOwnSphereAndTheRestUnchanged) {
+  // Half a kilometre away: the grid goes sparse and the blocks are found by hashing.
+  const float r = 0.001f;
+  Points p;
+  add_ball(p, Vec3f(0, 0, 0), 6 * r, 2 * r);
+  FluidSurfaceSettings s;
+  s.particle_radius = r;
+  s.node_spacing = r / 4;  // fine enough to resolve a lone particle's sphere (at r: ~0.6 r)
+  const SurfaceMesh alone = reconstruct(p, s);
+  p.add(Vec3f(500.0f, -300.0f, 80.0f));
+  const SurfaceMesh with_far = reconstruct(p, s);
+  EXPECT_EQ(components(with_far), 2u);
+  EXPECT_TRUE(closed_and_oriented(with_far));
+  std::size_t near = 0;
+  for (const Vec3f& v : with_far.vertices) near += v.norm() < 1.0f;
+  EXPECT_EQ(near, alone.vertices.size());
+  for (const Vec3f& v : with_far.vertices) {
+    if (v.norm() > 1.0f) {
+      EXPECT_NEAR((v - Vec3f(500.0f, -300.0f, 80.0f)).norm(), r, 0.15f * r);
+    }
+  }
+}
+
 TEST(FluidSurface, BadInputGivesAMessageAndNoParticlesGiveNoSurface) {
   FluidSurfaceSettings s;
   SurfaceMesh m;
