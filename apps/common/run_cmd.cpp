@@ -29,25 +29,32 @@ struct InsideCheck {
   std::vector<TissueSurface> surface;
   std::vector<std::size_t> worst;          // most particles inside at one frame
   std::vector<Vec3f> slice;
+  double t = 0.0;  // the time the parts' meshes are those of
 
-  void setup(const SceneFile& sc) {
+  /// The closed parts at time t (again after a cut; the worst counts are kept by part).
+  void setup(const SceneFile& sc, double time) {
+    t = time;
+    std::vector<std::size_t> worst_by_part(sc.tissue.size(), 0);
+    for (std::size_t c = 0; c < part.size(); ++c) worst_by_part[part[c]] = worst[c];
+    part.clear(), first_vertex.clear(), surface.clear(), worst.clear();
     std::size_t v0 = 0;
     for (std::size_t k = 0; k < sc.tissue.size(); ++k) {
-      if (sc.tissue[k].closed) {
+      const SurfaceMesh& m = sc.tissue[k].mesh_at(t);
+      if (sc.tissue[k].closed_at(t)) {
         part.push_back(k);
         first_vertex.push_back(v0);
         surface.emplace_back();
-        (void)surface.back().set_mesh(sc.tissue[k].rest);
-        worst.push_back(0);
+        (void)surface.back().set_mesh(m);
+        worst.push_back(worst_by_part[k]);
       }
-      v0 += sc.tissue[k].rest.vertices.size();
+      v0 += m.vertices.size();
     }
   }
   /// Counts at the tissue's current positions; returns the frame's total.
   std::size_t count(const SceneFile& sc, std::span<const Vec3f> vertices, const ParticleSet& ps) {
     std::size_t total = 0;
     for (std::size_t c = 0; c < part.size(); ++c) {
-      const std::size_t nv = sc.tissue[part[c]].rest.vertices.size();
+      const std::size_t nv = sc.tissue[part[c]].mesh_at(t).vertices.size();
       slice.assign(vertices.begin() + first_vertex[c], vertices.begin() + first_vertex[c] + nv);
       (void)surface[c].set_positions(slice);
       const std::size_t n = count_inside(surface[c], ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size());
@@ -63,7 +70,7 @@ struct InsideCheck {
 struct Pictures {
   Camera camera;
   std::vector<PicturePart> parts;
-  void setup(const SceneFile& sc, const Simulation& sim) {
+  void setup(const SceneFile& sc, const Simulation& sim, double t) {
     Aabb box = sc.settings.fluid.domain.enabled ? sc.settings.fluid.domain.box : Aabb{};
     if (!sc.settings.fluid.domain.enabled) {
       for (const Vec3f& v : sim.tissue().vertices()) box.extend(v);
@@ -75,12 +82,18 @@ struct Pictures {
     camera = camera_for_box(box, g.norm() > 0.0f ? Vec3f(-g) : Vec3f(0, 0, 1), sc.camera.width, sc.camera.height,
                             sc.camera.fov_degrees);
     if (sc.camera.given) camera.eye = sc.camera.eye, camera.target = sc.camera.target, camera.up = sc.camera.up;
-    std::size_t t = 0;
+    set_parts(sc, t);
+  }
+  /// The parts' triangle ranges at time t (again after a cut).
+  void set_parts(const SceneFile& sc, double t) {
+    parts.clear();
+    std::size_t first = 0;
     for (const TissuePart& p : sc.tissue) {
+      const SurfaceMesh& m = p.mesh_at(t);
       Aabb b;
-      for (const Vec3f& v : p.rest.vertices) b.extend(v);
-      parts.push_back(PicturePart{t, p.rest.triangles.size(), p.closed, 0.5f * (b.lo + b.hi)});
-      t += p.rest.triangles.size();
+      for (const Vec3f& v : m.vertices) b.extend(v);
+      parts.push_back(PicturePart{first, m.triangles.size(), p.closed_at(t), 0.5f * (b.lo + b.hi)});
+      first += m.triangles.size();
     }
   }
 };
@@ -107,12 +120,12 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     if (Status s = sim.tissue().set_mesh(sc.combined_rest()); !s) return fail(err, s.message(), 2);
   }
   InsideCheck inside;
-  inside.setup(sc);
+  inside.setup(sc, 0.0);
   if (const std::size_t n = inside.count(sc, sim.tissue().vertices(), sim.particles()); n > 0)
     return fail(err, "the blocks put " + std::to_string(n) + " particles inside a closed tissue part at the start", 2);
 
   Pictures pictures;
-  if (o.images) pictures.setup(sc, sim);
+  if (o.images) pictures.setup(sc, sim, 0.0);
   FluidSurfaceSettings surface_settings;
   surface_settings.particle_radius = kSurfaceRadius * sc.settings.fluid.particle_radius;
   surface_settings.support = sc.settings.fluid.support();
@@ -123,12 +136,27 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   const int frames = static_cast<int>(std::lround(sc.duration * sc.fps));
   SimulationStepStats total;
   std::vector<Vec3f> target;
-  std::size_t frames_with_inside = 0;
+  std::size_t frames_with_inside = 0, cuts = 0;
+  double last_frame_start = 0.0;
   double sim_wall = 0.0;
   const double wall0 = omp_get_wtime();
   for (int f = 0; f <= frames; ++f) {
+    if (f > 0 && sc.cut_between(last_frame_start, sim.time())) {
+      // A cut: the new triangle list at the frame's start, where the tissue already is (the
+      // pieces lie where the whole was; their opening then starts from here).
+      const double t0 = sim.time();
+      for (TissuePart& p : sc.tissue)
+        if (p.is_cut(t0) && !p.is_cut(last_frame_start)) p.cut.time = t0;
+      SurfaceMesh m = sc.combined_rest(t0);
+      sc.tissue_positions(t0, m.vertices);
+      if (Status s = sim.tissue().set_mesh(std::move(m)); !s) return fail(err, "cut: " + s.message(), 1);
+      inside.setup(sc, t0);
+      if (o.images) pictures.set_parts(sc, t0);
+      ++cuts;
+    }
+    last_frame_start = sim.time();
     if (f > 0) {
-      if (sc.tissue_moves()) sc.tissue_positions(f / sc.fps, target);
+      if (sc.tissue_moves()) sc.tissue_positions(f / sc.fps, target, sim.time());
       else target.clear();
       const double a = omp_get_wtime();
       if (Status s = sim.advance(1.0 / sc.fps, target, total); !s)
@@ -185,7 +213,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
       << "  particles        " << sim.particles().size() << " (blocks " << initial << ", emitted " << total.emitted
       << ", removed " << total.fluid.removed_non_finite + total.fluid.removed_out_of_domain << ")\n"
       << "  tissue           " << sim.tissue().triangle_count() << " triangles, parts " << sc.tissue.size() << " ("
-      << inside.part.size() << " closed)\n"
+      << inside.part.size() << " closed), cuts " << cuts << "\n"
       << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << (sim_wall > 0 ? sim.time() / sim_wall : 0.0) << "x real time; " << wall << " s with output)\n"
@@ -225,7 +253,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                     {"real_time_factor", sim_wall > 0 ? sim.time() / sim_wall : 0.0},
                     {"mean_dt_ms", 1e3 * sim.time() / steps},
                     {"max_speed", total.fluid.max_speed},
-                    {"frames_with_blood_inside", frames_with_inside}};
+                    {"frames_with_blood_inside", frames_with_inside},
+                    {"cuts", cuts}};
   nlohmann::json phases{{"grid", total.fluid.grid_ms / steps},         {"neighbours", total.fluid.neighbor_ms / steps},
                         {"boundary", total.fluid.boundary.ms / steps}, {"density", total.fluid.density_ms / steps},
                         {"forces", total.fluid.force_ms / steps},      {"pressure", total.fluid.pressure_ms / steps},

@@ -237,12 +237,29 @@ void read_part(Reader& r, std::size_t k, const std::filesystem::path& base_dir, 
   if (part.rest.triangles.empty()) fail(r.where() + "the part has no triangles");
   if (Status s = validate_mesh(part.rest); !s) fail(r.where() + s.message());
   r.object("motion", [&](Reader& m) { read_motion(m, part.motion); });
+  r.object("cut", [&](Reader& c) {
+    part.cut.given = true;
+    c.number("time", part.cut.time, 0.0, 1e6);
+    part.cut.point = c.required_vec3("point");
+    part.cut.normal = c.required_vec3("normal");
+    c.number("gap", part.cut.gap, 0.0, 1.0);
+    c.number("opening", part.cut.opening, 1e-3, 1e3);
+    if (!(part.cut.normal.norm() > 0.0f)) fail(c.key_path("normal") + ": must not be zero");
+    part.cut.normal.normalize();
+  });
   if (part.motion.kind == PartMotion::Kind::Squash && !part.motion.has_center) {
     Aabb box;
     for (const Vec3f& v : part.rest.vertices) box.extend(v);
     part.motion.center = Vec3f(0.5f * (box.lo.x() + box.hi.x()), 0.5f * (box.lo.y() + box.hi.y()), box.lo.z());
   }
   part.closed = is_closed(part.rest);
+  if (part.cut.given) {
+    part.cut_rest = cut_mesh(part.rest, part.cut.point, part.cut.normal, part.cut_side);
+    if (std::count(part.cut_side.begin(), part.cut_side.end(), 1.0f) == 0 ||
+        std::count(part.cut_side.begin(), part.cut_side.end(), -1.0f) == 0)
+      fail(r.key_path("cut") + ": the plane misses the part (all its triangles lie on one side)");
+    part.cut_closed = is_closed(part.cut_rest);
+  }
   (void)k;
 }
 
@@ -342,52 +359,129 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
 
 }  // namespace
 
-void TissuePart::positions(double t, std::vector<Vec3f>& out) const {
-  out.resize(rest.vertices.size());
+void TissuePart::positions(double t, std::vector<Vec3f>& out, double topology_t) const {
+  if (topology_t < 0.0) topology_t = t;
+  const SurfaceMesh& m = mesh_at(topology_t);
+  out.assign(m.vertices.begin(), m.vertices.end());
+  if (is_cut(topology_t) && cut.gap > 0.0f) {
+    // The pieces drawn apart, linearly over the opening time.
+    const float open = static_cast<float>(std::min(1.0, (t - cut.time) / cut.opening));
+    for (std::size_t v = 0; v < out.size(); ++v) out[v] += (0.5f * cut.gap * open * cut_side[v]) * cut.normal;
+  }
   const double phase = 2.0 * 3.14159265358979323846 * motion.frequency * t;
   switch (motion.kind) {
     case PartMotion::Kind::Still:
-      std::copy(rest.vertices.begin(), rest.vertices.end(), out.begin());
       break;
     case PartMotion::Kind::Squash: {
       const double sn = std::sin(phase);
       const float k = static_cast<float>(motion.amplitude * sn * sn);
-      for (std::size_t v = 0; v < out.size(); ++v) {
-        const Vec3f d = rest.vertices[v] - motion.center;
-        out[v] = motion.center + Vec3f(d.x() * (1 + 0.5f * k), d.y() * (1 + 0.5f * k), d.z() * (1 - k));
+      for (Vec3f& p : out) {
+        const Vec3f d = p - motion.center;
+        p = motion.center + Vec3f(d.x() * (1 + 0.5f * k), d.y() * (1 + 0.5f * k), d.z() * (1 - k));
       }
       break;
     }
     case PartMotion::Kind::Oscillate: {
       const Vec3f shift = motion.offset * static_cast<float>(std::sin(phase));
-      for (std::size_t v = 0; v < out.size(); ++v) out[v] = rest.vertices[v] + shift;
+      for (Vec3f& p : out) p += shift;
       break;
     }
   }
 }
 
-SurfaceMesh SceneFile::combined_rest() const {
+SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& normal, std::vector<float>& side) {
+  SurfaceMesh out;
+  side.clear();
+  const std::size_t nv = mesh.vertices.size();
+  // New vertex of (old vertex, side), created when a triangle of that side first uses it.
+  std::vector<std::int64_t> index[2] = {std::vector<std::int64_t>(nv, -1), std::vector<std::int64_t>(nv, -1)};
+  auto vertex = [&](std::uint32_t v, int s) {
+    std::int64_t& k = index[s][v];
+    if (k < 0) {
+      k = static_cast<std::int64_t>(out.vertices.size());
+      out.vertices.push_back(mesh.vertices[v]);
+      side.push_back(s == 0 ? 1.0f : -1.0f);
+    }
+    return static_cast<std::uint32_t>(k);
+  };
+  // Directed edges of each side, to find its boundary: an edge whose reverse the side lacks.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges[2];
+  for (const Triangle& t : mesh.triangles) {
+    const Vec3f c = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0f;
+    const int s = (c - point).dot(normal) >= 0.0f ? 0 : 1;
+    const Triangle nt{vertex(t[0], s), vertex(t[1], s), vertex(t[2], s)};
+    out.triangles.push_back(nt);
+    for (int e = 0; e < 3; ++e) edges[s].push_back({nt[e], nt[(e + 1) % 3]});
+  }
+  for (int s = 0; s < 2; ++s) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> sorted = edges[s];
+    std::sort(sorted.begin(), sorted.end());
+    // Boundary edges a -> b (no b -> a on this side), walked into loops; a vertex where loops
+    // touch has several outgoing edges, each taken once.
+    std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> outgoing;
+    std::size_t boundary = 0;
+    for (const auto& [a, b] : edges[s])
+      if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a))) {
+        outgoing[a].push_back(b);
+        ++boundary;
+      }
+    std::vector<std::uint32_t> starts;
+    for (const auto& e : edges[s])
+      if (outgoing.count(e.first)) starts.push_back(e.first);  // in triangle order: deterministic
+    for (std::uint32_t start : starts) {
+      std::vector<std::pair<std::uint32_t, std::uint32_t>> loop;
+      std::uint32_t v = start;
+      while (true) {
+        auto it = outgoing.find(v);
+        if (it == outgoing.end() || it->second.empty()) break;
+        const std::uint32_t w = it->second.back();
+        it->second.pop_back();
+        loop.push_back({v, w});
+        v = w;
+        if (v == start) break;
+      }
+      if (loop.empty()) continue;
+      // Cap: a fan from the loop's centre, each triangle against its boundary edge's direction.
+      Vec3f centre = Vec3f::Zero();
+      for (const auto& e : loop) centre += out.vertices[e.first];
+      centre /= static_cast<float>(loop.size());
+      const auto c = static_cast<std::uint32_t>(out.vertices.size());
+      out.vertices.push_back(centre);
+      side.push_back(s == 0 ? 1.0f : -1.0f);
+      for (const auto& [a, b] : loop) out.triangles.push_back({b, a, c});
+    }
+    (void)boundary;
+  }
+  return out;
+}
+
+SurfaceMesh SceneFile::combined_rest(double t) const {
   SurfaceMesh m;
   for (const TissuePart& p : tissue) {
+    const SurfaceMesh& part = p.mesh_at(t);
     const auto v0 = static_cast<std::uint32_t>(m.vertices.size());
-    m.vertices.insert(m.vertices.end(), p.rest.vertices.begin(), p.rest.vertices.end());
-    for (const Triangle& t : p.rest.triangles) m.triangles.push_back({t[0] + v0, t[1] + v0, t[2] + v0});
+    m.vertices.insert(m.vertices.end(), part.vertices.begin(), part.vertices.end());
+    for (const Triangle& tri : part.triangles) m.triangles.push_back({tri[0] + v0, tri[1] + v0, tri[2] + v0});
   }
   return m;
 }
 
-void SceneFile::tissue_positions(double t, std::vector<Vec3f>& out) const {
+bool SceneFile::cut_between(double t0, double t1) const {
+  return std::any_of(tissue.begin(), tissue.end(), [&](const TissuePart& p) { return p.is_cut(t1) && !p.is_cut(t0); });
+}
+
+void SceneFile::tissue_positions(double t, std::vector<Vec3f>& out, double topology_t) const {
   out.clear();
   std::vector<Vec3f> part;
   for (const TissuePart& p : tissue) {
-    p.positions(t, part);
+    p.positions(t, part, topology_t);
     out.insert(out.end(), part.begin(), part.end());
   }
 }
 
 bool SceneFile::tissue_moves() const {
   return std::any_of(tissue.begin(), tissue.end(), [](const TissuePart& p) {
-    return p.motion.kind != PartMotion::Kind::Still && p.motion.frequency > 0.0f;
+    return (p.motion.kind != PartMotion::Kind::Still && p.motion.frequency > 0.0f) || (p.cut.given && p.cut.gap > 0.0f);
   });
 }
 

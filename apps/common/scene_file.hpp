@@ -25,13 +25,33 @@ struct PartMotion {
   float frequency = 0.0f;  ///< Hz
 };
 
+/// A cut through a part (a topology change mid-run): at `time` the part's triangles are split
+/// between the two sides of the plane, each side's opening is capped, and the two pieces are then
+/// drawn apart by `gap` along the normal over `opening` seconds (see cut_mesh).
+struct PartCut {
+  bool given = false;
+  double time = 0.0;   ///< s; the run applies it at the first frame that starts at or after it
+  Vec3f point{0, 0, 0}, normal{0, 0, 1};
+  float gap = 0.0f;    ///< m
+  double opening = 0.1;  ///< s
+};
+
 struct TissuePart {
   std::string name;    ///< for messages and the summary (the mesh file's name, or "box")
   SurfaceMesh rest;    ///< m
   PartMotion motion;
   bool closed = false; ///< every edge shared by exactly two triangles: an inside test applies
-  /// Positions at time t (s), rest.vertices.size() of them.
-  void positions(double t, std::vector<Vec3f>& out) const;
+  PartCut cut;
+  SurfaceMesh cut_rest;         ///< the pieces after the cut, at rest, not yet drawn apart
+  std::vector<float> cut_side;  ///< per cut_rest vertex: +1 or -1, the side of the plane
+  bool cut_closed = false;
+  bool is_cut(double t) const { return cut.given && t >= cut.time; }
+  /// The part's triangles at time t: before or after its cut.
+  const SurfaceMesh& mesh_at(double t) const { return is_cut(t) ? cut_rest : rest; }
+  bool closed_at(double t) const { return is_cut(t) ? cut_closed : closed; }
+  /// Positions at time t (s) of the vertices of mesh_at(topology_t) (default: t itself; a frame
+  /// that ends after a cut still moves the triangles it started with).
+  void positions(double t, std::vector<Vec3f>& out, double topology_t = -1.0) const;
 };
 
 struct FluidBlock {
@@ -54,12 +74,21 @@ struct SceneFile {
   SimulationSettings settings;
   std::vector<FluidBlock> blocks;
   std::vector<TissuePart> tissue;
-  /// The parts as one surface (the simulation's tissue): vertices and triangles in part order.
-  SurfaceMesh combined_rest() const;
-  /// Positions of the combined surface at time t.
-  void tissue_positions(double t, std::vector<Vec3f>& out) const;
+  /// The parts as one surface (the simulation's tissue) at time t (before or after cuts):
+  /// vertices and triangles in part order.
+  SurfaceMesh combined_rest(double t = 0.0) const;
+  /// Positions of the combined surface at time t, with the triangles of topology_t (default t).
+  void tissue_positions(double t, std::vector<Vec3f>& out, double topology_t = -1.0) const;
   bool tissue_moves() const;
+  /// Cuts that take effect in (t0, t1]: the surface's topology changes.
+  bool cut_between(double t0, double t1) const;
 };
+
+/// Splits a closed mesh by the plane through `point` with `normal`: each triangle goes to the side
+/// of its centroid, the vertices the two sides share are duplicated, and each side's boundary loops
+/// are capped by a fan from their centre, so that each piece is closed again and the pieces'
+/// volumes add up to the mesh's. `side` gets +1 or -1 per vertex of the result.
+SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& normal, std::vector<float>& side);
 
 /// Most particles a scene may ask for (blocks and nozzles together).
 constexpr std::size_t kMaxSceneParticles = 20'000'000;

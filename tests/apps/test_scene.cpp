@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include "commands.hpp"
@@ -181,6 +182,10 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "emitters": [ { "center": [0, 0, 0] } ], "camera": { "eye": [0, 0, 1], "target": [0, 0, 0] } })",
        "camera.up: must not be zero or along the view direction"},
       {R"({ "emitters": [ { "center": [0, 0, 0] } ], "camera": { "width": 100000 } })", "camera.width: 100000 is out of range"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] }, "cut": { "point": [5, 0, 0], "normal": [1, 0, 0] } } ] } })",
+       "tissue.parts[0].cut: the plane misses the part"},
+      {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [1, 1, 1] }, "cut": { "point": [0.5, 0, 0], "normal": [0, 0, 0] } } ] } })",
+       "tissue.parts[0].cut.normal: must not be zero"},
   };
   for (const Case& c : cases) {
     const std::string msg = parse_error(c.text);
@@ -196,6 +201,57 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
                                       bad.string() + R"(" } ] } })");
   EXPECT_NE(msg.find("broken.obj"), std::string::npos) << msg;
   EXPECT_NE(msg.find("vertex 7"), std::string::npos) << msg;
+}
+
+TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
+  SurfaceMesh liver;
+  ASSERT_TRUE(load_mesh(data_mesh("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
+  ASSERT_TRUE(apps::is_closed(liver));
+  auto volume = [](const SurfaceMesh& m) {
+    double v = 0.0;
+    for (const Triangle& t : m.triangles)
+      v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+    return v;
+  };
+  std::vector<float> side;
+  const SurfaceMesh cut = apps::cut_mesh(liver, Vec3f(-0.04f, 0.07f, 0.12f), Vec3f(1, 0.3f, 0).normalized(), side);
+  ASSERT_EQ(side.size(), cut.vertices.size());
+  EXPECT_TRUE(apps::is_closed(cut));  // each piece capped
+  EXPECT_GT(std::count(side.begin(), side.end(), 1.0f), 100);
+  EXPECT_GT(std::count(side.begin(), side.end(), -1.0f), 100);
+  // No triangle joins the two sides, and the pieces together hold the organ's volume (their caps
+  // coincide with opposite orientations).
+  for (const Triangle& t : cut.triangles) EXPECT_TRUE(side[t[0]] == side[t[1]] && side[t[1]] == side[t[2]]);
+  EXPECT_NEAR(volume(cut), volume(liver), 1e-4 * volume(liver));
+  double plus = 0.0;
+  for (const Triangle& t : cut.triangles)
+    if (side[t[0]] > 0)
+      plus += cut.vertices[t[0]].cast<double>().dot(cut.vertices[t[1]].cast<double>().cross(cut.vertices[t[2]].cast<double>())) / 6.0;
+  EXPECT_GT(plus, 0.05 * volume(liver));
+  EXPECT_LT(plus, 0.95 * volume(liver));
+}
+
+TEST(RunCli, BloodStaysOutOfAnOrganCutAndOpenedDuringThePour) {
+  // The liver is cut while blood pours onto it, and its pieces are drawn 6 mm apart over 0.1 s:
+  // a new triangle list mid-run, then fast-moving cut faces; the ray-parity check sees the pieces.
+  const fs::path scene = write_scene("cut.json", R"({ "fluid": { "solver": "dfsph", "particle_radius": 0.0015, "cfl": 2,
+      "domain": { "min": [-0.171, -0.063, 0.036], "max": [0.092, 0.209, 0.292] } },
+    "emitters": [ { "center": [0.0163, 0.1356, 0.24], "velocity": [0, 0, -0.6], "radius": 0.009, "max_particles": 3000 } ],
+    "tissue": { "boundary": true, "parts": [
+      { "mesh": ")" + data_mesh("liver_openhelp_2052.stl") + R"(", "scale": 0.001,
+        "cut": { "time": 0.1, "point": [0.0, 0.13, 0.12], "normal": [1, 0.2, 0], "gap": 0.006, "opening": 0.1 } },
+      { "box": { "min": [-0.168, -0.060, 0.039], "max": [0.089, 0.206, 0.292] }, "tile": 0.02 } ] } })");
+  apps::RunOptions o;
+  o.scene = scene.string();
+  o.out_dir = tmp_dir("out_cut").string();
+  o.overwrite = true;
+  o.seconds = 0.35;
+  o.fps = 20;
+  const RunResult r = run(o);
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("cuts 1"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("inside liver_openhelp_2052.stl: 0 particles"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(1 closed)"), std::string::npos) << r.out;  // the pieces are closed too
 }
 
 TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
