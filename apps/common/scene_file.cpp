@@ -393,6 +393,7 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
   SurfaceMesh out;
   side.clear();
   const std::size_t nv = mesh.vertices.size();
+  std::vector<std::uint32_t> old_of;  // new vertex -> mesh vertex
   // New vertex of (old vertex, side), created when a triangle of that side first uses it.
   std::vector<std::int64_t> index[2] = {std::vector<std::int64_t>(nv, -1), std::vector<std::int64_t>(nv, -1)};
   auto vertex = [&](std::uint32_t v, int s) {
@@ -401,11 +402,17 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
       k = static_cast<std::int64_t>(out.vertices.size());
       out.vertices.push_back(mesh.vertices[v]);
       side.push_back(s == 0 ? 1.0f : -1.0f);
+      old_of.push_back(v);
     }
     return static_cast<std::uint32_t>(k);
   };
-  // Directed edges of each side, to find its boundary: an edge whose reverse the side lacks.
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges[2];
+  // Directed edges of each side, to find its boundary: an edge whose reverse the side lacks. Only
+  // the cut's own edges (whose reverse the mesh had, on the other side) are capped: the rim of an
+  // open part stays open.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges[2], original;
+  for (const Triangle& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) original.push_back({t[e], t[(e + 1) % 3]});
+  std::sort(original.begin(), original.end());
   for (const Triangle& t : mesh.triangles) {
     const Vec3f c = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0f;
     const int s = (c - point).dot(normal) >= 0.0f ? 0 : 1;
@@ -421,7 +428,8 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
     std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> outgoing;
     std::size_t boundary = 0;
     for (const auto& [a, b] : edges[s])
-      if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a))) {
+      if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a)) &&
+          std::binary_search(original.begin(), original.end(), std::make_pair(old_of[b], old_of[a]))) {
         outgoing[a].push_back(b);
         ++boundary;
       }
@@ -431,6 +439,7 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
     for (std::uint32_t start : starts) {
       std::vector<std::pair<std::uint32_t, std::uint32_t>> loop;
       std::uint32_t v = start;
+      bool closed_loop = false;
       while (true) {
         auto it = outgoing.find(v);
         if (it == outgoing.end() || it->second.empty()) break;
@@ -438,9 +447,13 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
         it->second.pop_back();
         loop.push_back({v, w});
         v = w;
-        if (v == start) break;
+        if (v == start) {
+          closed_loop = true;
+          break;
+        }
       }
-      if (loop.empty()) continue;
+      // A chain that does not close (a cut through an open part, from rim to rim) is left open.
+      if (loop.empty() || !closed_loop) continue;
       // Cap: a fan from the loop's centre, each triangle against its boundary edge's direction.
       Vec3f centre = Vec3f::Zero();
       for (const auto& e : loop) centre += out.vertices[e.first];

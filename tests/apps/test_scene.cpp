@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "scene_file.hpp"
+#include "validation.hpp"
 
 using namespace hemo;
 namespace fs = std::filesystem;
@@ -229,6 +230,12 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
       plus += cut.vertices[t[0]].cast<double>().dot(cut.vertices[t[1]].cast<double>().cross(cut.vertices[t[2]].cast<double>())) / 6.0;
   EXPECT_GT(plus, 0.05 * volume(liver));
   EXPECT_LT(plus, 0.95 * volume(liver));
+  // An open part (a tray) is cut without a lid: only the cut's own edges could be capped, and
+  // there they run from rim to rim.
+  const SurfaceMesh tray = apps::open_box(Vec3f(0, 0, 0), Vec3f(0.1f, 0.1f, 0.05f), 0.01f);
+  const SurfaceMesh cut_tray = apps::cut_mesh(tray, Vec3f(0.05f, 0, 0), Vec3f(1, 0, 0), side);
+  EXPECT_EQ(cut_tray.triangles.size(), tray.triangles.size());
+  EXPECT_FALSE(apps::is_closed(cut_tray));
 }
 
 TEST(RunCli, BloodStaysOutOfAnOrganCutAndOpenedDuringThePour) {
