@@ -95,10 +95,7 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   // Pictures (--images): the blood's reconstructed surface on the liver, one camera for the run.
   const Camera camera = camera_for_box(scene.settings.fluid.domain.box);
   const PicturePart liver_part{0, scene.rest.triangles.size(), true, Vec3f::Zero()};
-  FluidSurfaceSettings surface_settings;
-  surface_settings.particle_radius = kSurfaceRadius * scene.settings.fluid.particle_radius;
-  surface_settings.support = scene.settings.fluid.support();
-  surface_settings.threads = o.threads;
+  const FluidSurfaceSettings surface_settings = picture_surface_settings(scene.settings.fluid, o.threads);
   SurfaceMesh blood_surface;
   double picture_s = 0.0;
   std::size_t max_inside = 0, inside_checks = 0;

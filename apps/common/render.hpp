@@ -8,6 +8,8 @@
 #include <span>
 #include <vector>
 
+#include "hemo/fluid_surface.hpp"
+#include "hemo/sph.hpp"
 #include "hemo/status.hpp"
 #include "hemo/surface.hpp"
 
@@ -17,6 +19,16 @@ namespace hemo::apps {
 /// particle radii: at 1 a film one particle thick (centres 2 r apart) shows as touching spheres,
 /// full of holes; at 1.3 it is a sheet.
 inline constexpr float kSurfaceRadius = 1.3f;
+
+/// The blood surface's settings for pictures and surface frames of a fluid: kSurfaceRadius
+/// particle radii around each particle, the fluid's support.
+inline FluidSurfaceSettings picture_surface_settings(const FluidSettings& fluid, int threads) {
+  FluidSurfaceSettings s;
+  s.particle_radius = kSurfaceRadius * fluid.particle_radius;
+  s.support = fluid.support();
+  s.threads = threads;
+  return s;
+}
 
 struct Camera {
   Vec3f eye{0, -1, 0.5f}, target{0, 0, 0}, up{0, 0, 1};

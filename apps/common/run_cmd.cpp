@@ -126,10 +126,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
 
   Pictures pictures;
   if (o.images) pictures.setup(sc, sim, 0.0);
-  FluidSurfaceSettings surface_settings;
-  surface_settings.particle_radius = kSurfaceRadius * sc.settings.fluid.particle_radius;
-  surface_settings.support = sc.settings.fluid.support();
-  surface_settings.threads = o.threads;
+  const FluidSurfaceSettings surface_settings = picture_surface_settings(sc.settings.fluid, o.threads);
   SurfaceMesh blood_surface;
   double surface_ms = 0.0, image_ms = 0.0;
   PvdSeries blood, tissue, surface;
@@ -163,7 +160,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
         return fail(err, "frame " + std::to_string(f) + " (t = " + std::to_string(sim.time()) + " s): " + s.message(), 1);
       sim_wall += omp_get_wtime() - a;
     }
-    frames_with_inside += inside.count(sc, sim.tissue().vertices(), sim.particles()) > 0;
+    // (Frame 0 was counted before the loop: no blood may start inside.)
+    if (f > 0) frames_with_inside += inside.count(sc, sim.tissue().vertices(), sim.particles()) > 0;
     char name[64];
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
     if (Status s = write_particles_vtp(dir / name, sim.particles()); !s) return fail(err, s.message(), 1);

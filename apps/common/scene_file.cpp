@@ -211,7 +211,7 @@ void read_motion(Reader& r, PartMotion& m) {
   }
 }
 
-void read_part(Reader& r, std::size_t k, const std::filesystem::path& base_dir, TissuePart& part) {
+void read_part(Reader& r, const std::filesystem::path& base_dir, TissuePart& part) {
   std::string mesh;
   r.string("mesh", mesh);
   const bool has_box = r.find("box") != nullptr;
@@ -260,7 +260,6 @@ void read_part(Reader& r, std::size_t k, const std::filesystem::path& base_dir, 
       fail(r.key_path("cut") + ": the plane misses the part (all its triangles lie on one side)");
     part.cut_closed = is_closed(part.cut_rest);
   }
-  (void)k;
 }
 
 std::size_t lattice_count(const FluidBlock& b, float d) {
@@ -324,9 +323,9 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
       if (!kind) fail(t.key_path("detector") + ": '" + det + "' is not reused, paper, standalone or brute");
       s.detector = *kind;
     }
-    t.each("parts", [&](Reader& p, std::size_t k) {
+    t.each("parts", [&](Reader& p, std::size_t) {
       TissuePart part;
-      read_part(p, k, base_dir, part);
+      read_part(p, base_dir, part);
       sc.tissue.push_back(std::move(part));
     });
   });
@@ -426,13 +425,10 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
     // Boundary edges a -> b (no b -> a on this side), walked into loops; a vertex where loops
     // touch has several outgoing edges, each taken once.
     std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> outgoing;
-    std::size_t boundary = 0;
     for (const auto& [a, b] : edges[s])
       if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a)) &&
-          std::binary_search(original.begin(), original.end(), std::make_pair(old_of[b], old_of[a]))) {
+          std::binary_search(original.begin(), original.end(), std::make_pair(old_of[b], old_of[a])))
         outgoing[a].push_back(b);
-        ++boundary;
-      }
     std::vector<std::uint32_t> starts;
     for (const auto& e : edges[s])
       if (outgoing.count(e.first)) starts.push_back(e.first);  // in triangle order: deterministic
@@ -463,7 +459,6 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
       side.push_back(s == 0 ? 1.0f : -1.0f);
       for (const auto& [a, b] : loop) out.triangles.push_back({b, a, c});
     }
-    (void)boundary;
   }
   return out;
 }

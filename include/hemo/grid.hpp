@@ -191,6 +191,10 @@ class UniformGrid {
   /// Calls f(const OccupiedCell&) for every occupied cell overlapped by the box [lo, hi].
   template <class F>
   void for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const;
+  /// The same for the cells a..b (already clamped to the grid). In sparse mode a range of more
+  /// cells than are occupied walks the occupied ones instead of looking up every cell.
+  template <class F>
+  void for_each_cell_in_range(const Vec3i& a, const Vec3i& b, F&& f) const;
 
   /// Calls f(ParticleRange) for the particles of cells (i0..i1, j, k), clamped to the grid: one
   /// contiguous run in dense mode, one per occupied cell in sparse mode.
@@ -255,9 +259,12 @@ class UniformGrid {
 template <class F>
 void UniformGrid::for_each_cell_in_box(const Vec3f& lo, const Vec3f& hi, F&& f) const {
   if (occupied_.empty()) return;
-  Vec3i a = cell_of(lo).cwiseMax(Vec3i::Zero());
-  Vec3i b = cell_of(hi).cwiseMin(dims_ - Vec3i::Ones());
-  if ((a.array() > b.array()).any()) return;
+  for_each_cell_in_range(cell_of(lo).cwiseMax(Vec3i::Zero()), cell_of(hi).cwiseMin(dims_ - Vec3i::Ones()), f);
+}
+
+template <class F>
+void UniformGrid::for_each_cell_in_range(const Vec3i& a, const Vec3i& b, F&& f) const {
+  if (occupied_.empty() || (a.array() > b.array()).any()) return;
   const std::int64_t box_cells = std::int64_t{b.x() - a.x() + 1} * (b.y() - a.y() + 1) *
                                  (b.z() - a.z() + 1);
   if (!dense_ && box_cells > static_cast<std::int64_t>(occupied_.size())) {

@@ -263,16 +263,10 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
   const bool narrow = !p.always_test && std::fabs(p.nx) > 0.05f && b.x() - a.x() >= 2;
   const float inv_nx = narrow ? 1.0f / p.nx : 0.0f;
   if (!grid.dense()) {
-    // A sparse grid finds a row's cells one hash lookup at a time. Where the box holds more
-    // cells than the grid has occupied ones (cells far smaller than the triangles, a few
-    // particles spread far apart), scanning the occupied cells is the cheaper, bounded walk.
-    const std::int64_t box_cells = std::int64_t{b.x() - a.x() + 1} * (b.y() - a.y() + 1) * (b.z() - a.z() + 1);
-    const std::span<const OccupiedCell> cells = grid.occupied_cells();
-    if (box_cells > static_cast<std::int64_t>(cells.size())) {
-      for (const OccupiedCell& c : cells)
-        if ((c.coords.array() >= a.array()).all() && (c.coords.array() <= b.array()).all()) f(c.particles);
-      return;
-    }
+    // A sparse grid has one run per occupied cell anyway; its range walk bounds the work where the
+    // box holds more cells than are occupied (cells far smaller than the triangles).
+    grid.for_each_cell_in_range(a, b, [&](const OccupiedCell& c) { f(c.particles); });
+    return;
   }
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {

@@ -15,13 +15,11 @@
 namespace hemo {
 namespace {
 
-int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
-
 /// The lattice blocks: one per grid cell near particles (cells -2..dims+1 of the grid), each
 /// holding m^3 nodes, node (c m + l) at origin + (c m + l) dx.
 class Blocks {
  public:
-  Blocks(const UniformGrid& grid, int m) : grid_(grid), m_(m), m3_(m * m * m), dims_(grid.dims()) {
+  Blocks(const UniformGrid& grid, int m) : m_(m), m3_(m * m * m), dims_(grid.dims()) {
     // Cells whose nodes can be inside the blood are within one cell of a particle's; a lattice
     // cube or edge the surface crosses starts at most one node below such a node, so one more cell
     // on the low side holds every cube and edge that the extraction visits.
@@ -71,14 +69,6 @@ class Blocks {
     const auto it = index_.find(key(c));
     return it == index_.end() ? -1 : static_cast<std::int64_t>(it->second);
   }
-  /// Slot (block * m^3 + local) of global node g, or -1 if no block holds it.
-  std::int64_t slot(const Vec3i& g) const {
-    const Vec3i c(floor_div(g.x(), m_), floor_div(g.y(), m_), floor_div(g.z(), m_));
-    const std::int64_t b = find(c);
-    if (b < 0) return -1;
-    const Vec3i l = g - c * m_;
-    return b * m3_ + local(l);
-  }
   int local(const Vec3i& l) const { return l.x() + m_ * (l.y() + m_ * l.z()); }
 
  private:
@@ -90,7 +80,6 @@ class Blocks {
     const std::int64_t sx = dims_.x() + 4, sy = dims_.y() + 4;
     return Vec3i(static_cast<int>(k % sx) - 2, static_cast<int>((k / sx) % sy) - 2, static_cast<int>(k / (sx * sy)) - 2);
   }
-  const UniformGrid& grid_;
   int m_, m3_;
   Vec3i dims_;
   std::vector<Vec3i> cells_;
