@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "../collision/simd.hpp"
+#include "../core/radix_sort.hpp"
 #include "hemo/parallel.hpp"
 
 namespace hemo {
@@ -122,9 +123,9 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
     return;
   }
 #pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(na) / 2)) schedule(static)
-  for (std::int64_t a = 0; a < na; ++a) {
-    const std::uint32_t b = active_[a];
-    const std::uint32_t k = bsrc_[b];
+  for (std::int64_t a = 0; a < na; ++a) {  // in sampling order: a triangle's samples together
+    const std::uint32_t b = active_by_sample_[a];
+    const std::uint32_t k = active_samples_[a];
     const Triangle& f = tris[tri_[k]];
     const Vec3f& w = bary_[k];
     const Vec3f v = inv_dt * (w[0] * (cur[f[0]] - prev[f[0]]) + w[1] * (cur[f[1]] - prev[f[1]]) +
@@ -530,6 +531,17 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     na += used_[b];
   }
   active_.resize(na);
+  // The same samples in sampling order (by triangle), for the passes that read their triangles
+  // and per-sample state (set_velocities, the volumes): in binned (cell) order each of those
+  // reads was a cache miss of its own.
+  active_samples_.resize(na);
+  active_by_sample_.resize(na);
+  for (std::uint32_t a = 0; a < na; ++a) {
+    active_samples_[a] = bsrc_[active_[a]];
+    active_by_sample_[a] = active_[a];
+  }
+  detail::radix_sort(active_samples_, active_by_sample_, sort_keys_, sort_payload_,
+                     detail::bits_for(tri_.empty() ? 0 : tri_.size() - 1));
   set_velocities(*surface_, dt_);
 
   // Akinci volumes of the samples that have fluid neighbours: cached while the shape is unchanged;
@@ -564,74 +576,90 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       }
     return any != 0;
   };
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256) reduction(+ : computed, scaled, kept)
-  for (std::int64_t a = 0; a < nai; ++a) {
-    const std::uint32_t b = active_[a];
-    const std::uint32_t src = bsrc_[b];
-    if (volume_stamp_[src] == geometry_) {
-      bvol_[b] = cached_volume_[src];
-      last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
-      continue;
-    }
-    // A triangle where it was at the last bind gets the volume the carry below gave it then
-    // (same edges, same normal, same ratio), while the carry's age allows.
-    if (carry_volumes_ && steady_tri_[tri_[src]] && last_volume_bind_[src] == bind_serial_ - 1 &&
-        shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
-      ++scaled;
-      bvol_[b] = last_volume_[src];
-      last_volume_bind_[src] = bind_serial_;
-      continue;
-    }
-    const Vec3f pb(bx_[b], by_[b], bz_[b]);
-    Vec3i c;
-    for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(padded_cell(pb[a], a));
-    const bool steady = b < steady_.end;
-    if (steady && volume_epoch_[src] == steady_epoch_ && !volume_saw_moving_[src]) {
-      detail::simd::f8 unused{};
-      if (!sum_part(moving_, b, c, unused, false)) {
-        ++kept;
+#pragma omp parallel num_threads(threads) reduction(+ : computed, scaled, kept)
+  {
+    // A triangle's samples come one after the other: its edges and normal are taken once.
+    std::uint32_t shape_of = ~std::uint32_t{0};
+    Vec3f edges = Vec3f::Zero(), normal = Vec3f::Zero();
+    float area2 = 0.0f;  // |normal|
+#pragma omp for schedule(dynamic, 256)
+    for (std::int64_t a = 0; a < nai; ++a) {
+      const std::uint32_t b = active_by_sample_[a];
+      const std::uint32_t src = active_samples_[a];
+      if (volume_stamp_[src] == geometry_) {
         bvol_[b] = cached_volume_[src];
         last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
-        volume_stamp_[src] = geometry_;
-        volume_shape_[src] = shape_serial_;
         continue;
       }
-    }
-    const Triangle& f = tris[tri_[src]];
-    const Vec3f e0 = verts[f[1]] - verts[f[0]], e1 = verts[f[2]] - verts[f[1]], e2 = verts[f[0]] - verts[f[2]];
-    const Vec3f edges(e0.squaredNorm(), e1.squaredNorm(), e2.squaredNorm());
-    const Vec3f normal = e0.cross(-e2);  // length: twice the area
-    if (carry_volumes_ && volume_shape_[src] != kNoKey && shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
-      const Vec3f& edges0 = volume_edges_[src];
-      const Vec3f& normal0 = volume_normal_[src];
-      const float a = normal.norm(), a0 = normal0.norm();
-      // Squared lengths within (1 +- tol)^2 ~ 1 +- 2 tol; the normals' angle within the turn.
-      const bool small = ((edges - edges0).cwiseAbs().array() <= 2.0f * kVolumeStrainTolerance * edges0.array()).all() &&
-                         normal.dot(normal0) >= kVolumeTurnTolerance * a * a0;
-      if (small) {
+      // A triangle where it was at the last bind gets the volume the carry below gave it then
+      // (same edges, same normal, same ratio), while the carry's age allows.
+      if (carry_volumes_ && steady_tri_[tri_[src]] && last_volume_bind_[src] == bind_serial_ - 1 &&
+          shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
         ++scaled;
-        bvol_[b] = cached_volume_[src] * (a / a0);
-        last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+        bvol_[b] = last_volume_[src];
+        last_volume_bind_[src] = bind_serial_;
         continue;
       }
+      // The sample's padded cell, for the neighbour sums below.
+      auto cell = [&] {
+        Vec3i c;
+        for (int ax = 0; ax < 3; ++ax) c[ax] = static_cast<int>(padded_cell(ax == 0 ? bx_[b] : ax == 1 ? by_[b] : bz_[b], ax));
+        return c;
+      };
+      const bool steady = b < steady_.end;
+      if (steady && volume_epoch_[src] == steady_epoch_ && !volume_saw_moving_[src]) {
+        const Vec3i c = cell();
+        detail::simd::f8 unused{};
+        if (!sum_part(moving_, b, c, unused, false)) {
+          ++kept;
+          bvol_[b] = cached_volume_[src];
+          last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+          volume_stamp_[src] = geometry_;
+          volume_shape_[src] = shape_serial_;
+          continue;
+        }
+      }
+      if (tri_[src] != shape_of) {
+        shape_of = tri_[src];
+        const Triangle& f = tris[shape_of];
+        const Vec3f e0 = verts[f[1]] - verts[f[0]], e1 = verts[f[2]] - verts[f[1]], e2 = verts[f[0]] - verts[f[2]];
+        edges = Vec3f(e0.squaredNorm(), e1.squaredNorm(), e2.squaredNorm());
+        normal = e0.cross(-e2);  // length: twice the area
+        area2 = normal.norm();
+      }
+      if (carry_volumes_ && volume_shape_[src] != kNoKey && shape_serial_ - volume_shape_[src] < kVolumeRefreshShapes) {
+        const Vec3f& edges0 = volume_edges_[src];
+        const Vec3f& normal0 = volume_normal_[src];
+        const float a0 = normal0.norm();
+        // Squared lengths within (1 +- tol)^2 ~ 1 +- 2 tol; the normals' angle within the turn.
+        const bool small = ((edges - edges0).cwiseAbs().array() <= 2.0f * kVolumeStrainTolerance * edges0.array()).all() &&
+                           normal.dot(normal0) >= kVolumeTurnTolerance * area2 * a0;
+        if (small) {
+          ++scaled;
+          bvol_[b] = cached_volume_[src] * (area2 / a0);
+          last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+          continue;
+        }
+      }
+      ++computed;
+      // Eight neighbours at a time: W(r) lane-wise (CubicSplineKernel's pieces), over lanes within
+      // h and inside the row; the steady part's, then the moving part's.
+      detail::simd::f8 acc{};
+      const Vec3i c = cell();
+      (void)sum_part(steady_, b, c, acc, true);
+      const bool saw_moving = sum_part(moving_, b, c, acc, true);
+      volume_epoch_[src] = steady ? steady_epoch_ : kNoKey;
+      volume_saw_moving_[src] = saw_moving;
+      float sum = 0.0f;
+      for (int k = 0; k < 8; ++k) sum += acc[k];
+      bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
+      last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+      cached_volume_[src] = bvol_[b];
+      volume_stamp_[src] = geometry_;
+      volume_shape_[src] = shape_serial_;
+      volume_edges_[src] = edges;
+      volume_normal_[src] = normal;
     }
-    ++computed;
-    // Eight neighbours at a time: W(r) lane-wise (CubicSplineKernel's pieces), over lanes within
-    // h and inside the row; the steady part's, then the moving part's.
-    detail::simd::f8 acc{};
-    (void)sum_part(steady_, b, c, acc, true);
-    const bool saw_moving = sum_part(moving_, b, c, acc, true);
-    volume_epoch_[src] = steady ? steady_epoch_ : kNoKey;
-    volume_saw_moving_[src] = saw_moving;
-    float sum = 0.0f;
-    for (int k = 0; k < 8; ++k) sum += acc[k];
-    bvol_[b] = 1.0f / sum;  // sum >= W(0) > 0: the sample is its own neighbour
-    last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
-    cached_volume_[src] = bvol_[b];
-    volume_stamp_[src] = geometry_;
-    volume_shape_[src] = shape_serial_;
-    volume_edges_[src] = edges;
-    volume_normal_[src] = normal;
   }
   stats.active = active_.size();
   stats.volumes_computed = computed;
