@@ -161,7 +161,8 @@ class BoundarySamples {
     std::vector<std::uint64_t> keys;
   };
   /// Samples of triangles `tris` (ascending) with a key in bins' box (scratch_keys_), sorted by
-  /// cell (stable: sampling order within a cell) into bsrc_ from bins.begin on.
+  /// cell (stable: sampling order within a cell) into bsrc_ from bins.begin on, their positions
+  /// (pos_) into bx_, by_, bz_.
   void sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads);
   /// Binned indices of padded cells (i0..i1, j, k) in `bins`.
   void row(const Bins& bins, int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) const;

@@ -198,6 +198,7 @@ void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tr
         start[0] = offset;
         start[cells + 1] = offset + part_end_[NT];
         bsrc_.resize(offset + part_end_[NT]);
+        bx_.resize(bsrc_.size()), by_.resize(bsrc_.size()), bz_.resize(bsrc_.size());
       }
       const std::uint32_t shift = offset + part_end_[t];
       if (shift != 0)
@@ -205,7 +206,11 @@ void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tr
       for (auto it = tris.rbegin(); it != tris.rend(); ++it)
         for (std::uint32_t k = first_[*it + 1]; k-- > first_[*it];) {
           const std::uint64_t key = scratch_keys_[k];
-          if (key >= c0 && key < c1) bsrc_[--start[key + 1]] = k;
+          if (key >= c0 && key < c1) {  // the position goes along: read in sampling order here
+            const std::uint32_t b = --start[key + 1];
+            bsrc_[b] = k;
+            bx_[b] = pos_[k].x(), by_[b] = pos_[k].y(), bz_[b] = pos_[k].z();
+          }
         }
     }
   } else {
@@ -215,10 +220,13 @@ void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tr
         if (scratch_keys_[k] != kNoKey) sparse_scratch_.emplace_back(scratch_keys_[k], k);
     std::sort(sparse_scratch_.begin(), sparse_scratch_.end());  // (key, sample): stable by sample
     bsrc_.resize(offset + sparse_scratch_.size());
+    bx_.resize(bsrc_.size()), by_.resize(bsrc_.size()), bz_.resize(bsrc_.size());
     bins.keys.resize(sparse_scratch_.size());
     for (std::size_t q = 0; q < sparse_scratch_.size(); ++q) {
       bins.keys[q] = sparse_scratch_[q].first;
-      bsrc_[offset + q] = sparse_scratch_[q].second;
+      const std::uint32_t k = sparse_scratch_[q].second;
+      bsrc_[offset + q] = k;
+      bx_[offset + q] = pos_[k].x(), by_[offset + q] = pos_[k].y(), bz_[offset + q] = pos_[k].z();
     }
   }
   bins.end = static_cast<std::uint32_t>(bsrc_.size());
@@ -347,15 +355,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     tri_box(t, lo, hi);
     return (hi.array() < box_lo.array()).any() || (lo.array() > box_hi.array()).any();
   };
-  // Copies the binned positions of [b0, b1).
-  auto copy_positions = [&](std::uint32_t b0, std::uint32_t b1) {
-    const std::int64_t n = static_cast<std::int64_t>(b1) - b0;
-#pragma omp parallel for num_threads(threads) schedule(static) if (n > 20000)
-    for (std::int64_t q = 0; q < n; ++q) {
-      const Vec3f& p = pos_[bsrc_[b0 + q]];
-      bx_[b0 + q] = p.x(), by_[b0 + q] = p.y(), bz_[b0 + q] = p.z();
-    }
-  };
 
   if (!steady_holds) {
     // The steady part: every sample in the padded frame of the steady set's triangles, so that
@@ -381,8 +380,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     bsrc_.clear();
     steady_.begin = 0;
     sort_bins(steady_, part_tris_, nf, threads);
-    bx_.resize(steady_.end), by_.resize(steady_.end), bz_.resize(steady_.end);
-    copy_positions(steady_.begin, steady_.end);
     steady_frame_ = frame;
     steady_valid_ = true;
   }
@@ -444,7 +441,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   sort_bins(moving_, part_tris_, nf, threads);
   const std::size_t nb = bsrc_.size();
   bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
-  copy_positions(moving_.begin, moving_.end);
   std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
   std::fill(by_.begin() + nb, by_.end(), 1e30f);
   std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
