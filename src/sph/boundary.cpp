@@ -529,15 +529,17 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   active_.resize(na);
   // The same samples in sampling order (by triangle), for the passes that read their triangles
   // and per-sample state (set_velocities, the volumes): in binned (cell) order each of those
-  // reads was a cache miss of its own.
+  // reads was a cache miss of its own. A still surface's velocities are zero and its volumes
+  // cached: there the sort costs more than it saves (still liver: boundary +0.05-0.1 ms).
   active_samples_.resize(na);
   active_by_sample_.resize(na);
   for (std::uint32_t a = 0; a < na; ++a) {
     active_samples_[a] = bsrc_[active_[a]];
     active_by_sample_[a] = active_[a];
   }
-  detail::radix_sort(active_samples_, active_by_sample_, sort_keys_, sort_payload_,
-                     detail::bits_for(tri_.empty() ? 0 : tri_.size() - 1));
+  if (!surface_->still())
+    detail::radix_sort(active_samples_, active_by_sample_, sort_keys_, sort_payload_,
+                       detail::bits_for(tri_.empty() ? 0 : tri_.size() - 1));
   set_velocities(*surface_, dt_);
 
   // Akinci volumes of the samples that have fluid neighbours: cached while the shape is unchanged;
