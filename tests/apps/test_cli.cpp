@@ -1,5 +1,4 @@
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -12,17 +11,14 @@
 #include "contact_query.hpp"
 #include "plot.hpp"
 #include "workloads.hpp"
+#include "../scratch.hpp"
 
 using namespace hemo;
 namespace fs = std::filesystem;
 
 namespace {
 
-fs::path tmp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("hemo_cli_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d / name;
-}
+fs::path tmp(const std::string& name) { return test::scratch_dir("cli") / name; }
 
 void write(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
 

@@ -1,5 +1,4 @@
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -9,17 +8,14 @@
 #include "commands.hpp"
 #include "scene_file.hpp"
 #include "validation.hpp"
+#include "../scratch.hpp"
 
 using namespace hemo;
 namespace fs = std::filesystem;
 
 namespace {
 
-fs::path tmp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("hemo_scene_" + std::to_string(::getpid())) / name;
-  fs::create_directories(d.parent_path());
-  return d;
-}
+fs::path tmp_dir(const std::string& name) { return test::scratch_dir("scene") / name; }
 
 fs::path write_scene(const std::string& name, const std::string& text) {
   const fs::path p = tmp_dir(name);

@@ -6,9 +6,9 @@
 #include <cstring>
 #include <iomanip>
 #include <map>
-#include <unistd.h>
 
 #include "hemo/surface.hpp"
+#include "../scratch.hpp"
 
 using namespace hemo;
 namespace fs = std::filesystem;
@@ -17,11 +17,7 @@ namespace {
 
 fs::path data(const std::string& name) { return fs::path(HEMO_DATA_DIR) / "meshes" / name; }
 
-fs::path temp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("hemo_mesh_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d / name;
-}
+fs::path temp(const std::string& name) { return test::scratch_dir("mesh") / name; }
 
 void write(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
 
