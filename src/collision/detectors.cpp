@@ -391,6 +391,12 @@ class ReusedDetector final : public DetectorBase {
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;
         if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
+        if (split && !fast_.blocks.any(a, b)) {
+          // No fast particle ends in reach of the chunk: the slow ones' bound suffices for all of
+          // its triangles (the test each of them makes below, made once for the chunk's box).
+          const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
+          if (!grid.box_may_hold_particles(lo + shrink, hi - shrink, a, b)) continue;
+        }
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
