@@ -171,6 +171,10 @@ void read_fluid(Reader& r, FluidSettings& f) {
   r.number("density_tolerance", f.density_tolerance, 1e-6, 0.1);
   r.number("divergence_tolerance", f.divergence_tolerance, 1e-6, 0.1);
   r.number("max_iterations", f.max_iterations, 2, 100000);
+  name.clear();
+  r.string("density_solver", name);
+  if (!name.empty() && !parse_density_solver(name, f.density_solver))
+    fail(r.key_path("density_solver") + ": '" + name + "' is not jacobi or gauss_seidel");
   r.number("numerical_viscosity", f.numerical_viscosity, -1.0, 10.0);
   r.number("boundary_viscosity", f.boundary_viscosity, -1.0, 1e3);
   r.number("surface_tension", f.surface_tension, 0.0, 1e3);

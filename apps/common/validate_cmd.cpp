@@ -35,38 +35,46 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
   hydro_plot.x_max = 0.0f;
+  // One tank: solver k (DFSPH's density solver ds), boundary bm, run for t_end.
+  auto tank_row = [&](SolverKind k, BoundaryModel bm, DensitySolver ds, double t_end) {
+    const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, t_end,
+                                                 k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl, bm, ds);
+    if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
+    const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
+                    hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
+    all_ok = all_ok && ok;
+    const bool gs = k == SolverKind::Dfsph && ds == DensitySolver::GaussSeidel;
+    const std::string solver = std::string(solver_name(k)) + (gs ? " (gauss_seidel)" : "");
+    const std::string name = std::string(solver_name(k)) + (gs ? "_gauss_seidel" : "") + "_" + std::string(boundary_model_name(bm));
+    md << "| " << solver << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << t_end
+       << " | " << hs.height
+       << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
+       << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.median_speed << " | "
+       << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | "
+       << verdict(ok) << " |\n";
+    PlotSeries pts;
+    pts.markers = true;
+    const bool akinci = bm == BoundaryModel::Akinci;
+    pts.color = k == SolverKind::Wcsph ? (akinci ? std::array<unsigned char, 3>{150, 200, 150} : std::array<unsigned char, 3>{0, 150, 0})
+                                       : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
+    for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
+    hydro_plot.series.push_back(pts);
+    hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
+    std::ofstream f(dir / ("hydrostatic_" + name + ".csv"));
+    f << "depth,pressure,exact\n";
+    for (std::size_t i = 0; i < hs.depth.size(); ++i)
+      f << hs.depth[i] << "," << hs.pressure[i] << "," << 1060.0f * 9.81f * hs.depth[i] << "\n";
+  };
   for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short})
     for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph}) {
       // WCSPH with the short boundary settles slowly but steadily (full size: v_max 3.0 mm/s at
       // 2.5 s, 0.84 at 8 s, 0.34 at 12 s against a limit of 0.69), so at full size it is given
       // the time; the others do not settle at any length tried (README) and keep the short run.
-      const double t_end = o.quick ? 1.5 : (k == SolverKind::Wcsph && bm == BoundaryModel::Short ? 12.0 : 2.5);
-      const HydrostaticResult hs = run_hydrostatic(k, 0.001f, o.quick ? 10 : 14, o.quick ? 20 : 28, t_end,
-                                                   k == SolverKind::Wcsph ? 2e-4f : -1.0f, o.threads, o.dfsph_cfl, bm);
-      if (!hs.cost.error.empty()) err << "hydrostatic: " << hs.cost.error << "\n";
-      const bool ok = hs.cost.error.empty() && std::abs(hs.bottom_pressure - hs.rho_g_h) <= 0.02f * hs.rho_g_h &&
-                      hs.profile_rms < 0.03f && hs.max_speed < hs.speed_limit;
-      all_ok = all_ok && ok;
-      const std::string name = std::string(solver_name(k)) + "_" + std::string(boundary_model_name(bm));
-      md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << hs.cost.particles << " | " << t_end
-         << " | " << hs.height
-         << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
-         << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.median_speed << " | "
-         << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | "
-         << verdict(ok) << " |\n";
-      PlotSeries pts;
-      pts.markers = true;
-      const bool akinci = bm == BoundaryModel::Akinci;
-      pts.color = k == SolverKind::Wcsph ? (akinci ? std::array<unsigned char, 3>{150, 200, 150} : std::array<unsigned char, 3>{0, 150, 0})
-                                         : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
-      for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
-      hydro_plot.series.push_back(pts);
-      hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
-      std::ofstream f(dir / ("hydrostatic_" + name + ".csv"));
-      f << "depth,pressure,exact\n";
-      for (std::size_t i = 0; i < hs.depth.size(); ++i)
-        f << hs.depth[i] << "," << hs.pressure[i] << "," << 1060.0f * 9.81f * hs.depth[i] << "\n";
+      tank_row(k, bm, DensitySolver::Jacobi, o.quick ? 1.5 : (k == SolverKind::Wcsph && bm == BoundaryModel::Short ? 12.0 : 2.5));
     }
+  // DFSPH with the Gauss-Seidel density solver: quiet where Jacobi jitters (full size at 5 s: median
+  // 0.10 mm/s against Jacobi's 1.1; its fastest few, at the free surface by the walls, 1.2-1.4 mm/s).
+  tank_row(SolverKind::Dfsph, BoundaryModel::Short, DensitySolver::GaussSeidel, o.quick ? 1.5 : 5.0);
   hydro_plot.y_max = 1.5f * 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max;
   hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
   if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";

@@ -115,12 +115,13 @@ SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
 }
 
 HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, double t_end, float numerical_viscosity, int threads,
-                                  float dfsph_cfl, BoundaryModel boundary) {
+                                  float dfsph_cfl, BoundaryModel boundary, DensitySolver density_solver) {
   HydrostaticResult res;
   const float d = 2.0f * r, w = nx * d, h0 = nz * d;
   const Vec3f lo = Vec3f::Zero(), hi(w, w, 1.6f * h0);
   SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl, boundary);
   s.fluid.numerical_viscosity = numerical_viscosity;
+  s.fluid.density_solver = density_solver;
   Simulation sim(s);
   if (!sim.tissue().set_mesh(open_box(lo, hi)).ok()) return res;
   // Particle centres one spacing from the walls; the column settles to the boundary model's rest

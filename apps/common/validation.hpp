@@ -42,7 +42,8 @@ struct HydrostaticResult {
 /// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH run
 /// (else the default; run_dam_break and TiltedPlateCase take it the same way).
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
-                                  int threads = 0, float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
+                                  int threads = 0, float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci,
+                                  DensitySolver density_solver = DensitySolver::Jacobi);
 
 /// Dam break of a square column a x a (Martin & Moyce 1952, n^2 = 1) in a tank 6a long, a thin
 /// slab of `depth_layers` particles between side walls. Surge front Z = x_front / a against

@@ -55,6 +55,14 @@ enum class BoundaryModel : std::uint8_t {
            ///< fluid a wall replaces: near-hydrostatic pressure at walls, 1.4-2.3x the step's cost
 };
 std::string_view boundary_model_name(BoundaryModel model);
+/// How DFSPH's density solver iterates (FluidSettings::density_solver).
+enum class DensitySolver : std::uint8_t {
+  Jacobi,       ///< every particle's correction from the same velocities, in parallel (Bender & Koschier)
+  GaussSeidel,  ///< projected Gauss-Seidel: particle by particle, each correction applied at once
+                ///< to it and its neighbours, the step's pressure kept >= 0; serial
+};
+std::string_view density_solver_name(DensitySolver solver);
+bool parse_density_solver(std::string_view name, DensitySolver& out);
 /// "akinci" or "short"; false for anything else.
 bool parse_boundary_model(std::string_view name, BoundaryModel& out);
 
@@ -87,6 +95,9 @@ struct FluidSettings {
   float density_tolerance = 0.001f;    ///< stop when the mean compression is below this (0.1%)
   float divergence_tolerance = 0.001f; ///< stop when the mean density change per step is below this
   int max_iterations = 100;            ///< cap of each solver
+  /// jacobi (parallel) or gauss_seidel (serial; converges on deep columns, where Jacobi's noise
+  /// keeps a tank at rest from settling: see the README's tank rows).
+  DensitySolver density_solver = DensitySolver::Jacobi;
   /// Kinematic viscosity (m^2/s) added to the physical one in the Laplacian to damp particle
   /// noise; < 0: automatic (0 for WCSPH, which has artificial_viscosity; 0.1 h sqrt(|g| h) for DFSPH).
   float numerical_viscosity = -1.0f;
@@ -258,6 +269,9 @@ class DfsphSolver final : public FluidSolver {
   void correct(ParticleSet& ps, float factor, bool density);
   /// The velocity update for the k already in kappa_ (and adds them to the step's sum).
   void apply_kappa(ParticleSet& ps, bool sum);
+  /// DensitySolver::GaussSeidel's sweeps after the warm start, until the mean compression met
+  /// during a sweep is below the tolerance (at least two sweeps); returns the sweeps.
+  int gauss_seidel_density(ParticleSet& ps, float dt);
   std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair
   /// Per particle: G_b = sum_b s V_b grad W_b (with the factors) and sum_b s V_b v_b . grad W_b
   /// (boundary_velocity_terms, at the start of each solve: the sample velocities are fixed

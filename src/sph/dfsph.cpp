@@ -209,6 +209,59 @@ void DfsphSolver::apply_kappa(ParticleSet& ps, bool sum) {
   }
 }
 
+int DfsphSolver::gauss_seidel_density(ParticleSet& ps, float dt) {
+  // Projected Gauss-Seidel on the step's k (Jacobi's update, one particle at a time): particle
+  // i's predicted compression from the velocities as they are now, its k changed by the Jacobi
+  // amount, but its total (warm start included, kappa_sum_) kept >= 0 so that an over-pressed
+  // particle gives pressure back instead of pulling; the change applied at once to i and its
+  // neighbours. Measured on the tank at rest (README): where Jacobi leaves the particles
+  // jittering at mm/s, this settles.
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* rho = ps.data(Field::Density);
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const float* G = boundary_ ? boundary_gradient_.data() : nullptr;
+  const float* bvel = boundary_velocity_term_.data();
+  const float inv_rho0 = 1.0f / settings_.rest_density;
+  const float* V = volume_.data();
+  int sweeps = 0;
+  while (sweeps < settings_.max_iterations) {
+    double total = 0.0;
+    for (std::int64_t i = 0; i < n; ++i) {
+      // Particle i's divergence (predict's sums) and sum_j V_j grad W_ij + G_i (apply_kappa's).
+      float div = 0.0f, sx = 0.0f, sy = 0.0f, sz = 0.0f;
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const std::uint32_t j = nb[k];
+        div += (vx[i] - vx[j]) * gx_[k] + (vy[i] - vy[j]) * gy_[k] + (vz[i] - vz[j]) * gz_[k];
+        sx += gx_[k], sy += gy_[k], sz += gz_[k];
+      }
+      if (G) {
+        div += vx[i] * G[3 * i] + vy[i] * G[3 * i + 1] + vz[i] * G[3 * i + 2] - bvel[i];
+        sx += G[3 * i], sy += G[3 * i + 1], sz += G[3 * i + 2];
+      }
+      const float e = rho[i] * inv_rho0 + dt * div - 1.0f;
+      total += std::max(e, 0.0f);
+      const float k_old = kappa_sum_[i];
+      const float k_new = std::max(k_old + e * alpha_[i] / dt, 0.0f);
+      const float d = k_new - k_old;
+      if (d == 0.0f) continue;
+      kappa_sum_[i] = k_new;
+      // apply_kappa's update for a k of d at particle i alone: i's own terms, and each
+      // neighbour's (k_j + k_i) term, V_i grad W_ji = -(V_i / V_j) V_j grad W_ij.
+      vx[i] -= d * sx, vy[i] -= d * sy, vz[i] -= d * sz;
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const std::uint32_t j = nb[k];
+        const float c = d * (V[i] / V[j]);
+        vx[j] += c * gx_[k], vy[j] += c * gy_[k], vz[j] += c * gz_[k];
+      }
+    }
+    ++sweeps;
+    if (sweeps >= 2 && total / static_cast<double>(n) <= settings_.density_tolerance) break;
+  }
+  return sweeps;
+}
+
 Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
   if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
   const double t0 = omp_get_wtime();
@@ -265,7 +318,9 @@ void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     for (std::int64_t i = 0; i < n; ++i) kappa_[i] = scale * p[i];
     apply_kappa(ps, true);
   }
-  int it = 0;
+  int it = settings_.density_solver == DensitySolver::GaussSeidel ? gauss_seidel_density(ps, dt) : 0;
+  // Jacobi: the solve; after Gauss-Seidel, a polish should its sweeps have ended above the
+  // tolerance (their figure is met during a sweep, this one after it).
   float e = predict(ps, dt, true, err_);
   while ((e > settings_.density_tolerance || it < 2) && it < settings_.max_iterations) {
     correct(ps, 1.0f / dt, true);  // k = e alpha / dt^2, times dt in the update

@@ -40,6 +40,7 @@ struct Names {
 constexpr Names<SolverKind> kSolvers{SolverKind::Wcsph, "wcsph", SolverKind::Dfsph, "dfsph"};
 constexpr Names<ViscosityModel> kViscosityModels{ViscosityModel::Newtonian, "newtonian", ViscosityModel::Carreau, "carreau"};
 constexpr Names<BoundaryModel> kBoundaryModels{BoundaryModel::Akinci, "akinci", BoundaryModel::Short, "short"};
+constexpr Names<DensitySolver> kDensitySolvers{DensitySolver::Jacobi, "jacobi", DensitySolver::GaussSeidel, "gauss_seidel"};
 
 }  // namespace
 
@@ -49,6 +50,8 @@ std::string_view viscosity_model_name(ViscosityModel model) { return kViscosityM
 bool parse_viscosity_model(std::string_view name, ViscosityModel& out) { return kViscosityModels.parse(name, out); }
 std::string_view boundary_model_name(BoundaryModel model) { return kBoundaryModels.name_of(model); }
 bool parse_boundary_model(std::string_view name, BoundaryModel& out) { return kBoundaryModels.parse(name, out); }
+std::string_view density_solver_name(DensitySolver solver) { return kDensitySolvers.name_of(solver); }
+bool parse_density_solver(std::string_view name, DensitySolver& out) { return kDensitySolvers.parse(name, out); }
 
 float FluidSettings::effective_numerical_viscosity() const {
   if (numerical_viscosity >= 0.0f) return numerical_viscosity;
@@ -90,6 +93,8 @@ Status FluidSettings::validate() const {
     return bad("dynamic_viscosity", dynamic_viscosity, "0..1e3 Pa s");
   if (!kBoundaryModels.known(boundary_model))
     return Status::error("fluid setting 'boundary_model' must be akinci or short");
+  if (!kDensitySolvers.known(density_solver))
+    return Status::error("fluid setting 'density_solver' must be jacobi or gauss_seidel");
   if (!kViscosityModels.known(viscosity_model))
     return Status::error("fluid setting 'viscosity_model' must be newtonian or carreau");
   if (viscosity_model == ViscosityModel::Carreau) {

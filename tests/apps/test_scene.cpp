@@ -55,7 +55,7 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
     "fluid": { "solver": "dfsph", "particle_radius": 0.0015, "rest_density": 1050,
                "viscosity_model": "carreau", "carreau": { "mu0": 0.05, "n": 0.4 },
                "cfl": 1.5, "density_tolerance": 0.0005, "max_iterations": 40, "adhesion": 2,
-               "boundary_model": "short", "gravity": [0, -9.81, 0],
+               "boundary_model": "short", "density_solver": "gauss_seidel", "gravity": [0, -9.81, 0],
                "domain": { "min": [-1, -1, -1], "max": [1, 1, 1], "friction": 0.2 } },
     "blocks": [ { "min": [0, 0, 0], "max": [0.03, 0.03, 0.03], "velocity": [0.1, 0, 0] } ],
     "emitters": [ { "center": [0, 0, 0.5], "velocity": [0, 0, -1], "radius": 0.01,
@@ -85,6 +85,7 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
   EXPECT_EQ(s.fluid.max_iterations, 40);
   EXPECT_FLOAT_EQ(s.fluid.adhesion, 2.0f);
   EXPECT_EQ(s.fluid.boundary_model, BoundaryModel::Short);
+  EXPECT_EQ(s.fluid.density_solver, DensitySolver::GaussSeidel);
   EXPECT_FLOAT_EQ(s.fluid.gravity.y(), -9.81f);
   EXPECT_TRUE(s.fluid.domain.enabled);
   EXPECT_FLOAT_EQ(s.fluid.domain.friction, 0.2f);
@@ -149,6 +150,7 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "fluid": { "particle_radius": "2mm" } })", "fluid.particle_radius: expected a number, got a string"},
       {R"({ "fluid": { "particle_radius": -1 } })", "fluid.particle_radius: -1 is out of range"},
       {R"({ "fluid": { "solver": "sph" } })", "fluid.solver: 'sph' is not wcsph or dfsph"},
+      {R"({ "fluid": { "density_solver": "sor" } })", "fluid.density_solver: 'sor' is not jacobi or gauss_seidel"},
       {R"({ "fluid": { "gravity": [0, 0] } })", "fluid.gravity: expected [x, y, z]"},
       {R"({ "fluid": { "max_iterations": 2.5 } })", "fluid.max_iterations: expected a whole number"},
       {R"({ "fluid": { "particle_radius": 0.002 } })", "the scene has no blood"},

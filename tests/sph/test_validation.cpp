@@ -100,6 +100,27 @@ TEST(Validation, ShortBoundaryModelReadsTheTanksHydrostaticPressureWhereAkinciRe
   EXPECT_LE(s.cost.max_density_error, 0.0015f) << "the density solver reaches its tolerance";
 }
 
+TEST(Validation, GaussSeidelDensitySolverSettlesATankWhereJacobiJitters) {
+  // The quick tank of `hemo validate` (10 x 10 x 20 spacings, short boundary, DFSPH, 1.5 s) with
+  // both density solvers at the default tolerance. Measured (1 and 2 threads alike): Jacobi v_max
+  // 11.3 mm/s, median 1.74; Gauss-Seidel 3.8 / 0.24, bottom +1.7%, RMS 1.8%, 25 sweeps a step.
+  // Gauss-Seidel must be at least three times quieter at the median and twice at the fastest,
+  // meet its tolerance, and read the hydrostatic pressure as well (bottom within 2.5%, RMS 3%).
+  const HydrostaticResult j = run_hydrostatic(SolverKind::Dfsph, 0.001f, 10, 20, 1.5, -1.0f, 0, 0.0f, BoundaryModel::Short);
+  const HydrostaticResult g = run_hydrostatic(SolverKind::Dfsph, 0.001f, 10, 20, 1.5, -1.0f, 0, 0.0f, BoundaryModel::Short,
+                                              DensitySolver::GaussSeidel);
+  ASSERT_TRUE(j.cost.error.empty() && g.cost.error.empty()) << j.cost.error << g.cost.error;
+  std::cout << "[ tank ] jacobi v_max " << 1e3f * j.max_speed << " mm/s, median " << 1e3f * j.median_speed
+            << "; gauss_seidel v_max " << 1e3f * g.max_speed << ", median " << 1e3f * g.median_speed << ", bottom "
+            << 100 * (g.bottom_pressure / g.rho_g_h - 1.0f) << "%, RMS " << 100 * g.profile_rms << "%, iterations "
+            << g.cost.mean_pressure_iterations << "\n";
+  EXPECT_LT(3.0f * g.median_speed, j.median_speed);
+  EXPECT_LT(2.0f * g.max_speed, j.max_speed);
+  EXPECT_LE(g.cost.max_density_error, 0.001f) << "the Gauss-Seidel sweeps reach the tolerance";
+  EXPECT_LT(std::abs(g.bottom_pressure / g.rho_g_h - 1.0f), 0.025f);
+  EXPECT_LT(g.profile_rms, 0.03f);
+}
+
 TEST(Validation, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
   TiltedPlateCase c;
   c.surface_tension = 0.2f;
