@@ -214,8 +214,8 @@ int DfsphSolver::gauss_seidel_density(ParticleSet& ps, float dt) {
   // i's predicted compression from the velocities as they are now, its k changed by the Jacobi
   // amount, but its total (warm start included, kappa_sum_) kept >= 0 so that an over-pressed
   // particle gives pressure back instead of pulling; the change applied at once to i and its
-  // neighbours. Measured on the tank at rest (README): where Jacobi leaves the particles
-  // jittering at mm/s, this settles.
+  // neighbours. Measured on the tanks at rest (README): about a tenth of Jacobi's median speed
+  // and a third of its fastest.
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float* rho = ps.data(Field::Density);
