@@ -211,12 +211,13 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
 }
 
 DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads,
-                              float dfsph_cfl, BoundaryModel boundary, float wall_tile) {
+                              float dfsph_cfl, BoundaryModel boundary, float wall_tile, DensitySolver density_solver) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
   const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
   SimulationSettings s = tank_settings(solver, r, lo, hi, threads, dfsph_cfl, boundary);
+  s.fluid.density_solver = density_solver;
   // The experiment is water.
   s.fluid.rest_density = 1000.0f;
   s.fluid.dynamic_viscosity = 1e-3f;

@@ -61,7 +61,8 @@ const std::vector<std::pair<float, float>>& martin_moyce_square();
 /// wall_tile > 0: the tank's faces split into quads of at most that size (finer boundary sampling
 /// than one quad per face; see open_box).
 DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0,
-                              float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci, float wall_tile = 0.0f);
+                              float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci, float wall_tile = 0.0f,
+                              DensitySolver density_solver = DensitySolver::Jacobi);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {

@@ -48,6 +48,22 @@ TEST(Validation, DISABLED_DfsphDamBreakOnFinelySampledWallsCollapsesWithoutBlowi
   EXPECT_LT(r.Z.back(), 1.6f);
 }
 
+TEST(Validation, GaussSeidelDfsphDamBreakOnFinelySampledWallsFollowsTheExperiment) {
+  // The disabled case above with the Gauss-Seidel density solver, to T = 3.1: each correction
+  // is applied at once and an over-pressed particle gives pressure back, so the start's wall
+  // compression is worked off without the blow-up.
+  const float a = 0.05f;
+  const int per_a = 32;
+  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 3.1, 0, 0.0f, BoundaryModel::Akinci, a / per_a,
+                                         DensitySolver::GaussSeidel);
+  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+  std::cout << "[ dam break dfsph gauss_seidel, tiled walls ] " << r.cost.steps << " steps, fastest " << r.cost.max_speed
+            << " m/s, shift " << r.shift << ", max rel error " << r.max_rel_error << ", wall " << r.cost.wall_s << " s\n";
+  EXPECT_LT(r.cost.max_speed, 1.5f * std::sqrt(2.0f * 9.81f * a)) << "faster than a fall from the column's top";
+  EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+  EXPECT_LT(r.max_rel_error, 0.10f);
+}
+
 // The tank itself fails its goals (see the README); what is tested here is its gauge: a DFSPH
 // step's pressure is its impulse over dt, which varies from step to step, so a single end-of-run
 // snapshot read anywhere from +6% to +28% at the floor depending on where the run ended, and a
