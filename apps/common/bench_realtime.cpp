@@ -35,6 +35,10 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     err << "hemo bench realtime: unknown boundary model '" << o.boundary_model << "' (akinci or short)\n";
     return 2;
   }
+  if (!parse_density_solver(o.density_solver, s.fluid.density_solver)) {
+    err << "hemo bench realtime: unknown density solver '" << o.density_solver << "' (jacobi or gauss_seidel)\n";
+    return 2;
+  }
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
@@ -105,6 +109,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   nlohmann::json row{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
                      {"boundary_model", o.boundary_model},
+                     {"density_solver", o.density_solver},
                      {"viscosity_model", o.viscosity},
                      {"cfl", s.fluid.cfl},
                      {"squash_amplitude", o.squash},

@@ -61,6 +61,7 @@ struct RealtimeBenchOptions {
   float squash = 0.12f;  ///< relative amplitude of the liver's 3 Hz squash (0: still)
   std::string viscosity = "newtonian";  ///< newtonian (3.5 mPa s) or carreau
   std::string boundary_model = "akinci";  ///< akinci or short (FluidSettings::boundary_model)
+  std::string density_solver = "jacobi";  ///< jacobi or gauss_seidel (FluidSettings::density_solver)
   float cfl = 0.0f;      ///< > 0: FluidSettings::cfl (else the solver's default)
   bool json = false;
   int threads = 0;

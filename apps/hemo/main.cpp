@@ -59,6 +59,9 @@ int main(int argc, char** argv) {
                      "akinci (one layer of samples, the fluid's kernel) or short (hydrostatic walls, 1.4-2.3x the step's cost)")
       ->check(CLI::IsMember({"akinci", "short"}))
       ->capture_default_str();
+  rt_cmd->add_option("--density-solver", rt.density_solver, "DFSPH's density solver: jacobi (parallel) or gauss_seidel (serial)")
+      ->check(CLI::IsMember({"jacobi", "gauss_seidel"}))
+      ->capture_default_str();
   rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (default 0.4; DFSPH stays stable well above 1)")
       ->check(CLI::Range(0.01, 4.0));
   rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");
