@@ -88,6 +88,14 @@ class Reader {
     if (!v->is_string()) fail(key_path(key) + ": expected a string, got " + type_of(*v));
     out = v->get<std::string>();
   }
+  /// A named setting (an enum's name): parse(name, out) must know it, else the message lists
+  /// `options`.
+  template <class E>
+  void choice(const char* key, E& out, bool (*parse)(std::string_view, E&), const char* options) {
+    std::string name;
+    string(key, name);
+    if (!name.empty() && !parse(name, out)) fail(key_path(key) + ": '" + name + "' is not " + options);
+  }
   void boolean(const char* key, bool& out) {
     const json* v = find(key);
     if (!v) return;
@@ -144,17 +152,12 @@ void read_box(Reader& r, Vec3f& lo, Vec3f& hi) {
 }
 
 void read_fluid(Reader& r, FluidSettings& f) {
-  std::string name;
-  r.string("solver", name);
-  if (!name.empty() && !parse_solver(name, f.solver)) fail(r.key_path("solver") + ": '" + name + "' is not wcsph or dfsph");
+  r.choice("solver", f.solver, parse_solver, "wcsph or dfsph");
   r.number("particle_radius", f.particle_radius, 1e-6, 1.0);
   r.number("support_factor", f.support_factor, 2.0, 8.0);
   r.number("rest_density", f.rest_density, 1.0, 1e5);
   r.number("dynamic_viscosity", f.dynamic_viscosity, 0.0, 1e3);
-  name.clear();
-  r.string("viscosity_model", name);
-  if (!name.empty() && !parse_viscosity_model(name, f.viscosity_model))
-    fail(r.key_path("viscosity_model") + ": '" + name + "' is not newtonian or carreau");
+  r.choice("viscosity_model", f.viscosity_model, parse_viscosity_model, "newtonian or carreau");
   r.object("carreau", [&](Reader& c) {
     c.number("mu0", f.carreau.mu0, 0.0, 1e3);
     c.number("mu_inf", f.carreau.mu_inf, 0.0, 1e3);
@@ -171,18 +174,12 @@ void read_fluid(Reader& r, FluidSettings& f) {
   r.number("density_tolerance", f.density_tolerance, 1e-6, 0.1);
   r.number("divergence_tolerance", f.divergence_tolerance, 1e-6, 0.1);
   r.number("max_iterations", f.max_iterations, 2, 100000);
-  name.clear();
-  r.string("density_solver", name);
-  if (!name.empty() && !parse_density_solver(name, f.density_solver))
-    fail(r.key_path("density_solver") + ": '" + name + "' is not jacobi or gauss_seidel");
+  r.choice("density_solver", f.density_solver, parse_density_solver, "jacobi or gauss_seidel");
   r.number("numerical_viscosity", f.numerical_viscosity, -1.0, 10.0);
   r.number("boundary_viscosity", f.boundary_viscosity, -1.0, 1e3);
   r.number("surface_tension", f.surface_tension, 0.0, 1e3);
   r.number("adhesion", f.adhesion, 0.0, 1e3);
-  name.clear();
-  r.string("boundary_model", name);
-  if (!name.empty() && !parse_boundary_model(name, f.boundary_model))
-    fail(r.key_path("boundary_model") + ": '" + name + "' is not akinci or short");
+  r.choice("boundary_model", f.boundary_model, parse_boundary_model, "akinci or short");
   r.number("boundary_spacing", f.boundary_spacing, 0.0, 1.0);
   f.domain.enabled = r.object("domain", [&](Reader& d) {
     read_box(d, f.domain.box.lo, f.domain.box.hi);

@@ -377,6 +377,8 @@ class ReusedDetector final : public DetectorBase {
       const bool still = surface.still();
       // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
+      // How far a box grown by the displacement bound shrinks to the slow particles' bound.
+      const Vec3f shrink = Vec3f::Constant(split ? ctx_.max_disp - fast_.slow : 0.0f);
 #pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
@@ -391,12 +393,10 @@ class ReusedDetector final : public DetectorBase {
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;
         if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
-        if (split && !fast_.blocks.any(a, b)) {
-          // No fast particle ends in reach of the chunk: the slow ones' bound suffices for all of
-          // its triangles (the test each of them makes below, made once for the chunk's box).
-          const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
-          if (!grid.box_may_hold_particles(lo + shrink, hi - shrink, a, b)) continue;
-        }
+        // No fast particle ends in reach of the chunk: the slow ones' bound suffices for all of
+        // its triangles (the test each of them makes below, made once for the chunk's box).
+        if (split && !fast_.blocks.any(a, b) && !grid.box_may_hold_particles(lo + shrink, hi - shrink, a, b))
+          continue;
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -408,7 +408,6 @@ class ReusedDetector final : public DetectorBase {
           float slack = ctx_.max_disp;
           if (split && !fast_.blocks.any(a, b)) {
             // No fast particle ends in reach: the slow ones' displacement bound suffices.
-            const Vec3f shrink = Vec3f::Constant(ctx_.max_disp - fast_.slow);
             if (!grid.box_may_hold_particles(p.lo + shrink, p.hi - shrink, a, b)) continue;
             slack = fast_.slow;
             // A moving triangle's reject reach holds the particles' displacement bound too.
