@@ -203,7 +203,9 @@ class FluidSolver {
   void apply_accelerations(ParticleSet& ps, float dt) const;
   /// Field::Viscosity of every particle: dynamic_viscosity, or Carreau's at its shear rate.
   void compute_viscosity(ParticleSet& ps) const;
-  /// min(max_time_step, 0.125 h^2 / nu) with nu the physical plus numerical kinematic viscosity.
+  /// min(max_time_step, 0.125 h^2 / nu) with nu the physical plus numerical kinematic viscosity,
+  /// and 1 / max_i D_i with D_i the diagonal of the last non-pressure pass's viscous terms (fluid
+  /// and boundary friction): the explicit update's stability limit.
   float viscous_time_step_bound() const;
 
   FluidSettings settings_;
@@ -216,6 +218,7 @@ class FluidSolver {
   float grid_cell_ = 0.0f;
   float max_accel_ = 0.0f;  // non-pressure (+ pressure for WCSPH) acceleration magnitude
   float max_body_accel_ = 0.0f;  // the same without the viscous terms
+  float max_viscous_rate_ = 0.0f;  // largest diagonal of the viscous terms (1/s), see viscous_time_step_bound
   float max_speed_ = 0.0f;
   /// Kernel gradient factors g(r) per fluid pair (fluid kernel) and per boundary pair (boundary
   /// kernel) of the current neighbourhoods, when a solver has computed them (DFSPH, in its factor

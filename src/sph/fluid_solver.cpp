@@ -271,11 +271,12 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
 
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
   const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
-  float amax = 0.0f, bmax = 0.0f;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax)
+  float amax = 0.0f, bmax = 0.0f, rmax = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax, rmax)
   for (std::int64_t i = 0; i < n; ++i) {
     float fx = 0, fy = 0, fz = 0, sx = 0, sy = 0, sz = 0;
     float vfx = 0, vfy = 0, vfz = 0;  // the viscous part (limited by the viscous step bound instead)
+    float rate = 0.0f;                // sum of the viscous coefficients (1/s): the term's diagonal
     const float rho_i = rho[i];
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
@@ -289,6 +290,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       vfx += visc * dvx;
       vfy += visc * dvy;
       vfz += visc * dvz;
+      rate -= visc;
       if (gamma > 0.0f && r > 0.0f) {
         // Cohesion and curvature (Akinci et al. 2013), symmetrised by K_ij = 2 rho0 / (rho_i + rho_j).
         const float K = 2.0f * rho0 / (rho_i + rho[j]);
@@ -321,6 +323,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         vfx += visc * (vx[i] - bvx[b]);
         vfy += visc * (vy[i] - bvy[b]);
         vfz += visc * (vz[i] - bvz[b]);
+        rate -= visc;
         if (beta > 0.0f && r > 0.0f) {
           // Adhesion (Akinci et al. 2013): pulls blood towards the tissue within the support.
           const float adh = -beta * rho0 * strength * bvol[b] * A.value(r) / r;
@@ -331,6 +334,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       }
     }
     bmax = std::max(bmax, fx * fx + fy * fy + fz * fz);
+    rmax = std::max(rmax, rate);
     fx += vfx, fy += vfy, fz += vfz;
     ax[i] = fx + g.x();
     ay[i] = fy + g.y();
@@ -344,6 +348,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   }
   max_accel_ = std::sqrt(amax) + g.norm();
   max_body_accel_ = std::sqrt(bmax) + g.norm();
+  max_viscous_rate_ = rmax;
 }
 
 void FluidSolver::compute_viscosity(ParticleSet& ps) const {
@@ -394,7 +399,15 @@ void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
 float FluidSolver::viscous_time_step_bound() const {
   const float h = kernel_.support();
   const float nu = settings_.max_dynamic_viscosity() / settings_.rest_density + settings_.effective_numerical_viscosity();
-  return nu > 0.0f ? std::min(settings_.max_time_step, 0.125f * h * h / nu) : settings_.max_time_step;
+  float dt = nu > 0.0f ? std::min(settings_.max_time_step, 0.125f * h * h / nu) : settings_.max_time_step;
+  // The explicit viscous update v_i += dt sum_j c_ij (v_j - v_i) is stable while dt times its
+  // largest eigenvalue stays below 2, which Gershgorin bounds by twice the largest diagonal
+  // D_i = sum_j c_ij. D_i counts the boundary's friction terms too: against a wall of short-model
+  // samples (half the support, 0.4 spacings apart) it is ~6x a bulk particle's, which the formula
+  // above cannot see (measured: a tank at rest with a numerical viscosity of 2e-4 m^2/s had
+  // D = 580/s in its corners and blew up there at dt = 2 ms; its bulk particles' D is ~230/s).
+  if (max_viscous_rate_ > 0.0f) dt = std::min(dt, 1.0f / max_viscous_rate_);
+  return dt;
 }
 
 float FluidSolver::max_speed(const ParticleSet& ps) const {

@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iostream>
 
+#include "hemo/simulation.hpp"
 #include "hemo/sph.hpp"
 #include "validation.hpp"
 #include "workloads.hpp"
@@ -95,4 +98,40 @@ TEST(Carreau, SlowBloodIsThickerADropRunsDownATiltedPlateSlowerThanWithTheHighSh
   EXPECT_GT(newtonian.travelled, 0.01f);
   EXPECT_GT(carreau.travelled, 0.0f);
   EXPECT_LT(carreau.travelled, 0.8f * newtonian.travelled);
+}
+
+TEST(ViscousStepBound, CoversTheFrictionOfAFinelySampledWall) {
+  // A column at rest in a box of short-model boundary samples (half the support, 0.4 spacings
+  // apart) with a sticky wall friction of 1 Pa s. The friction is explicit: its update is stable
+  // only while dt times the largest diagonal of the viscous terms stays below ~1, and along such
+  // walls that diagonal is several times a bulk particle's, which the bound on h^2 / nu cannot
+  // see. Measured over the last 0.1 s of 0.3: without the bound on the diagonal the friction
+  // flips the wall layers' velocities with a growing amplitude, fastest 1.07 m/s at 2 ms steps;
+  // with it 0.074 m/s (what is left of the column's start from its lattice) at 0.6 ms steps.
+  SimulationSettings s;
+  s.fluid.solver = SolverKind::Dfsph;
+  s.fluid.boundary_model = BoundaryModel::Short;
+  s.fluid.boundary_viscosity = 1.0f;
+  s.tissue_boundary = true;
+  s.friction = 0.0f;
+  const float d = s.fluid.spacing(), r = s.fluid.particle_radius;
+  const Vec3f lo = Vec3f::Zero(), hi(8 * d, 8 * d, 16 * d);
+  s.fluid.domain.enabled = true;
+  s.fluid.domain.box = {lo - Vec3f::Constant(d), hi + Vec3f::Constant(d)};
+  Simulation sim(s);
+  ASSERT_TRUE(sim.tissue().set_mesh(apps::open_box(lo, hi)).ok());
+  ASSERT_GT(apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(8 * d - r, 8 * d - r, 12 * d + r)), 0u);
+  float fastest = 0.0f, largest_dt = 0.0f;
+  while (sim.time() < 0.3) {
+    SimulationStepStats st;
+    ASSERT_TRUE(sim.step(s.fluid.max_time_step, st).ok());
+    ASSERT_EQ(st.fluid.removed_non_finite, 0u) << "at t = " << sim.time();
+    if (sim.time() < 0.2) continue;  // the column settles onto the floor first
+    fastest = std::max(fastest, st.fluid.max_speed);
+    largest_dt = std::max(largest_dt, st.fluid.dt);
+  }
+  std::cout << "[ viscous bound ] over the last 0.1 s: fastest " << 1e3f * fastest << " mm/s, largest dt "
+            << 1e3f * largest_dt << " ms\n";
+  EXPECT_LT(fastest, 0.2f);
+  EXPECT_LT(largest_dt, 0.5f * s.fluid.max_time_step) << "the friction bounds the step";
 }
