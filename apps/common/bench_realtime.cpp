@@ -42,23 +42,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   s.tissue_boundary = o.boundary;
   s.fluid.adhesion = o.adhesion;
   s.fluid.surface_tension = o.surface_tension;
-  // The tray under the liver (floor flush with the liver's lowest point, side walls a spacing
-  // inside the domain's) is a boundary too, tiled at 2 cm: blood that runs off the liver lands on
-  // surfaces, not on the domain's clamp. (A 2 mm slit under a squashed liver squeezed blood out at
-  // tens of m/s.) With the walls on the clamp's faces, particles pressed into a corner were
-  // clamped onto nearly the same point (0.04 mm apart), where the kernel gradient vanishes and
-  // the density solver cannot part them: with the response alone (--no-boundary) the blood
-  // reached 954 m/s.
-  SurfaceMesh mesh = scene.rest;
-  {
-    const Aabb& b = s.fluid.domain.box;
-    const float inset = 2.0f * s.fluid.particle_radius;
-    const SurfaceMesh tray = open_box(Vec3f(b.lo.x() + inset, b.lo.y() + inset, b.lo.z() + inset),
-                                      Vec3f(b.hi.x() - inset, b.hi.y() - inset, b.hi.z()), 0.02f);
-    const auto v0 = static_cast<std::uint32_t>(mesh.vertices.size());
-    mesh.vertices.insert(mesh.vertices.end(), tray.vertices.begin(), tray.vertices.end());
-    for (const Triangle& t : tray.triangles) mesh.triangles.push_back({t[0] + v0, t[1] + v0, t[2] + v0});
-  }
+  // The tray under the liver is a boundary too (LiverPour::in_tray).
+  const SurfaceMesh mesh = scene.in_tray();
   TissueSurface liver_only;  // for the inside count
   (void)liver_only.set_mesh(scene.rest);
   Simulation sim(s);
@@ -68,11 +53,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   const double frame = 1.0 / 60.0;
   std::vector<Vec3f> target, liver;
-  auto deform = [&](double t) {
-    scene.deformed(t, liver);
-    target.assign(mesh.vertices.begin(), mesh.vertices.end());
-    std::copy(liver.begin(), liver.end(), target.begin());
-  };
+  auto deform = [&](double t) { scene.deformed_in_tray(t, mesh, target); };
   // Pour until the blood is all there (the nozzle stops at o.particles), then measure.
   std::size_t emitted = 0;
   while (sim.particles().size() < o.particles && sim.time() < 10.0) {

@@ -85,8 +85,20 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   LiverPour scene;
   if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.002f, 0.01f, 8000, scene); !s) return fail(err, s, 2);
   scene.settings.fluid.threads = o.threads;
+  // The implicit solver at large steps (CFL 2 on the particle size), the liver and a tray under
+  // it as an SPH boundary, the collision detection as the guarantee: what `hemo bench realtime`
+  // measures. (WCSPH without a boundary took 21,350 steps of 0.09 ms for these 2 s, 35 s of wall
+  // time; this takes ~1,000.)
+  scene.settings.fluid.solver = SolverKind::Dfsph;
+  scene.settings.fluid.cfl = 2.0f;
+  scene.settings.tissue_boundary = true;
+  if (Status s = scene.settings.validate(); !s) return fail(err, s, 2);
+  const SurfaceMesh tissue = scene.in_tray();
   Simulation sim(scene.settings);
-  if (Status s = sim.tissue().set_mesh(scene.rest); !s) return fail(err, s, 2);
+  if (Status s = sim.tissue().set_mesh(tissue); !s) return fail(err, s, 2);
+  TissueSurface liver_only;  // for the inside check: the tray is open, ray parity needs a closed surface
+  if (Status s = liver_only.set_mesh(scene.rest); !s) return fail(err, s, 2);
+  const std::size_t liver_vertices = scene.rest.vertices.size();
   const std::filesystem::path dir(o.out_dir);
   PvdSeries blood, liver;
   const int frames = static_cast<int>(std::lround(o.seconds * o.fps));
@@ -104,7 +116,7 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   double sim_wall = 0.0;
   for (int f = 0; f <= frames; ++f) {
     if (f > 0) {
-      scene.deformed(f / o.fps, target);
+      scene.deformed_in_tray(f / o.fps, tissue, target);
       for (std::size_t v = 0; v < target.size(); ++v)
         max_vertex_speed = std::max(max_vertex_speed, (target[v] - sim.tissue().vertices()[v]).norm() * static_cast<float>(o.fps));
       const double a = omp_get_wtime();
@@ -116,7 +128,9 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     }
     // Independent check (ray parity), once per frame: no blood inside the liver.
     const ParticleSet& ps = sim.particles();
-    max_inside = std::max(max_inside, count_inside(sim.tissue(), ps.data(Field::X), ps.data(Field::Y),
+    const std::span<const Vec3f> liver_now = sim.tissue().vertices().first(liver_vertices);
+    if (Status s = liver_only.set_positions(liver_now); !s) return fail(err, s, 1);
+    max_inside = std::max(max_inside, count_inside(liver_only, ps.data(Field::X), ps.data(Field::Y),
                                                    ps.data(Field::Z), ps.size()));
     ++inside_checks;
     char name[64];
@@ -135,25 +149,28 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       picture_s += omp_get_wtime() - a;
     }
     std::snprintf(name, sizeof name, "liver_%04d.vtp", f);
-    if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices(), sim.tissue().triangles()); !s) return fail(err, s, 1);
+    if (Status s = write_surface_vtp(dir / name, liver_now, scene.rest.triangles); !s) return fail(err, s, 1);
     liver.add(sim.time(), name);
   }
   const double wall = omp_get_wtime() - wall0;
   for (const auto& [series, file] : {std::pair{&blood, "blood.pvd"}, std::pair{&liver, "liver.pvd"}})
     if (Status s = series->write(dir / file); !s) return fail(err, s, 1);
   const double steps = std::max(1, total.steps);
-  out << "Hemo demo: blood poured onto a deforming liver (" << sim.tissue().triangle_count()
-      << " triangles, OpenHELP CT liver), WCSPH + reused-grid collision detection\n"
+  out << "Hemo demo: blood poured onto a deforming liver (" << scene.rest.triangles.size()
+      << " triangles, OpenHELP CT liver) in a tray: DFSPH, tissue as SPH boundary, reused-grid collision detection\n"
       << "  particles        " << sim.particles().size() << " (emitted " << total.emitted << ", removed "
       << total.fluid.removed_non_finite + total.fluid.removed_out_of_domain << ")\n"
       << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << sim.time() / sim_wall << "x real time; " << wall << " s with output)\n"
       << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
-      << ", neighbours " << total.fluid.neighbor_ms / steps << ", density " << total.fluid.density_ms / steps
-      << ", forces " << total.fluid.force_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
+      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
+      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
+      << ", pressure " << total.fluid.pressure_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
       << ", collision " << total.detect_ms / steps << ", response " << total.response_ms / steps << "\n"
       << "  contacts         " << static_cast<double>(total.contacts) / steps << " per step on average\n"
+      << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
+      << total.fluid.divergence_iterations / steps << " divergence iterations per step\n"
       << "  liver            squash " << scene.amplitude * 100 << "% at " << scene.frequency
       << " Hz, vertex speed up to " << max_vertex_speed << " m/s\n"
       << "  inside the liver " << max_inside << " particles at most over " << inside_checks

@@ -1,5 +1,7 @@
 #include "workloads.hpp"
 
+#include "validation.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -179,6 +181,30 @@ void LiverPour::deformed(double t, std::vector<Vec3f>& out) const {
     const Vec3f d = rest.vertices[v] - center;
     out[v] = center + Vec3f(d.x() * (1 + 0.5f * k), d.y() * (1 + 0.5f * k), d.z() * (1 - k));
   }
+}
+
+SurfaceMesh LiverPour::in_tray() const {
+  // Blood that runs off the liver lands on surfaces, not on the domain's clamp. (A 2 mm slit
+  // under a squashed liver squeezed blood out at tens of m/s.) With the walls on the clamp's
+  // faces, particles pressed into a corner were clamped onto nearly the same point (0.04 mm
+  // apart), where the kernel gradient vanishes and the density solver cannot part them: with the
+  // collision response alone as the boundary the blood reached 954 m/s.
+  SurfaceMesh mesh = rest;
+  const Aabb& b = settings.fluid.domain.box;
+  const float inset = 2.0f * settings.fluid.particle_radius;
+  const SurfaceMesh tray = open_box(Vec3f(b.lo.x() + inset, b.lo.y() + inset, b.lo.z() + inset),
+                                    Vec3f(b.hi.x() - inset, b.hi.y() - inset, b.hi.z()), 0.02f);
+  const auto v0 = static_cast<std::uint32_t>(mesh.vertices.size());
+  mesh.vertices.insert(mesh.vertices.end(), tray.vertices.begin(), tray.vertices.end());
+  for (const Triangle& t : tray.triangles) mesh.triangles.push_back({t[0] + v0, t[1] + v0, t[2] + v0});
+  return mesh;
+}
+
+void LiverPour::deformed_in_tray(double t, const SurfaceMesh& liver_and_tray, std::vector<Vec3f>& out) const {
+  std::vector<Vec3f> liver;
+  deformed(t, liver);
+  out.assign(liver_and_tray.vertices.begin(), liver_and_tray.vertices.end());
+  std::copy(liver.begin(), liver.end(), out.begin());
 }
 
 Status make_liver_pour(const std::string& mesh_file, float r, float nozzle_radius, std::size_t max_particles,

@@ -64,6 +64,12 @@ struct LiverPour {
   /// Liver vertex positions at time t (s): height scaled by 1 - A sin(2 pi f t)^2, width
   /// by 1 + A/2 sin(2 pi f t)^2 (roughly volume-preserving).
   void deformed(double t, std::vector<Vec3f>& out) const;
+  /// The liver and, after its vertices and triangles, a tray under it: an open box whose floor
+  /// is flush with the domain's floor and whose side walls stand a spacing inside the domain's,
+  /// tiled at 2 cm (for a run with the tissue as an SPH boundary; see the .cpp for why).
+  SurfaceMesh in_tray() const;
+  /// deformed(t) for a mesh made by in_tray(): the liver's vertices moved, the tray's kept.
+  void deformed_in_tray(double t, const SurfaceMesh& liver_and_tray, std::vector<Vec3f>& out) const;
 };
 /// mesh_file from data/meshes; particle radius r (m); emitter radius (m); max particles.
 Status make_liver_pour(const std::string& mesh_file, float r, float nozzle_radius, std::size_t max_particles,

@@ -215,6 +215,25 @@ TEST(BenchCli, NnpsJsonHasTheContractFields) {
     EXPECT_NE(out.str().find(key), std::string::npos) << key;
 }
 
+TEST(DemoCli, LiverDemoPoursWithTheImplicitSolverAndWritesTheLiverAlone) {
+  // The README's main demo, shortened: DFSPH with the liver and its tray as SPH boundaries. The
+  // liver frames hold the liver's 13,070 triangles only (the tray is a boundary, not an organ),
+  // and no blood may end a frame inside it.
+  apps::DemoOptions o;
+  o.out_dir = tmp("demo").string();
+  o.seconds = 0.3;
+  o.fps = 10.0;
+  std::ostringstream out, err;
+  ASSERT_EQ(apps::demo_liver(o, out, err), 0) << err.str() << out.str();
+  EXPECT_NE(out.str().find("DFSPH, tissue as SPH boundary"), std::string::npos) << out.str();
+  EXPECT_NE(out.str().find("inside the liver 0 particles at most over 4 frame checks"), std::string::npos) << out.str();
+  for (const char* f : {"blood.pvd", "liver.pvd", "blood_0003.vtp", "liver_0003.vtp"})
+    EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / f)) << f;
+  std::ifstream in(fs::path(o.out_dir) / "liver_0003.vtp");
+  const std::string vtp((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(vtp.find("NumberOfPolys=\"13070\""), std::string::npos);
+}
+
 TEST(ValidateCli, RefusesANonEmptyOutputFolderAndKeepsItsFiles) {
   const fs::path dir = tmp("validate_out");
   fs::create_directories(dir);
