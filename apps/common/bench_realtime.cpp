@@ -116,6 +116,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"contacts_per_step", total.detect.contacts / steps},
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
+                     {"gauss_seidel_rescues", f.gauss_seidel_rescues},
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},

@@ -59,7 +59,8 @@ std::string_view boundary_model_name(BoundaryModel model);
 enum class DensitySolver : std::uint8_t {
   Jacobi,       ///< every particle's correction from the same velocities, in parallel (Bender & Koschier)
   GaussSeidel,  ///< projected Gauss-Seidel: particle by particle, each correction applied at once
-                ///< to it and its neighbours, the step's pressure kept >= 0; serial
+                ///< to it and its neighbours, the step's pressure kept >= 0; serial. Jacobi runs
+                ///< use it too for a step that starts with a particle over 20% compressed.
 };
 std::string_view density_solver_name(DensitySolver solver);
 bool parse_density_solver(std::string_view name, DensitySolver& out);
@@ -139,6 +140,9 @@ struct StepStats {
   // divergence: relative density change over the step).
   int pressure_iterations = 0, divergence_iterations = 0;
   float density_error = 0.0f, divergence_error = 0.0f;
+  /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
+  /// started them compressed by over 20% (see dfsph.cpp).
+  int gauss_seidel_rescues = 0;
   BoundaryStats boundary;
   double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;
   double total_ms() const {
@@ -283,6 +287,7 @@ class DfsphSolver final : public FluidSolver {
   void boundary_velocity_terms(const ParticleSet& ps);
   std::vector<float> alpha_, err_, kappa_, volume_;
   std::vector<float> kappa_sum_;  // sum of k over the step's corrections -> pressure rho0 sum / dt
+  float max_compression_ = 0.0f;  // largest rho_i / rho0 - 1 at the step's start (factor pass)
   float last_dt_ = 0.0f;
 };
 

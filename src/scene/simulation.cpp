@@ -41,6 +41,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.pressure_ms += o.fluid.pressure_ms;
   fluid.pressure_iterations += o.fluid.pressure_iterations;
   fluid.divergence_iterations += o.fluid.divergence_iterations;
+  fluid.gauss_seidel_rescues += o.fluid.gauss_seidel_rescues;
   fluid.density_error = std::max(fluid.density_error, o.fluid.density_error);
   fluid.divergence_error = std::max(fluid.divergence_error, o.fluid.divergence_error);
   fluid.boundary.ms += o.fluid.boundary.ms;

@@ -26,6 +26,16 @@ namespace {
 constexpr std::uint32_t kMinDivergenceNeighbors = 20;
 // Smallest alpha denominator, in units of 1 / h^2 (a full neighbourhood has about 7).
 constexpr float kMinDenominator = 1.0f;
+// A step that starts with some particle compressed by more than this is solved by the
+// Gauss-Seidel sweeps whatever the density solver: the linear prediction of the last step failed
+// there, and Jacobi's corrections, which only push, can then run away. Measured: the dam break on
+// walls tiled at one spacing, where a bulk particle starts the second step 28-32% compressed and
+// Jacobi flies apart (114 m/s), follows the experiment within 7.1% / 6.6% at 32 / 40 per a with
+// the rescue at 0.2 (1-2 rescued steps; at 0.4 it came too late: 37 m/s). The usual dam break
+// (up to 38% at its first steps) reads 5.7% / 4.9% with it (5.4% / 4.7% without). On the liver
+// pour of `bench realtime` a third of the steps start above it (impacts, blood squeezed under the
+// squashed liver; median 40%, worst 86%), at no cost measurable in the real-time factor.
+constexpr float kGaussSeidelRescue = 0.2f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
 // Boundary samples take the particle's own k (Akinci et al. 2012), which keeps the pressure
@@ -57,7 +67,8 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
   boundary_gradient_.assign(bd ? 3 * n : 0, 0.0f);
   const float h = kernel_.support();
   const float* V = volume_.data();
-#pragma omp parallel for num_threads(threads) schedule(static)
+  float rho_max = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : rho_max)
   for (std::int64_t i = 0; i < n; ++i) {
     float sx = 0, sy = 0, sz = 0, sq = 0, bsx = 0, bsy = 0, bsz = 0;
     // The density (FluidSolver::compute_density's sums, in the same order) in the same pass.
@@ -92,6 +103,7 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
       density += rho0 * strength * bsum;
     }
     rho[i] = density;
+    rho_max = std::max(rho_max, density);
     if (bd) {
       boundary_gradient_[3 * i] = bsx;
       boundary_gradient_[3 * i + 1] = bsy;
@@ -105,6 +117,7 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
     alpha_[i] = 1.0f / std::max(denom, kMinDenominator / (h * h));
   }
   have_pair_gradients_ = true;  // for compute_non_pressure, on these neighbourhoods
+  max_compression_ = rho_max * inv_rho0 - 1.0f;
 }
 
 void DfsphSolver::boundary_velocity_terms(const ParticleSet& ps) {
@@ -318,7 +331,9 @@ void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     for (std::int64_t i = 0; i < n; ++i) kappa_[i] = scale * p[i];
     apply_kappa(ps, true);
   }
-  int it = settings_.density_solver == DensitySolver::GaussSeidel ? gauss_seidel_density(ps, dt) : 0;
+  const bool rescue = settings_.density_solver == DensitySolver::Jacobi && max_compression_ > kGaussSeidelRescue;
+  stats.gauss_seidel_rescues += rescue;
+  int it = settings_.density_solver == DensitySolver::GaussSeidel || rescue ? gauss_seidel_density(ps, dt) : 0;
   // Jacobi: the solve; after Gauss-Seidel, a polish should its sweeps have ended above the
   // tolerance (their figure is met during a sweep, this one after it).
   float e = predict(ps, dt, true, err_);

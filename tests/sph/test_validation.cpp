@@ -27,29 +27,28 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
   }
 }
 
-// A known failure, kept disabled so that CI stays green while it is open (README, "An open
-// robustness problem"): a dam break whose walls are tiled at one spacing (one Akinci sample per
-// half a spacing squared) starts with its wall layers ~6% compressed and its corners 17%; the
-// slab between its side walls is over-full for that boundary, and the first step's solve moves
-// particles by up to 0.4 spacings, beyond what its linear prediction holds: one bulk particle
-// starts the second step 28% compressed, and within 4 ms particles fly at 100 m/s. Run it with
-// --gtest_also_run_disabled_tests. (A per-step cap on the compression removed made it pass but
-// the full-size akinci tank jitter at 0.1 m/s, and was reverted.)
-TEST(Validation, DISABLED_DfsphDamBreakOnFinelySampledWallsCollapsesWithoutBlowingUp) {
+// A dam break whose walls are tiled at one spacing (one Akinci sample per half a spacing
+// squared) starts with its wall layers ~6% compressed and its corners 17%; the first step's
+// solve moves particles by up to 0.4 spacings, beyond what its linear prediction holds, and one
+// bulk particle starts the second step 28-32% compressed. The Jacobi solver alone then flew
+// apart (100 m/s within 4 ms; this test was disabled until the eighth session). Now such a step
+// goes to the Gauss-Seidel sweeps (StepStats::gauss_seidel_rescues): the run must follow the
+// experiment within 10% to T = 3 (measured: 7.1%, one or two rescued steps) and never outrun a
+// fall from the column's top.
+TEST(Validation, DfsphDamBreakOnFinelySampledWallsCollapsesWithoutBlowingUp) {
   const float a = 0.05f;
   const int per_a = 32;
-  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 0.7, 0, 0.0f, BoundaryModel::Akinci, a / per_a);
+  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 3.1, 0, 0.0f, BoundaryModel::Akinci, a / per_a);
   ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
   std::cout << "[ dam break dfsph, tiled walls ] " << r.cost.steps << " steps, fastest " << r.cost.max_speed
-            << " m/s, front Z " << r.Z.back() << " at T " << r.T.back() << "\n";
+            << " m/s, shift " << r.shift << ", max rel error " << r.max_rel_error << "\n";
   EXPECT_LT(r.cost.max_speed, 1.5f * std::sqrt(2.0f * 9.81f * a)) << "faster than a fall from the column's top";
-  // Martin & Moyce: Z = 1.22 at T = 0.62, 1.44 at T = 0.80.
-  EXPECT_GT(r.Z.back(), 1.1f);
-  EXPECT_LT(r.Z.back(), 1.6f);
+  EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+  EXPECT_LT(r.max_rel_error, 0.10f);
 }
 
 TEST(Validation, GaussSeidelDfsphDamBreakOnFinelySampledWallsFollowsTheExperiment) {
-  // The disabled case above with the Gauss-Seidel density solver, to T = 3.1: each correction
+  // The case above with the Gauss-Seidel density solver for every step: each correction
   // is applied at once and an over-pressed particle gives pressure back, so the start's wall
   // compression is worked off without the blow-up.
   const float a = 0.05f;
