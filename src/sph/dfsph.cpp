@@ -33,8 +33,8 @@ constexpr float kMinDenominator = 1.0f;
 // Jacobi flies apart (114 m/s), follows the experiment within 7.1% / 6.6% at 32 / 40 per a with
 // the rescue at 0.2 (1-2 rescued steps; at 0.4 it came too late: 37 m/s). The usual dam break
 // (up to 38% at its first steps) reads 5.7% / 4.9% with it (5.4% / 4.7% without). On the liver
-// pour of `bench realtime` a third of the steps start above it (impacts, blood squeezed under the
-// squashed liver; median 40%, worst 86%), at no cost measurable in the real-time factor.
+// pour of `bench realtime` half the steps start above it (impacts, blood squeezed under the
+// squashed liver; median 40%, worst 86%): pressure phase +0.16-0.35 ms per step.
 constexpr float kGaussSeidelRescue = 0.2f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
