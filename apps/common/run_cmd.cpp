@@ -225,7 +225,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
         << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%); "
-        << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle over 20% compressed)\n";
+        << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed)\n";
   for (std::size_t c = 0; c < inside.part.size(); ++c)
     out << "  inside " << sc.tissue[inside.part[c]].name << ": " << inside.worst[c]
         << " particles at most over " << frames + 1 << " frames (ray parity, independent of the detector)\n";

@@ -60,7 +60,8 @@ enum class DensitySolver : std::uint8_t {
   Jacobi,       ///< every particle's correction from the same velocities, in parallel (Bender & Koschier)
   GaussSeidel,  ///< projected Gauss-Seidel: particle by particle, each correction applied at once
                 ///< to it and its neighbours, the step's pressure kept >= 0; serial. Jacobi runs
-                ///< use it too for a step that starts with a particle over 20% compressed.
+                ///< use it too for a step that starts with a particle inside the fluid over
+                ///< 20% compressed.
 };
 std::string_view density_solver_name(DensitySolver solver);
 bool parse_density_solver(std::string_view name, DensitySolver& out);
@@ -141,7 +142,7 @@ struct StepStats {
   int pressure_iterations = 0, divergence_iterations = 0;
   float density_error = 0.0f, divergence_error = 0.0f;
   /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
-  /// started them compressed by over 20% (see dfsph.cpp).
+  /// inside the fluid started them compressed by over 20% (see dfsph.cpp).
   int gauss_seidel_rescues = 0;
   BoundaryStats boundary;
   double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;

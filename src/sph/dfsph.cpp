@@ -26,15 +26,16 @@ namespace {
 constexpr std::uint32_t kMinDivergenceNeighbors = 20;
 // Smallest alpha denominator, in units of 1 / h^2 (a full neighbourhood has about 7).
 constexpr float kMinDenominator = 1.0f;
-// A step that starts with some particle compressed by more than this is solved by the
-// Gauss-Seidel sweeps whatever the density solver: the linear prediction of the last step failed
-// there, and Jacobi's corrections, which only push, can then run away. Measured: the dam break on
-// walls tiled at one spacing, where a bulk particle starts the second step 28-32% compressed and
-// Jacobi flies apart (114 m/s), follows the experiment within 7.1% / 6.6% at 32 / 40 per a with
-// the rescue at 0.2 (1-2 rescued steps; at 0.4 it came too late: 37 m/s). The usual dam break
-// (up to 38% at its first steps) reads 5.7% / 4.9% with it (5.4% / 4.7% without). On the liver
-// pour of `bench realtime` half the steps start above it (impacts, blood squeezed under the
-// squashed liver; median 40%, worst 86%): pressure phase +0.16-0.35 ms per step.
+// A step that starts with some particle inside the fluid (at least kMinDivergenceNeighbors
+// fluid neighbours) compressed by more than this is solved by the Gauss-Seidel sweeps whatever the
+// density solver: the linear prediction of the last step failed there, and Jacobi's corrections,
+// which only push, can then run away. Measured: the dam break on walls tiled at one spacing, where
+// a bulk particle starts the second step 28-32% compressed and Jacobi flies apart (114 m/s),
+// follows the experiment within 7.1% at 32 per a with the rescue at 0.2 (1-2 rescued steps; at
+// 0.4 it came too late: 37 m/s); the usual dam break reads 5.0% / 4.4% at 32 / 40 per a (5.4% /
+// 4.7% without). Counting every particle, half the liver pour's steps were rescued (pressure
+// +0.16-0.35 ms per step), nearly all for lone drops on the tray held at the collision distance;
+// inside the fluid 35 of 554 (+0.02-0.03 ms).
 constexpr float kGaussSeidelRescue = 0.2f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
@@ -103,7 +104,10 @@ void DfsphSolver::compute_density_gradients_and_factors(ParticleSet& ps) {
       density += rho0 * strength * bsum;
     }
     rho[i] = density;
-    rho_max = std::max(rho_max, density);
+    // The rescue below looks at particles inside the fluid only: a lone drop on a wall, held at
+    // the collision distance r, reads 20-50% over rest from the wall's samples alone and is
+    // pushed off it by any solver (most of the liver pour's over-compressed particles).
+    if (off[i + 1] - off[i] >= kMinDivergenceNeighbors) rho_max = std::max(rho_max, density);
     if (bd) {
       boundary_gradient_[3 * i] = bsx;
       boundary_gradient_[3 * i + 1] = bsy;
