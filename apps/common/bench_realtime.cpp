@@ -52,7 +52,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     return 2;
   }
   const double frame = 1.0 / 60.0;
-  std::vector<Vec3f> target, liver;
+  std::vector<Vec3f> target;
   auto deform = [&](double t) { scene.deformed_in_tray(t, mesh, target); };
   // Pour until the blood is all there (the nozzle stops at o.particles), then measure.
   std::size_t emitted = 0;
@@ -81,10 +81,11 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   const double simulated = sim.time() - start_time;
   const double wall = omp_get_wtime() - t0;
-  scene.deformed(sim.time(), liver);
-  (void)liver_only.set_positions(liver);
-  const std::size_t inside = count_inside(liver_only, sim.particles().data(Field::X), sim.particles().data(Field::Y),
-                                          sim.particles().data(Field::Z), sim.particles().size());
+  std::size_t inside = 0;
+  if (Status st = scene.count_inside_liver(sim, liver_only, inside); !st) {
+    err << "hemo bench realtime: " << st.message() << "\n";
+    return 1;
+  }
   const double steps = std::max(1, total.steps);
   const StepStats& f = total.fluid;
   nlohmann::json row{{"solver", o.solver},

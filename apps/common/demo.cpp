@@ -128,10 +128,9 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
     }
     // Independent check (ray parity), once per frame: no blood inside the liver.
     const ParticleSet& ps = sim.particles();
-    const std::span<const Vec3f> liver_now = sim.tissue().vertices().first(liver_vertices);
-    if (Status s = liver_only.set_positions(liver_now); !s) return fail(err, s, 1);
-    max_inside = std::max(max_inside, count_inside(liver_only, ps.data(Field::X), ps.data(Field::Y),
-                                                   ps.data(Field::Z), ps.size()));
+    std::size_t inside = 0;
+    if (Status s = scene.count_inside_liver(sim, liver_only, inside); !s) return fail(err, s, 1);
+    max_inside = std::max(max_inside, inside);
     ++inside_checks;
     char name[64];
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
@@ -149,7 +148,8 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       picture_s += omp_get_wtime() - a;
     }
     std::snprintf(name, sizeof name, "liver_%04d.vtp", f);
-    if (Status s = write_surface_vtp(dir / name, liver_now, scene.rest.triangles); !s) return fail(err, s, 1);
+    if (Status s = write_surface_vtp(dir / name, sim.tissue().vertices().first(liver_vertices), scene.rest.triangles); !s)
+      return fail(err, s, 1);
     liver.add(sim.time(), name);
   }
   const double wall = omp_get_wtime() - wall0;

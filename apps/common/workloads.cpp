@@ -201,10 +201,16 @@ SurfaceMesh LiverPour::in_tray() const {
 }
 
 void LiverPour::deformed_in_tray(double t, const SurfaceMesh& liver_and_tray, std::vector<Vec3f>& out) const {
-  std::vector<Vec3f> liver;
-  deformed(t, liver);
-  out.assign(liver_and_tray.vertices.begin(), liver_and_tray.vertices.end());
-  std::copy(liver.begin(), liver.end(), out.begin());
+  deformed(t, out);  // the liver's vertices come first
+  out.insert(out.end(), liver_and_tray.vertices.begin() + static_cast<std::ptrdiff_t>(rest.vertices.size()),
+             liver_and_tray.vertices.end());
+}
+
+Status LiverPour::count_inside_liver(const Simulation& sim, TissueSurface& liver, std::size_t& inside) const {
+  if (Status s = liver.set_positions(sim.tissue().vertices().first(rest.vertices.size())); !s) return s;
+  const ParticleSet& ps = sim.particles();
+  inside = count_inside(liver, ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size());
+  return {};
 }
 
 Status make_liver_pour(const std::string& mesh_file, float r, float nozzle_radius, std::size_t max_particles,

@@ -70,6 +70,10 @@ struct LiverPour {
   SurfaceMesh in_tray() const;
   /// deformed(t) for a mesh made by in_tray(): the liver's vertices moved, the tray's kept.
   void deformed_in_tray(double t, const SurfaceMesh& liver_and_tray, std::vector<Vec3f>& out) const;
+  /// Particles of `sim` inside the liver as the simulation has it now (ray parity, independent
+  /// of the detector): `liver` holds the rest mesh (set_mesh(rest)), and the simulation's tissue
+  /// starts with the liver's vertices (as in_tray's mesh does; the open tray has no inside).
+  Status count_inside_liver(const Simulation& sim, TissueSurface& liver, std::size_t& inside) const;
 };
 /// mesh_file from data/meshes; particle radius r (m); emitter radius (m); max particles.
 Status make_liver_pour(const std::string& mesh_file, float r, float nozzle_radius, std::size_t max_particles,
