@@ -33,7 +33,13 @@ Status load_mesh(const std::filesystem::path& path, SurfaceMesh& out, const Mesh
 /// Writes binary STL (for tests and tools).
 Status save_stl(const std::filesystem::path& path, const SurfaceMesh& mesh);
 
-/// Checks indices and coordinates; the message names the first problem.
+/// Largest vertex coordinate a surface accepts (m), as for particles in `hemo detect`: beyond it
+/// a triangle's squared sizes overflow single precision.
+inline constexpr float kMaxCoordinate = 1e30f;
+/// Finite, and no coordinate beyond kMaxCoordinate.
+inline bool usable_position(const Vec3f& v) { return v.allFinite() && v.cwiseAbs().maxCoeff() <= kMaxCoordinate; }
+
+/// Checks indices and coordinates (usable_position); the message names the first problem.
 Status validate_mesh(const SurfaceMesh& mesh);
 
 class TissueSurface {

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -89,13 +91,45 @@ Status read_stl(const std::filesystem::path& p, const std::string& data, Surface
   return {};
 }
 
-Status read_obj(const std::filesystem::path& p, SurfaceMesh& m) {
+/// The "v" lines of an OBJ text: tinyobjloader reads an unreadable or missing coordinate as 0
+/// ("v abc 0 0", "v 1 0" became points of the mesh), so each line must hold three numbers
+/// (then an optional w, or r g b) before the text goes to it.
+Status check_obj_vertices(const std::filesystem::path& p, const std::string& data) {
+  std::size_t lineno = 0;
+  for (std::size_t at = 0; at < data.size();) {
+    std::size_t end = data.find('\n', at);
+    if (end == std::string::npos) end = data.size();
+    ++lineno;
+    const std::string line = data.substr(at, end - at);
+    at = end + 1;
+    std::size_t q = line.find_first_not_of(" \t");
+    if (q == std::string::npos || line[q] != 'v' || q + 1 >= line.size() || !std::isspace(static_cast<unsigned char>(line[q + 1])))
+      continue;  // not a vertex position ("vn", "vt", faces, comments...)
+    std::istringstream words(line.substr(q + 1));
+    std::string w;
+    int count = 0;
+    while (words >> w) {
+      char* stop = nullptr;
+      const double x = std::strtod(w.c_str(), &stop);
+      if (*stop != '\0' || !std::isfinite(x))
+        return fail(p, "OBJ line " + std::to_string(lineno) + ": vertex coordinate '" + w + "' is not a finite number");
+      ++count;
+    }
+    if (count != 3 && count != 4 && count != 6)
+      return fail(p, "OBJ line " + std::to_string(lineno) + ": a vertex needs 3 coordinates (then w, or r g b), got " +
+                         std::to_string(count) + " values");
+  }
+  return {};
+}
+
+Status read_obj(const std::filesystem::path& p, const std::string& data, SurfaceMesh& m) {
+  if (Status s = check_obj_vertices(p, data); !s) return s;
   tinyobj::ObjReaderConfig cfg;
   cfg.triangulate = true;
   cfg.vertex_color = false;
   cfg.mtl_search_path = "";  // materials are irrelevant; a missing .mtl only warns
   tinyobj::ObjReader reader;
-  if (!reader.ParseFromFile(p.string(), cfg))
+  if (!reader.ParseFromString(data, "", cfg))
     return fail(p, "OBJ parse error: " + (reader.Error().empty() ? std::string("unknown") : reader.Error()));
   const auto& attrib = reader.GetAttrib();
   const std::size_t nv = attrib.vertices.size() / 3;
@@ -243,18 +277,16 @@ Status load_mesh(const std::filesystem::path& path, SurfaceMesh& out, const Mesh
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return fail(path, "no such file");
   const std::string ext = lower(path.extension().string());
+  if (ext != ".obj" && ext != ".stl" && ext != ".ply")
+    return fail(path, "unknown mesh format '" + ext + "' (use .obj, .stl or .ply)");
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return fail(path, "cannot open");
+  const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (data.empty()) return fail(path, "file is empty");
   Status s;
-  if (ext == ".obj") {
-    s = read_obj(path, out);
-  } else {
-    std::ifstream f(path, std::ios::binary);
-    if (!f) return fail(path, "cannot open");
-    std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    if (data.empty()) return fail(path, "file is empty");
-    if (ext == ".stl") s = read_stl(path, data, out, options.weld);
-    else if (ext == ".ply") s = read_ply(path, data, out);
-    else return fail(path, "unknown mesh format '" + ext + "' (use .obj, .stl or .ply)");
-  }
+  if (ext == ".obj") s = read_obj(path, data, out);
+  else if (ext == ".stl") s = read_stl(path, data, out, options.weld);
+  else s = read_ply(path, data, out);
   if (!s) { out = SurfaceMesh{}; return s; }
   for (Vec3f& v : out.vertices) v *= options.scale;
   if (Status v = validate_mesh(out); !v) {

@@ -9,8 +9,8 @@ Status validate_mesh(const SurfaceMesh& mesh) {
   if (mesh.vertices.size() >= std::numeric_limits<std::uint32_t>::max())
     return Status::error("mesh has too many vertices (" + std::to_string(mesh.vertices.size()) + ")");
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-    if (!mesh.vertices[v].allFinite())
-      return Status::error("mesh vertex " + std::to_string(v) + " has a NaN or infinite coordinate");
+    if (!usable_position(mesh.vertices[v]))
+      return Status::error("mesh vertex " + std::to_string(v) + " has a NaN, infinite or absurdly large coordinate");
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
     for (std::uint32_t i : mesh.triangles[t])
       if (i >= mesh.vertices.size())
@@ -26,8 +26,8 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
     return Status::error("previous positions: " + std::to_string(previous.size()) +
                          " given for " + std::to_string(mesh.vertices.size()) + " vertices");
   for (std::size_t v = 0; v < previous.size(); ++v)
-    if (!previous[v].allFinite())
-      return Status::error("previous position of vertex " + std::to_string(v) + " is not finite");
+    if (!usable_position(previous[v]))
+      return Status::error("previous position of vertex " + std::to_string(v) + " is NaN, infinite or absurdly large");
   current_ = std::move(mesh.vertices);
   triangles_ = std::move(mesh.triangles);
   if (previous.empty())
@@ -48,8 +48,8 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
     return Status::error("set_positions: " + std::to_string(current.size()) + " positions for " +
                          std::to_string(current_.size()) + " vertices (use set_mesh after a cut)");
   for (std::size_t v = 0; v < current.size(); ++v)
-    if (!current[v].allFinite())
-      return Status::error("set_positions: vertex " + std::to_string(v) + " is NaN or infinite");
+    if (!usable_position(current[v]))
+      return Status::error("set_positions: vertex " + std::to_string(v) + " is NaN, infinite or absurdly large");
   const bool same = std::equal(current.begin(), current.end(), current_.begin());
   if (!same) ++geometry_version_;
   still_ = same;  // the previous shape is the one replaced

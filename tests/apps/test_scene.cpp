@@ -167,6 +167,12 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "emitters": [ { "velocity": [0, 0, -1] } ] })", "emitters[0].center: missing (required)"},
       {R"({ "emitters": [ { "center": [0, 0, 0], "velocity": [0, 0, 0] } ] })", "emitter 0: center must be finite and speed"},
       {R"({ "emitters": [ { "center": [0, 0, 0], "start": 2, "stop": 1 } ] })", "emitters[0]: stop lies before start"},
+      // A nozzle outside the walls: its blood would be clamped onto them at once.
+      {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [80, 0.05, 0.05] } ] })",
+       "emitter 0: center (80.000000, 0.050000, 0.050000) lies outside the domain box"},
+      {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, 0.05] } ] })", ""},
+      {R"({ "fluid": { "kill_box": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, -1] } ] })",
+       "emitter 0: center (0.050000, 0.050000, -1.000000) lies outside the kill box"},
       {std::string(R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "mesh": "no_such_file.stl" } ] } })"),
        "tissue.parts[0].mesh: "},
       {R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { } ] } })",
@@ -189,7 +195,7 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
   for (const Case& c : cases) {
     const std::string msg = parse_error(c.text);
     if (c.expect.empty()) {
-      EXPECT_EQ(msg, "") << "scene: " << c.text;  // a valid scene: blocks that only touch
+      EXPECT_EQ(msg, "") << "scene: " << c.text;  // valid scenes: blocks that only touch, a nozzle inside the walls
     } else {
       EXPECT_NE(msg.find(c.expect), std::string::npos) << "scene: " << c.text << "\nmessage: '" << msg << "'";
     }

@@ -121,6 +121,21 @@ TEST(MeshIo, StlAsciiAndPlyRoundTrips) {
   EXPECT_EQ(c.triangles, ref.triangles);
 }
 
+TEST(MeshIo, ObjVertexLinesWithWeightsColoursNormalsAndQuadsLoad) {
+  // What the vertex-line check must let through: w, vertex colours, vn / vt lines, comments,
+  // indentation, CRLF line ends, a quad (triangulated).
+  write(temp("forms.obj"),
+        "# comment\r\nv 0 0 0 1\r\n\tv 1 0 0 0.5 0.5 0.5\r\nv 1 1 0\r\nv 0 1 0\r\nvn 0 0 1\r\nvt 0 0\r\n"
+        "f 1//1 2//1 3//1 4//1\r\n");
+  SurfaceMesh m;
+  const Status s = load_mesh(temp("forms.obj"), m);
+  ASSERT_TRUE(s.ok()) << s.message();
+  ASSERT_EQ(m.vertices.size(), 4u);
+  EXPECT_EQ(m.vertices[1], Vec3f(1, 0, 0));
+  EXPECT_EQ(m.vertices[2], Vec3f(1, 1, 0));
+  EXPECT_EQ(m.triangles.size(), 2u);
+}
+
 TEST(MeshIo, MalformedFilesGiveClearErrors) {
   struct Case {
     const char* name;
@@ -141,6 +156,12 @@ TEST(MeshIo, MalformedFilesGiveClearErrors) {
       {"bad_ascii.stl", "solid a\nfacet normal 0 0 0\nouter loop\nvertex 1 2 oops\n", "unreadable"},
       {"index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "vertex"},
       {"noface.obj", "v 0 0 0\n", "no faces"},
+      // tinyobjloader alone read these as points at 0.
+      {"word.obj", "v 1 1 0\nv abc 0 0\nv 0 1 0\nf 1 2 3\n", "line 2: vertex coordinate 'abc'"},
+      {"two.obj", "v 1 1 0\n  v 1 0\nv 0 1 0\nf 1 2 3\n", "line 2: a vertex needs 3 coordinates"},
+      {"nan.obj", "v 1 1 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "not a finite number"},
+      {"inf.obj", "v 1 1 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n", "absurdly large"},
+      {"empty.obj", "", "empty"},
       {"range.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
                     "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
        "refers to vertex 7"},
@@ -179,6 +200,9 @@ TEST(TissueSurface, PositionUpdatesAndTopologyChanges) {
   EXPECT_FALSE(s.set_positions(moved).ok());  // wrong count: a cut needs set_mesh
   moved.push_back(Vec3f(std::nanf(""), 0, 0));
   EXPECT_NE(s.set_positions(moved).message().find("NaN"), std::string::npos);
+  moved.back() = Vec3f(0, 2e30f, 0);  // finite, but its squared distances overflow
+  EXPECT_NE(s.set_positions(moved).message().find("absurdly large"), std::string::npos);
+  EXPECT_EQ(s.vertices()[0].z(), 0.5f) << "a refused update leaves the surface as it was";
   // Cut: a new triangle list, with previous positions for the new vertex list.
   SurfaceMesh cut;
   cut.vertices = {Vec3f(0, 0, 1), Vec3f(1, 0, 1), Vec3f(0, 1, 1), Vec3f(0.5f, 0.5f, 1), Vec3f(0.5f, 0.5f, 1)};
