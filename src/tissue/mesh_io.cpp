@@ -1,6 +1,7 @@
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
@@ -95,29 +96,32 @@ Status read_stl(const std::filesystem::path& p, const std::string& data, Surface
 /// ("v abc 0 0", "v 1 0" became points of the mesh), so each line must hold three numbers
 /// (then an optional w, or r g b) before the text goes to it.
 Status check_obj_vertices(const std::filesystem::path& p, const std::string& data) {
-  std::size_t lineno = 0;
-  for (std::size_t at = 0; at < data.size();) {
-    std::size_t end = data.find('\n', at);
-    if (end == std::string::npos) end = data.size();
-    ++lineno;
-    const std::string line = data.substr(at, end - at);
-    at = end + 1;
-    std::size_t q = line.find_first_not_of(" \t");
-    if (q == std::string::npos || line[q] != 'v' || q + 1 >= line.size() || !std::isspace(static_cast<unsigned char>(line[q + 1])))
-      continue;  // not a vertex position ("vn", "vt", faces, comments...)
-    std::istringstream words(line.substr(q + 1));
-    std::string w;
-    int count = 0;
-    while (words >> w) {
-      char* stop = nullptr;
-      const double x = std::strtod(w.c_str(), &stop);
-      if (*stop != '\0' || !std::isfinite(x))
-        return fail(p, "OBJ line " + std::to_string(lineno) + ": vertex coordinate '" + w + "' is not a finite number");
-      ++count;
+  const char* c = data.data();
+  const char* const end = c + data.size();
+  auto blank = [](char ch) { return ch == ' ' || ch == '\t' || ch == '\r' || ch == '\v' || ch == '\f'; };
+  for (std::size_t lineno = 1; c < end; ++lineno) {
+    const char* eol = static_cast<const char*>(std::memchr(c, '\n', static_cast<std::size_t>(end - c)));
+    if (!eol) eol = end;
+    while (c < eol && blank(*c)) ++c;
+    if (c + 1 < eol && c[0] == 'v' && blank(c[1])) {  // a vertex position (not "vn", "vt")
+      int count = 0;
+      for (++c;;) {
+        while (c < eol && blank(*c)) ++c;
+        if (c == eol) break;
+        const char* w = c;
+        while (c < eol && !blank(*c)) ++c;
+        double x = 0.0;
+        const auto [stop, ec] = std::from_chars(w + (*w == '+' && c - w > 1), c, x);
+        if (ec != std::errc() || stop != c || !std::isfinite(x))
+          return fail(p, "OBJ line " + std::to_string(lineno) + ": vertex coordinate '" + std::string(w, c) +
+                             "' is not a finite number");
+        ++count;
+      }
+      if (count != 3 && count != 4 && count != 6)
+        return fail(p, "OBJ line " + std::to_string(lineno) + ": a vertex needs 3 coordinates (then w, or r g b), got " +
+                           std::to_string(count) + " values");
     }
-    if (count != 3 && count != 4 && count != 6)
-      return fail(p, "OBJ line " + std::to_string(lineno) + ": a vertex needs 3 coordinates (then w, or r g b), got " +
-                         std::to_string(count) + " values");
+    c = eol + 1;
   }
   return {};
 }
@@ -129,7 +133,9 @@ Status read_obj(const std::filesystem::path& p, const std::string& data, Surface
   cfg.vertex_color = false;
   cfg.mtl_search_path = "";  // materials are irrelevant; a missing .mtl only warns
   tinyobj::ObjReader reader;
-  if (!reader.ParseFromString(data, "", cfg))
+  // From the file, not from `data`: ParseFromString copies the text into a string stream (a
+  // 300,000-vertex OBJ loaded in 0.69 s instead of 0.40 s).
+  if (!reader.ParseFromFile(p.string(), cfg))
     return fail(p, "OBJ parse error: " + (reader.Error().empty() ? std::string("unknown") : reader.Error()));
   const auto& attrib = reader.GetAttrib();
   const std::size_t nv = attrib.vertices.size() / 3;
