@@ -9,6 +9,7 @@
 #include "hemo/sph.hpp"
 #include "hemo/simulation.hpp"
 #include "render.hpp"
+#include "validation.hpp"
 #include "workloads.hpp"
 
 namespace hemo::apps {
@@ -24,60 +25,59 @@ int fail(std::ostream& err, const Status& s, int code) {
 
 int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
   if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) return fail(err, s, 2);
-  ParticleSet ps;
-  FluidSettings fs = collapsing_column(ps, 0.002f, 0.05f, 0.05f, 0.1f, 0.2f);
-  fs.threads = o.threads;
-  if (Status s = fs.validate(); !s) return fail(err, s, 2);
-  WcsphSolver solver(fs);
-  const std::size_t initial = ps.size();
+  // A 5 x 5 x 10 cm column of blood collapsing in a 20 x 5 x 15 cm box whose walls are tissue:
+  // the dam break `hemo validate` checks against Martin & Moyce, with the main demo's solver.
+  // (Until the ninth session this ran WCSPH against the domain's clamp alone.)
+  const float r = 0.002f;
+  const Vec3f lo = Vec3f::Zero(), hi(0.2f, 0.05f, 0.15f);
+  SimulationSettings settings = tank_settings(SolverKind::Dfsph, r, lo, hi, o.threads);
+  if (Status s = settings.validate(); !s) return fail(err, s, 2);
+  const SurfaceMesh walls = open_box(lo, hi);
+  Simulation sim(settings);
+  if (Status s = sim.tissue().set_mesh(walls); !s) return fail(err, s, 2);
+  add_fluid_block(sim.particles(), settings.fluid, lo + Vec3f::Constant(r), Vec3f(0.05f, 0.05f, 0.1f) - Vec3f::Constant(r));
+  const std::size_t initial = sim.particles().size();
+  const std::filesystem::path dir(o.out_dir);
+  if (Status s = write_surface_vtp(dir / "walls.vtp", walls.vertices, walls.triangles); !s) return fail(err, s, 1);
   PvdSeries series;
   const int frames = static_cast<int>(std::lround(o.seconds * o.fps));
-  std::size_t steps = 0;
-  double sim_time = 0.0;
-  StepStats total;
-  const double wall0 = omp_get_wtime();
+  SimulationStepStats total;
+  double sim_wall = 0.0;
   for (int f = 0; f <= frames; ++f) {
-    const double frame_end = f / o.fps;
-    while (sim_time < frame_end - 1e-9) {
-      StepStats st;
-      if (Status s = solver.step(ps, static_cast<float>(frame_end - sim_time), st); !s) {
-        err << "hemo demo: step " << steps << ": " << s.message() << "\n";
+    if (f > 0) {
+      const double a = omp_get_wtime();
+      if (Status s = sim.advance(1.0 / o.fps, {}, total); !s) {
+        err << "hemo demo: frame " << f << ": " << s.message() << "\n";
         return 1;
       }
-      sim_time += st.dt;
-      ++steps;
-      total.grid_ms += st.grid_ms;
-      total.neighbor_ms += st.neighbor_ms;
-      total.density_ms += st.density_ms;
-      total.force_ms += st.force_ms;
-      total.integrate_ms += st.integrate_ms;
-      total.removed_non_finite += st.removed_non_finite;
-      total.max_speed = std::max(total.max_speed, st.max_speed);
+      sim_wall += omp_get_wtime() - a;
     }
     char name[64];
     std::snprintf(name, sizeof name, "blood_%04d.vtp", f);
-    if (Status s = write_particles_vtp(std::filesystem::path(o.out_dir) / name, ps); !s) return fail(err, s, 1);
-    series.add(sim_time, name);
+    if (Status s = write_particles_vtp(dir / name, sim.particles()); !s) return fail(err, s, 1);
+    series.add(sim.time(), name);
   }
-  const double wall = omp_get_wtime() - wall0;
-  if (Status s = series.write(std::filesystem::path(o.out_dir) / "blood.pvd"); !s) return fail(err, s, 1);
-  out << "Hemo demo: blood column collapsing in a box (WCSPH)\n"
-      << "  particles        " << ps.size() << " (started with " << initial << ")\n"
-      << "  steps            " << steps << "\n"
-      << "  simulated time   " << sim_time << " s\n"
-      << "  wall time        " << wall << " s (" << 1e3 * wall / std::max<std::size_t>(steps, 1)
-      << " ms per step; grid " << total.grid_ms / steps << ", neighbours "
-      << total.neighbor_ms / steps << ", density " << total.density_ms / steps << ", forces "
-      << total.force_ms / steps << ", integrate " << total.integrate_ms / steps << ")\n"
-      << "  speed of sound   " << solver.speed_of_sound() << " m/s, max speed " << total.max_speed
-      << " m/s\n"
+  if (Status s = series.write(dir / "blood.pvd"); !s) return fail(err, s, 1);
+  const double steps = std::max(1, total.steps);
+  const std::size_t lost = initial - sim.particles().size();
+  float front = 0.0f;  // the foremost particle: how far the surge has run along the floor
+  for (std::size_t i = 0; i < sim.particles().size(); ++i) front = std::max(front, sim.particles().get(Field::X, i));
+  out << "Hemo demo: blood column collapsing in a box whose walls are tissue (DFSPH, walls as SPH boundary)\n"
+      << "  particles        " << sim.particles().size() << " (started with " << initial << ", lost " << lost << ")\n"
+      << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
+      << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
+      << sim.time() / std::max(sim_wall, 1e-9) << "x real time)\n"
+      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
+      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
+      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
+      << ", pressure " << total.fluid.pressure_ms / steps << ", collision " << total.detect_ms / steps << "\n"
+      << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
+      << total.fluid.divergence_iterations / steps << " divergence iterations per step; fastest particle "
+      << total.fluid.max_speed << " m/s\n"
+      << "  surge front      x = " << front << " m (the column stood 0.05 m wide; the box is 0.2 m long)\n"
       << "  frames           " << frames + 1 << " in " << o.out_dir
-      << "/ (open blood.pvd in ParaView)\n";
-  if (total.removed_non_finite) {
-    err << "hemo demo: " << total.removed_non_finite << " particles became non-finite and were removed\n";
-    return 1;
-  }
-  return 0;
+      << "/ (open blood.pvd and walls.vtp in ParaView)\n";
+  return lost == 0 && total.fluid.removed_non_finite == 0 ? 0 : 1;
 }
 
 int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {

@@ -68,6 +68,8 @@ void set_dfsph_cfl(FluidSettings& f, float dfsph_cfl) {
   if (f.solver == SolverKind::Dfsph && dfsph_cfl > 0.0f) f.cfl = dfsph_cfl;
 }
 
+}  // namespace
+
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
                                  float dfsph_cfl, BoundaryModel boundary) {
   SimulationSettings s;
@@ -88,8 +90,6 @@ SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, co
   s.tissue_boundary = true;
   return s;
 }
-
-}  // namespace
 
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
   SurfaceMesh m;

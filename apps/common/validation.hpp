@@ -12,6 +12,11 @@ namespace hemo::apps {
 /// `tile` (0: one quad per face, 10 triangles). Small tiles let the boundary place samples only
 /// on the tiles near the fluid.
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile = 0.0f);
+/// Blood (the settings' defaults) of particle radius r in the box [lo, hi] whose walls are tissue
+/// (an open_box, as SPH boundary; no friction): the settings of the tank and the dam break.
+/// dfsph_cfl > 0 sets a DFSPH run's CFL number.
+SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
+                                 float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
 
 struct RunCost {
   std::size_t particles = 0;

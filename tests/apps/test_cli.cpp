@@ -234,6 +234,26 @@ TEST(DemoCli, LiverDemoPoursWithTheImplicitSolverAndWritesTheLiverAlone) {
   EXPECT_NE(vtp.find("NumberOfPolys=\"13070\""), std::string::npos);
 }
 
+TEST(DemoCli, ColumnDemoCollapsesWithTheImplicitSolverBetweenTissueWalls) {
+  // 0.1 s of the dam break: T = t sqrt(g / a) = 1.4, where Martin & Moyce's surge front stood at
+  // Z = 2.3 column widths (0.11 m); a column held by nothing but the clamp, or not falling, fails.
+  apps::DemoOptions o;
+  o.out_dir = tmp("demo_column").string();
+  o.seconds = 0.1;
+  o.fps = 10.0;
+  std::ostringstream out, err;
+  ASSERT_EQ(apps::demo_column(o, out, err), 0) << err.str() << out.str();
+  EXPECT_NE(out.str().find("DFSPH, walls as SPH boundary"), std::string::npos) << out.str();
+  EXPECT_NE(out.str().find("lost 0"), std::string::npos) << out.str();
+  const std::string text = out.str();
+  const std::size_t at = text.find("surge front      x = ");
+  ASSERT_NE(at, std::string::npos) << text;
+  const double front = std::stod(text.substr(at + 21));
+  EXPECT_GT(front, 0.09) << text;
+  EXPECT_LT(front, 0.14) << text;
+  for (const char* f : {"blood.pvd", "walls.vtp", "blood_0001.vtp"}) EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / f)) << f;
+}
+
 TEST(ValidateCli, RefusesANonEmptyOutputFolderAndKeepsItsFiles) {
   const fs::path dir = tmp("validate_out");
   fs::create_directories(dir);
