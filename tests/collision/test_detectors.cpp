@@ -267,22 +267,10 @@ TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
   EXPECT_EQ(standalone.pairs, brute.pairs);
 }
 
-// Few contacts among many particles (the contacts are merged by per-thread radix sorts): the
-// same sorted records, field for field, for 1, 2 and 3 threads and every conservative detector.
-TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
-  SurfaceMesh m;
-  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", m).ok());
-  ParticleArrays p = apps::blood_on_organ(m, 3000, 0.001f);
-  // Many particles far above the liver: no contacts, but more than 8 per contact.
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(0.0f, 0.05f);
-  Aabb box;
-  for (const Vec3f& v : m.vertices) box.extend(v);
-  for (int k = 0; k < 60000; ++k) {
-    const Vec3f q = Vec3f(box.lo.x(), box.lo.y(), box.hi.z() + 0.02f) + Vec3f(u(rng), u(rng), u(rng));
-    add(p, q, q - Vec3f(0.0f, 0.0f, 1e-4f));
-  }
-  const TissueSurface s = surface_of(m);
+// The same sorted records, field for field, for 1, 2 and 3 threads and every conservative
+// detector; `few`: the case must take the few-contacts merge (per-thread radix sorts and a merge
+// of their runs), else the counting sort over particles of all threads' buffers.
+static void expect_records_independent_of_threads(const ParticleArrays& p, const TissueSurface& s, bool few) {
   for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
     std::vector<Contact> first;
     for (int threads : {1, 2, 3}) {
@@ -294,8 +282,12 @@ TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
       std::vector<Contact> c;
       DetectStats st;
       ASSERT_TRUE(q.detect(kind, s, ds, c, st).ok());
-      ASSERT_GT(c.size(), 500u);
-      ASSERT_LT(8 * c.size(), p.size()) << "the case must take the few-contacts merge";
+      if (few) {
+        ASSERT_GT(c.size(), 500u);
+        ASSERT_LT(8 * c.size(), p.size()) << "the case must take the few-contacts merge";
+      } else {
+        ASSERT_GE(8 * c.size(), p.size()) << "the case must take the counting sort";
+      }
       if (first.empty()) {
         first = c;
         for (std::size_t k = 1; k < c.size(); ++k)
@@ -312,6 +304,32 @@ TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
       }
     }
   }
+}
+
+// Few contacts among many particles.
+TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", m).ok());
+  ParticleArrays p = apps::blood_on_organ(m, 3000, 0.001f);
+  // Many particles far above the liver: no contacts, but more than 8 per contact.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.0f, 0.05f);
+  Aabb box;
+  for (const Vec3f& v : m.vertices) box.extend(v);
+  for (int k = 0; k < 60000; ++k) {
+    const Vec3f q = Vec3f(box.lo.x(), box.lo.y(), box.hi.z() + 0.02f) + Vec3f(u(rng), u(rng), u(rng));
+    add(p, q, q - Vec3f(0.0f, 0.0f, 1e-4f));
+  }
+  expect_records_independent_of_threads(p, surface_of(m), true);
+}
+
+// Most particles in contact (the benchmark's 8,100 x 13,070 film: 7,102 contacts): the counting
+// sort's path, whose thread buffers hold a particle's contacts in an order that depends on which
+// thread visited which triangle.
+TEST(Detectors, DenseContactRecordsDoNotDependOnTheThreadCount) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
+  expect_records_independent_of_threads(apps::blood_on_organ(m, 8100, 0.001f), surface_of(m), false);
 }
 
 TEST(Detectors, RealOrganMeshesAllConservativeDetectorsAgree) {
