@@ -128,6 +128,9 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
+  nlohmann::json limits;
+  for (int k = 0; k < kStepLimits; ++k) limits[step_limit_name(static_cast<StepLimit>(k))] = f.limited_by[k];
+  row["steps_limited_by"] = limits;
   if (o.json) {
     out << nlohmann::json::array({row}).dump(2) << "\n";
     return 0;
@@ -148,7 +151,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")
       << " scaled by their triangle's area, " << ms("boundary_volumes_kept_per_step")
       << " kept (steady, nothing near them moved); collision per step: " << ms("collision_candidates_per_step")
-      << " candidates, " << ms("contacts_per_step") << " contacts\n";
+      << " candidates, " << ms("contacts_per_step") << " contacts\n"
+      << "time step set by: " << describe_step_limits(f.limited_by) << " steps\n";
   return 0;
 }
 

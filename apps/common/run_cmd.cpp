@@ -2,6 +2,7 @@
 // and tissue), with a summary; a particle inside a closed tissue part at any frame is a failure.
 #include <omp.h>
 
+#include <algorithm>
 #include <fstream>
 #include <ostream>
 
@@ -15,6 +16,18 @@
 #include "workloads.hpp"
 
 namespace hemo::apps {
+
+std::string describe_step_limits(const std::array<int, kStepLimits>& steps) {
+  std::array<int, kStepLimits> order;
+  for (int k = 0; k < kStepLimits; ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return steps[a] > steps[b]; });
+  std::string text;
+  for (int k : order)
+    if (steps[k] > 0)
+      text += (text.empty() ? "" : ", ") + std::string(step_limit_name(static_cast<StepLimit>(k))) + " " +
+              std::to_string(steps[k]);
+  return text.empty() ? "none" : text;
+}
 namespace {
 
 int fail(std::ostream& err, const std::string& what, int code) {
@@ -212,7 +225,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
       << ", removed " << total.fluid.removed_non_finite + total.fluid.removed_out_of_domain << ")\n"
       << "  tissue           " << sim.tissue().triangle_count() << " triangles, parts " << sc.tissue.size() << " ("
       << inside.part.size() << " closed), cuts " << cuts << "\n"
-      << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
+      << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average; set by "
+      << describe_step_limits(total.fluid.limited_by) << "\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << (sim_wall > 0 ? sim.time() / sim_wall : 0.0) << "x real time; " << wall << " s with output)\n"
       << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
@@ -260,6 +274,9 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                         {"integrate", total.fluid.integrate_ms / steps}, {"collision", total.detect_ms / steps},
                         {"response", total.response_ms / steps},       {"total", total.total_ms() / steps}};
   js["ms_per_step"] = phases;
+  nlohmann::json limits;
+  for (int k = 0; k < kStepLimits; ++k) limits[step_limit_name(static_cast<StepLimit>(k))] = total.fluid.limited_by[k];
+  js["steps_limited_by"] = limits;
   if (fs.solver == SolverKind::Dfsph) {
     js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
     js["divergence_iterations_per_step"] = total.fluid.divergence_iterations / steps;

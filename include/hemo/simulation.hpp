@@ -87,6 +87,7 @@ class Simulation {
   BoundarySamples boundary_;
   bool boundary_bound_ = false;
   float last_dt_ = 0.0f;
+  StepLimit stable_limit_ = StepLimit::MaxTimeStep;  // the bound of begin_step's stable dt
   ParticleSet particles_;
   TissueSurface tissue_;
   std::unique_ptr<CollisionDetector> detector_;

@@ -10,6 +10,7 @@
 /// time integration and the optional box domain.
 /// Results do not depend on the thread count: every sum runs over neighbours in grid order.
 #include <cstddef>
+#include <array>
 #include <memory>
 #include <string_view>
 
@@ -131,6 +132,19 @@ struct FluidSettings {
   Status validate() const;
 };
 
+/// Which bound set a step's length (StepStats::limited_by): what to change for longer steps.
+enum class StepLimit : std::uint8_t {
+  MaxTimeStep,  ///< FluidSettings::max_time_step
+  Viscous,      ///< the explicit viscosity's stability: 0.125 h^2 / nu, 1 / max_i sum_j c_ij
+  Speed,        ///< CFL on the fastest particle: WCSPH cfl d / (c + v_max), DFSPH cfl d / v_max
+  Force,        ///< body accelerations a: WCSPH 0.25 sqrt(h / a), DFSPH 0.1 sqrt(h / a)
+  Caller,       ///< the caller's max_dt (the end of a frame, a host's own bound)
+  Tissue,       ///< Simulation::advance: tissue vertices move at most max_tissue_motion radii per step
+};
+inline constexpr int kStepLimits = 6;
+/// "max_time_step", "viscous", "speed", "force", "caller", "tissue".
+const char* step_limit_name(StepLimit limit);
+
 /// Timings (ms) and counters of one step; flags instead of silence when something went wrong.
 struct StepStats {
   float dt = 0.0f;
@@ -144,6 +158,8 @@ struct StepStats {
   /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
   /// inside the fluid started them compressed by over 20% (see dfsph.cpp).
   int gauss_seidel_rescues = 0;
+  /// Steps by the bound that set their length (one entry per step; summed by accumulate).
+  std::array<int, kStepLimits> limited_by{};
   BoundaryStats boundary;
   double grid_ms = 0, neighbor_ms = 0, density_ms = 0, force_ms = 0, pressure_ms = 0, integrate_ms = 0;
   double total_ms() const {
@@ -173,7 +189,12 @@ class FluidSolver {
   /// cannot be built (non-finite or far-out-of-range positions).
   virtual Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) = 0;
   /// Largest stable time step for the state left by compute_forces.
-  virtual float stable_time_step(const ParticleSet& particles) const = 0;
+  float stable_time_step(const ParticleSet& particles) const {
+    StepLimit limit;
+    return stable_time_step(particles, limit);
+  }
+  /// The same, and which bound gave it.
+  virtual float stable_time_step(const ParticleSet& particles, StepLimit& limit) const = 0;
   /// Advances velocities and positions by dt (the implicit solver corrects the density here),
   /// then the box domain and sinks. Stores the start-of-step positions in the Prev fields.
   virtual void integrate(ParticleSet& particles, float dt, StepStats& stats) = 0;
@@ -211,7 +232,7 @@ class FluidSolver {
   /// min(max_time_step, 0.125 h^2 / nu) with nu the physical plus numerical kinematic viscosity,
   /// and 1 / max_i D_i with D_i the diagonal of the last non-pressure pass's viscous terms (fluid
   /// and boundary friction): the explicit update's stability limit.
-  float viscous_time_step_bound() const;
+  float viscous_time_step_bound(StepLimit& limit) const;
 
   FluidSettings settings_;
   CubicSplineKernel kernel_;
@@ -242,7 +263,8 @@ class WcsphSolver final : public FluidSolver {
   explicit WcsphSolver(const FluidSettings& settings);
   Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) override;
   /// CFL, force and viscous limits.
-  float stable_time_step(const ParticleSet& particles) const override;
+  using FluidSolver::stable_time_step;
+  float stable_time_step(const ParticleSet& particles, StepLimit& limit) const override;
   /// Symplectic Euler.
   void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
   float speed_of_sound() const { return sound_speed_; }
@@ -263,7 +285,8 @@ class DfsphSolver final : public FluidSolver {
   explicit DfsphSolver(const FluidSettings& settings);
   Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) override;
   /// CFL on the particle size: dt <= cfl d / v_max, and force and viscous limits.
-  float stable_time_step(const ParticleSet& particles) const override;
+  using FluidSolver::stable_time_step;
+  float stable_time_step(const ParticleSet& particles, StepLimit& limit) const override;
   void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
 
  private:

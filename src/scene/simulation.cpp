@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 
 namespace hemo {
@@ -54,6 +55,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.pressure_iterations += o.fluid.pressure_iterations;
   fluid.divergence_iterations += o.fluid.divergence_iterations;
   fluid.gauss_seidel_rescues += o.fluid.gauss_seidel_rescues;
+  for (int k = 0; k < kStepLimits; ++k) fluid.limited_by[k] += o.fluid.limited_by[k];
   fluid.density_error = std::max(fluid.density_error, o.fluid.density_error);
   fluid.divergence_error = std::max(fluid.divergence_error, o.fluid.divergence_error);
   fluid.boundary.ms += o.fluid.boundary.ms;
@@ -124,7 +126,7 @@ Status Simulation::begin_step(SimulationStepStats& stats, float& stable_dt, bool
   }
   if (Status s = solver_->compute_forces(particles_, stats.fluid, boundary_bound_ ? &boundary_ : nullptr); !s)
     return s;
-  stable_dt = solver_->stable_time_step(particles_);
+  stable_dt = solver_->stable_time_step(particles_, stable_limit_);
   return {};
 }
 
@@ -170,6 +172,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
 Status Simulation::step(float max_dt, SimulationStepStats& stats) {
   float stable = 0.0f;
   if (Status s = begin_step(stats, stable, true); !s) return s;
+  stats.fluid.limited_by[static_cast<int>(max_dt < stable ? StepLimit::Caller : stable_limit_)] += 1;
   return finish_step(std::min(max_dt, stable), stats);
 }
 
@@ -186,7 +189,8 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
     max_motion = std::max(max_motion, (target[v] - frame_start_[v]).norm());
   }
   const float limit = settings_.max_tissue_motion * settings_.fluid.particle_radius;
-  const double tissue_dt = max_motion > 0.0f ? frame_dt * limit / max_motion : frame_dt;
+  // The tissue's bound on a step (none for a still tissue).
+  const double tissue_dt = max_motion > 0.0f ? frame_dt * limit / max_motion : std::numeric_limits<double>::infinity();
   if (tissue_.triangle_count() > 0) (void)tissue_.set_positions(frame_start_);  // previous = current
   double t = 0.0;
   while (t < frame_dt * (1.0 - 1e-9)) {
@@ -198,7 +202,14 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
     // microseconds (velocities of tens of m/s).
     const double left = frame_dt - t;
     const double longest = std::min(tissue_dt, static_cast<double>(stable));
-    const double dt = left / std::max(1.0, std::ceil(left / longest - 1e-9));
+    const double pieces = std::max(1.0, std::ceil(left / longest - 1e-9));
+    const double dt = left / pieces;
+    // The bound that set `longest` (the frame's split into equal steps follows from it), or the
+    // caller's frame if the whole frame is shorter than that bound.
+    const StepLimit limit = t == 0.0 && pieces == 1.0 && left < longest * (1.0 - 1e-6) ? StepLimit::Caller
+                            : tissue_dt < stable                        ? StepLimit::Tissue
+                                                                        : stable_limit_;
+    st.fluid.limited_by[static_cast<int>(limit)] += 1;
     if (moving) {
       // The tissue moves linearly from its position at t to its position at t + dt.
       const float a = static_cast<float>(std::min(1.0, (t + dt) / frame_dt));

@@ -396,17 +396,31 @@ void FluidSolver::apply_accelerations(ParticleSet& ps, float dt) const {
   }
 }
 
-float FluidSolver::viscous_time_step_bound() const {
+const char* step_limit_name(StepLimit limit) {
+  switch (limit) {
+    case StepLimit::MaxTimeStep: return "max_time_step";
+    case StepLimit::Viscous: return "viscous";
+    case StepLimit::Speed: return "speed";
+    case StepLimit::Force: return "force";
+    case StepLimit::Caller: return "caller";
+    case StepLimit::Tissue: return "tissue";
+  }
+  return "?";
+}
+
+float FluidSolver::viscous_time_step_bound(StepLimit& limit) const {
   const float h = kernel_.support();
   const float nu = settings_.max_dynamic_viscosity() / settings_.rest_density + settings_.effective_numerical_viscosity();
-  float dt = nu > 0.0f ? std::min(settings_.max_time_step, 0.125f * h * h / nu) : settings_.max_time_step;
+  float dt = settings_.max_time_step;
+  limit = StepLimit::MaxTimeStep;
+  if (nu > 0.0f && 0.125f * h * h / nu < dt) dt = 0.125f * h * h / nu, limit = StepLimit::Viscous;
   // The explicit viscous update v_i += dt sum_j c_ij (v_j - v_i) is stable while dt times its
   // largest eigenvalue stays below 2, which Gershgorin bounds by twice the largest diagonal
   // D_i = sum_j c_ij. D_i counts the boundary's friction terms too: against a wall of short-model
   // samples (half the support, 0.4 spacings apart) it is ~6x a bulk particle's, which the formula
   // above cannot see (measured: a tank at rest with a numerical viscosity of 2e-4 m^2/s had
   // D = 580/s in its corners and blew up there at dt = 2 ms; its bulk particles' D is ~230/s).
-  if (max_viscous_rate_ > 0.0f) dt = std::min(dt, 1.0f / max_viscous_rate_);
+  if (max_viscous_rate_ > 0.0f && 1.0f / max_viscous_rate_ < dt) dt = 1.0f / max_viscous_rate_, limit = StepLimit::Viscous;
   return dt;
 }
 
@@ -488,7 +502,11 @@ void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats)
 
 Status FluidSolver::step(ParticleSet& ps, float max_dt, StepStats& stats, BoundarySamples* boundary) {
   if (Status s = compute_forces(ps, stats, boundary); !s) return s;
-  integrate(ps, std::min(max_dt, stable_time_step(ps)), stats);
+  StepLimit limit;
+  const float stable = stable_time_step(ps, limit);
+  if (max_dt < stable) limit = StepLimit::Caller;
+  stats.limited_by[static_cast<int>(limit)] += 1;
+  integrate(ps, std::min(max_dt, stable), stats);
   remove_flagged_particles(ps);
   return {};
 }

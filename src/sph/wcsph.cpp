@@ -119,10 +119,12 @@ Status WcsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
   return {};
 }
 
-float WcsphSolver::stable_time_step(const ParticleSet&) const {
+float WcsphSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
   const float d = settings_.spacing(), h = kernel_.support();
-  float dt = std::min(viscous_time_step_bound(), settings_.cfl * d / (sound_speed_ + max_speed_));
-  if (max_accel_ > 0.0f) dt = std::min(dt, 0.25f * std::sqrt(h / max_accel_));
+  float dt = viscous_time_step_bound(limit);
+  if (const float c = settings_.cfl * d / (sound_speed_ + max_speed_); c < dt) dt = c, limit = StepLimit::Speed;
+  if (max_accel_ > 0.0f)
+    if (const float a = 0.25f * std::sqrt(h / max_accel_); a < dt) dt = a, limit = StepLimit::Force;
   return dt;
 }
 

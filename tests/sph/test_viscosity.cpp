@@ -135,3 +135,87 @@ TEST(ViscousStepBound, CoversTheFrictionOfAFinelySampledWall) {
   EXPECT_LT(fastest, 0.2f);
   EXPECT_LT(largest_dt, 0.5f * s.fluid.max_time_step) << "the friction bounds the step";
 }
+
+// Every step is attributed to the bound that set its length, and that bound's formula gives the
+// step: a block of blood at rest under gravity (DFSPH, h = 4 mm: the force bound
+// 0.1 sqrt(h / g) = 2.02 ms lies just above max_time_step's 2 ms), then each bound made the
+// smallest in turn.
+TEST(StepLimit, EachStepNamesTheBoundThatSetItsLength) {
+  auto run = [](auto&& change, float max_dt, StepStats& st) {
+    FluidSettings s;
+    s.solver = SolverKind::Dfsph;
+    s.particle_radius = 0.001f;
+    change(s);
+    EXPECT_TRUE(s.validate().ok()) << s.validate().message();
+    ParticleSet ps;
+    apps::add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(6 * s.spacing()));
+    auto solver = FluidSolver::create(s);
+    st = StepStats{};
+    EXPECT_TRUE(solver->step(ps, max_dt, st).ok());
+    int steps = 0;
+    for (int n : st.limited_by) steps += n;
+    EXPECT_EQ(steps, 1);
+  };
+  const float h = 0.004f, g = 9.81f;
+  StepStats st;
+  run([](FluidSettings&) {}, 1.0f, st);
+  EXPECT_EQ(st.limited_by[static_cast<int>(StepLimit::MaxTimeStep)], 1);
+  EXPECT_FLOAT_EQ(st.dt, 0.002f);
+  run([](FluidSettings& s) { s.max_time_step = 0.01f; }, 1.0f, st);
+  EXPECT_EQ(st.limited_by[static_cast<int>(StepLimit::Force)], 1);
+  EXPECT_NEAR(st.dt, 0.1f * std::sqrt(h / g), 1e-7f);
+  run([](FluidSettings& s) { s.dynamic_viscosity = 1.0f; }, 1.0f, st);  // nu ~ 1e-3 m^2/s
+  EXPECT_EQ(st.limited_by[static_cast<int>(StepLimit::Viscous)], 1);
+  EXPECT_LT(st.dt, 0.125f * h * h / (1.0f / 1060.0f) * 1.0001f);
+  run([](FluidSettings&) {}, 0.0005f, st);
+  EXPECT_EQ(st.limited_by[static_cast<int>(StepLimit::Caller)], 1);
+  EXPECT_FLOAT_EQ(st.dt, 0.0005f);
+  // The CFL bound needs a speed: the same block falling at 4 m/s, cfl 1 (d / v = 0.5 ms).
+  {
+    FluidSettings s;
+    s.solver = SolverKind::Dfsph;
+    s.particle_radius = 0.001f;
+    s.cfl = 1.0f;
+    ASSERT_TRUE(s.validate().ok());
+    ParticleSet ps;
+    apps::add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(6 * s.spacing()));
+    for (std::size_t i = 0; i < ps.size(); ++i) ps.set_velocity(i, Vec3f(0.0f, 0.0f, -4.0f));
+    auto solver = FluidSolver::create(s);
+    StepStats first;
+    ASSERT_TRUE(solver->step(ps, 1.0f, first).ok());  // the solver learns the speed in this step
+    st = StepStats{};
+    ASSERT_TRUE(solver->step(ps, 1.0f, st).ok());
+    EXPECT_EQ(st.limited_by[static_cast<int>(StepLimit::Speed)], 1);
+    EXPECT_NEAR(st.dt, s.spacing() / first.max_speed, 0.02f * st.dt);
+  }
+  EXPECT_STREQ(step_limit_name(StepLimit::MaxTimeStep), "max_time_step");
+  EXPECT_STREQ(step_limit_name(StepLimit::Tissue), "tissue");
+}
+
+// Simulation::advance: a frame split by the tissue's motion counts its steps as the tissue's; a
+// frame shorter than every bound as the caller's.
+TEST(StepLimit, AdvanceNamesTheTissueAndTheFrame) {
+  SimulationSettings s;
+  s.fluid.solver = SolverKind::Dfsph;
+  s.fluid.particle_radius = 0.001f;
+  ASSERT_TRUE(s.validate().ok());
+  Simulation sim(s);
+  apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
+  SurfaceMesh tri;
+  tri.vertices = {Vec3f(0.5f, 0.5f, 0.5f), Vec3f(0.6f, 0.5f, 0.5f), Vec3f(0.5f, 0.6f, 0.5f)};
+  tri.triangles = {{0, 1, 2}};
+  ASSERT_TRUE(sim.tissue().set_mesh(tri).ok());
+  // 5 cm in a 60 Hz frame: 50 radii, at most max_tissue_motion radii per step.
+  std::vector<Vec3f> target = tri.vertices;
+  for (Vec3f& v : target) v.x() += 0.05f;
+  SimulationStepStats st;
+  ASSERT_TRUE(sim.advance(1.0 / 60.0, target, st).ok());
+  const int pieces = static_cast<int>(std::ceil(50.0f / s.max_tissue_motion - 1e-4f));
+  EXPECT_GE(st.steps, pieces);
+  EXPECT_LE(st.steps, pieces + 1);  // 0.05 m / 1 mm in floats: 50.000x
+  EXPECT_EQ(st.fluid.limited_by[static_cast<int>(StepLimit::Tissue)], st.steps);
+  SimulationStepStats st2;
+  ASSERT_TRUE(sim.advance(0.0005, {}, st2).ok());
+  EXPECT_EQ(st2.steps, 1);
+  EXPECT_EQ(st2.fluid.limited_by[static_cast<int>(StepLimit::Caller)], 1);
+}
