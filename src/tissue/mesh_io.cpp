@@ -218,10 +218,19 @@ Status read_ply(const std::filesystem::path& p, const std::string& data, Surface
   std::size_t pos = body;
   std::istringstream text(ascii ? data.substr(body) : std::string());
   bool truncated = false;
+  std::string bad_word;  // ASCII: the first value that is not a number
   auto read_value = [&](const std::string& t) -> double {
     if (ascii) {
-      double v;
-      if (!(text >> v)) { truncated = true; return 0; }
+      std::string w;
+      if (!(text >> w)) { truncated = true; return 0; }
+      double v = 0.0;
+      const char* first = w.data() + (w.size() > 1 && w[0] == '+');
+      const auto [stop, ec] = std::from_chars(first, w.data() + w.size(), v);
+      if (ec != std::errc() || stop != w.data() + w.size()) {
+        if (bad_word.empty()) bad_word = w;
+        truncated = true;
+        return 0;
+      }
       return v;
     }
     const int n = size_of(t);
@@ -265,6 +274,8 @@ Status read_ply(const std::filesystem::path& p, const std::string& data, Surface
             }
           }
         }
+        if (!bad_word.empty())
+          return fail(p, "PLY element '" + e.name + "' " + std::to_string(i) + ": '" + bad_word + "' is not a number");
         if (truncated) return fail(p, "PLY data ends early in element '" + e.name + "' " + std::to_string(i));
       }
     }

@@ -168,6 +168,9 @@ TEST(MeshIo, MalformedFilesGiveClearErrors) {
       {"short.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
                     "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0\n",
        "ends early"},
+      {"word.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\nabc 0 0\n0 1 0\n3 0 1 2\n",
+       "element 'vertex' 1: 'abc' is not a number"},
       {"huge.ply", "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nend_header\n", "absurdly large"},
       {"big_endian.ply", "ply\nformat binary_big_endian 1.0\nend_header\n", "not supported"},
       {"mesh.xyz", "1 2 3\n", "unknown mesh format"},
