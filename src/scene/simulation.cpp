@@ -3,8 +3,8 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <limits>
 #include <cmath>
+#include <limits>
 
 namespace hemo {
 
@@ -206,10 +206,10 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
     const double dt = left / pieces;
     // The bound that set `longest` (the frame's split into equal steps follows from it), or the
     // caller's frame if the whole frame is shorter than that bound.
-    const StepLimit limit = t == 0.0 && pieces == 1.0 && left < longest * (1.0 - 1e-6) ? StepLimit::Caller
+    const StepLimit bound = t == 0.0 && pieces == 1.0 && left < longest * (1.0 - 1e-6) ? StepLimit::Caller
                             : tissue_dt < stable                        ? StepLimit::Tissue
                                                                         : stable_limit_;
-    st.fluid.limited_by[static_cast<int>(limit)] += 1;
+    st.fluid.limited_by[static_cast<int>(bound)] += 1;
     if (moving) {
       // The tissue moves linearly from its position at t to its position at t + dt.
       const float a = static_cast<float>(std::min(1.0, (t + dt) / frame_dt));
