@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "step_report.hpp"
 #include "validation.hpp"
 #include "workloads.hpp"
 
@@ -128,9 +129,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"inside_at_end", inside},
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
-  nlohmann::json limits;
-  for (int k = 0; k < kStepLimits; ++k) limits[step_limit_name(static_cast<StepLimit>(k))] = f.limited_by[k];
-  row["steps_limited_by"] = limits;
+  row["steps_limited_by"] = step_limits_json(f.limited_by);
   if (o.json) {
     out << nlohmann::json::array({row}).dump(2) << "\n";
     return 0;

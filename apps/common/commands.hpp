@@ -1,20 +1,14 @@
 #pragma once
 /// The CLI's commands as plain functions (so tests can call them): each returns a process exit
 /// code and prints results to `out`, diagnostics to `err`.
-#include <array>
 #include <cstdint>
 #include <iosfwd>
 #include <string>
 #include <vector>
 
-#include "hemo/sph.hpp"
-
 namespace hemo::apps {
 
 double median(std::vector<double> v);
-/// Steps by the bound that set their length (StepStats::limited_by), largest first, zeros left out:
-/// "max_time_step 553, caller 1".
-std::string describe_step_limits(const std::array<int, kStepLimits>& steps);
 
 struct NnpsBenchOptions {
   std::vector<std::size_t> sizes{4800, 100000, 1000000};

@@ -9,6 +9,7 @@
 #include "hemo/sph.hpp"
 #include "hemo/simulation.hpp"
 #include "render.hpp"
+#include "step_report.hpp"
 #include "validation.hpp"
 #include "workloads.hpp"
 
@@ -67,11 +68,7 @@ int demo_column(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << sim.time() / std::max(sim_wall, 1e-9) << "x real time)\n"
-      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
-      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
-      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
-      << ", pressure " << total.fluid.pressure_ms / steps << ", collision " << total.detect_ms / steps << "\n"
-      << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
+      << step_phases_line(total) << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
       << total.fluid.divergence_iterations / steps << " divergence iterations per step; fastest particle "
       << total.fluid.max_speed << " m/s\n"
       << "  surge front      x = " << front << " m (the column stood 0.05 m wide; the box is 0.2 m long)\n"
@@ -163,12 +160,7 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       << "  steps            " << total.steps << ", dt " << 1e3 * sim.time() / steps << " ms on average\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << sim.time() / sim_wall << "x real time; " << wall << " s with output)\n"
-      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
-      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
-      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
-      << ", pressure " << total.fluid.pressure_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
-      << ", collision " << total.detect_ms / steps << ", response " << total.response_ms / steps << "\n"
-      << "  contacts         " << static_cast<double>(total.contacts) / steps << " per step on average\n"
+      << step_phases_line(total) << "  contacts         " << static_cast<double>(total.contacts) / steps << " per step on average\n"
       << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
       << total.fluid.divergence_iterations / steps << " divergence iterations per step\n"
       << "  liver            squash " << scene.amplitude * 100 << "% at " << scene.frequency

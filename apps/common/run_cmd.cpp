@@ -2,7 +2,6 @@
 // and tissue), with a summary; a particle inside a closed tissue part at any frame is a failure.
 #include <omp.h>
 
-#include <algorithm>
 #include <fstream>
 #include <ostream>
 
@@ -13,21 +12,10 @@
 #include "hemo/io.hpp"
 #include "render.hpp"
 #include "scene_file.hpp"
+#include "step_report.hpp"
 #include "workloads.hpp"
 
 namespace hemo::apps {
-
-std::string describe_step_limits(const std::array<int, kStepLimits>& steps) {
-  std::array<int, kStepLimits> order;
-  for (int k = 0; k < kStepLimits; ++k) order[k] = k;
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return steps[a] > steps[b]; });
-  std::string text;
-  for (int k : order)
-    if (steps[k] > 0)
-      text += (text.empty() ? "" : ", ") + std::string(step_limit_name(static_cast<StepLimit>(k))) + " " +
-              std::to_string(steps[k]);
-  return text.empty() ? "none" : text;
-}
 namespace {
 
 int fail(std::ostream& err, const std::string& what, int code) {
@@ -229,12 +217,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
       << describe_step_limits(total.fluid.limited_by) << "\n"
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << (sim_wall > 0 ? sim.time() / sim_wall : 0.0) << "x real time; " << wall << " s with output)\n"
-      << "  per step (ms)    total " << total.total_ms() / steps << ": grid " << total.fluid.grid_ms / steps
-      << ", neighbours " << total.fluid.neighbor_ms / steps << ", boundary " << total.fluid.boundary.ms / steps
-      << ", density " << total.fluid.density_ms / steps << ", forces " << total.fluid.force_ms / steps
-      << ", pressure " << total.fluid.pressure_ms / steps << ", integrate " << total.fluid.integrate_ms / steps
-      << ", collision " << total.detect_ms / steps << ", response " << total.response_ms / steps << "\n"
-      << "  fastest particle " << total.fluid.max_speed << " m/s\n";
+      << step_phases_line(total) << "  fastest particle " << total.fluid.max_speed << " m/s\n";
   if (fs.solver == SolverKind::Dfsph)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
@@ -274,9 +257,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                         {"integrate", total.fluid.integrate_ms / steps}, {"collision", total.detect_ms / steps},
                         {"response", total.response_ms / steps},       {"total", total.total_ms() / steps}};
   js["ms_per_step"] = phases;
-  nlohmann::json limits;
-  for (int k = 0; k < kStepLimits; ++k) limits[step_limit_name(static_cast<StepLimit>(k))] = total.fluid.limited_by[k];
-  js["steps_limited_by"] = limits;
+  js["steps_limited_by"] = step_limits_json(total.fluid.limited_by);
   if (fs.solver == SolverKind::Dfsph) {
     js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
     js["divergence_iterations_per_step"] = total.fluid.divergence_iterations / steps;

@@ -23,15 +23,14 @@ Status SimulationSettings::validate() const {
       return Status::error("emitter " + std::to_string(k) + ": radius must be at least half a particle spacing and below 10 m");
     // Blood born outside the walls is clamped onto them at once (a scene with the nozzle 80 m
     // off ran on with particles at 177 m/s), and outside the kill box it is removed unseen.
-    auto inside = [&](const Aabb& b) { return (e.center.array() >= b.lo.array()).all() && (e.center.array() <= b.hi.array()).all(); };
     auto where = [&] {
       std::string w = "(";  // appended piecewise: GCC 12 warns (-Wrestrict) on "(" + std::string
       for (int a = 0; a < 3; ++a) w.append(std::to_string(e.center[a])).append(a < 2 ? ", " : ")");
       return w;
     };
-    if (fluid.domain.enabled && !inside(fluid.domain.box))
+    if (fluid.domain.enabled && !fluid.domain.box.contains(e.center))
       return Status::error("emitter " + std::to_string(k) + ": center " + where() + " lies outside the domain box");
-    if (!fluid.kill_box.empty() && !inside(fluid.kill_box))
+    if (!fluid.kill_box.empty() && !fluid.kill_box.contains(e.center))
       return Status::error("emitter " + std::to_string(k) + ": center " + where() + " lies outside the kill box");
   }
   return {};

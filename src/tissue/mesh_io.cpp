@@ -4,7 +4,6 @@
 #include <charconv>
 #include <cctype>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -24,6 +23,14 @@ Status fail(const std::filesystem::path& p, const std::string& what) {
 std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
+}
+
+/// The number [first, last) spells, whole (a leading '+' allowed, as strtod allows it; from_chars
+/// does not): false for a word, a number followed by more, or nothing.
+bool parse_number(const char* first, const char* last, double& v) {
+  if (last - first > 1 && *first == '+') ++first;
+  const auto [stop, ec] = std::from_chars(first, last, v);
+  return ec == std::errc() && stop == last;
 }
 
 /// Triangle soup -> indexed mesh, merging bit-identical positions.
@@ -111,8 +118,7 @@ Status check_obj_vertices(const std::filesystem::path& p, const std::string& dat
         const char* w = c;
         while (c < eol && !blank(*c)) ++c;
         double x = 0.0;
-        const auto [stop, ec] = std::from_chars(w + (*w == '+' && c - w > 1), c, x);
-        if (ec != std::errc() || stop != c || !std::isfinite(x))
+        if (!parse_number(w, c, x) || !std::isfinite(x))
           return fail(p, "OBJ line " + std::to_string(lineno) + ": vertex coordinate '" + std::string(w, c) +
                              "' is not a finite number");
         ++count;
@@ -224,9 +230,7 @@ Status read_ply(const std::filesystem::path& p, const std::string& data, Surface
       std::string w;
       if (!(text >> w)) { truncated = true; return 0; }
       double v = 0.0;
-      const char* first = w.data() + (w.size() > 1 && w[0] == '+');
-      const auto [stop, ec] = std::from_chars(first, w.data() + w.size(), v);
-      if (ec != std::errc() || stop != w.data() + w.size()) {
+      if (!parse_number(w.data(), w.data() + w.size(), v)) {
         if (bad_word.empty()) bad_word = w;
         truncated = true;
         return 0;
