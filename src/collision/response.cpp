@@ -14,6 +14,24 @@ struct TriangleState {
   Vec3d a, b, c, n;  // end-state vertices and unit normal
 };
 
+/// Whether the segment q0 -> q1 passes through the triangle (its ends on strictly opposite sides of
+/// the plane, the crossing point inside or on the border: near-border counts, conservatively).
+bool crosses(const Vec3d& q0, const Vec3d& q1, const TriangleState& ts) {
+  const double s0 = ts.n.dot(q0 - ts.a), s1 = ts.n.dot(q1 - ts.a);
+  if (!((s0 > 0 && s1 < 0) || (s0 < 0 && s1 > 0))) return false;
+  const Vec3d x = q0 + (s0 / (s0 - s1)) * (q1 - q0);
+  const double eps = -1e-9 * (ts.b - ts.a).squaredNorm();
+  return ts.n.dot((ts.b - ts.a).cross(x - ts.a)) >= eps && ts.n.dot((ts.c - ts.b).cross(x - ts.b)) >= eps &&
+         ts.n.dot((ts.a - ts.c).cross(x - ts.c)) >= eps;
+}
+
+double distance_to_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  const Vec3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).norm();
+}
+
 TriangleState end_state(const TissueSurface& s, std::uint32_t t) {
   const Triangle& f = s.triangles()[t];
   TriangleState ts{s.vertices()[f[0]].cast<double>(), s.vertices()[f[1]].cast<double>(),
@@ -42,9 +60,9 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
   const auto V1 = surface.vertices();
   const auto F = surface.triangles();
   std::vector<Vec3f> dv(rs.accumulate_impulses ? groups : 0);
-  std::size_t moved = 0, unresolved = 0;
+  std::size_t moved = 0, unresolved = 0, returned = 0;
 
-#pragma omp parallel for num_threads(threads_for(0, static_cast<std::size_t>(groups))) schedule(dynamic, 64) reduction(+ : moved, unresolved)
+#pragma omp parallel for num_threads(threads_for(0, static_cast<std::size_t>(groups))) schedule(dynamic, 64) reduction(+ : moved, unresolved, returned)
   for (std::int64_t g = 0; g < groups; ++g) {
     const std::size_t c0 = starts[g], c1 = starts[g + 1];
     const std::uint32_t i = contacts[c0].particle;
@@ -60,11 +78,16 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
     // tunnelled through in the step is brought back to the side it came from.
     constexpr int kMaxLocal = 32;
     Vec3d anchor[kMaxLocal], normal[kMaxLocal];
+    TriangleState tri[kMaxLocal];
+    bool all_static = true;
     const std::size_t nc = std::min<std::size_t>(c1 - c0, kMaxLocal);
     if (c1 - c0 > kMaxLocal) ++unresolved;  // more contacts than one particle's solve holds: flagged
     for (std::size_t k = 0; k < nc; ++k) {
       const Contact& c = contacts[c0 + k];
       const TriangleState ts = end_state(surface, c.triangle);
+      tri[k] = ts;
+      const Triangle& tf = F[c.triangle];
+      all_static = all_static && V0[tf[0]] == V1[tf[0]] && V0[tf[1]] == V1[tf[1]] && V0[tf[2]] == V1[tf[2]];
       const Vec3d dir = c.direction.cast<double>();
       double side = dir.dot(ts.n);
       if (std::abs(side) < 1e-12) {
@@ -101,6 +124,33 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       }
     }
     if (!any) continue;
+    if (all_static && nc == c1 - c0) {
+      // The planes are each contact's own: a long step through a crevice can meet several at
+      // different times of its path, and a position that satisfies them all can still lie behind
+      // one of the faces, or beyond a face the path never came near. On still triangles the
+      // start position is on the right side of every face, and a position p is too if the segment
+      // from the start to p crosses none of the touched faces and p lies within r of the path:
+      // then every point of that segment does, and a face it crossed would be within r of the
+      // path, i.e. touched. Otherwise the particle goes back to its start, then the same
+      // projections without the jump to the touched point; if that fails too it stays at its start.
+      const Vec3d p_end = ps.position(i).cast<double>();
+      auto valid = [&](const Vec3d& q) {
+        if (distance_to_segment(q, p_start, p_end) > r * (1.0 + 1e-6)) return false;
+        for (std::size_t k = 0; k < nc; ++k)
+          if (crosses(p_start, q, tri[k])) return false;
+        return true;
+      };
+      if (!valid(p)) {
+        ++returned;
+        p = p_start;
+        for (int it = 0; it < rs.iterations; ++it)
+          for (std::size_t k = 0; k < nc; ++k) {
+            const double gap = (p - anchor[k]).dot(normal[k]) - r;
+            if (gap < -1e-9 * r) p -= gap * normal[k];
+          }
+        if (!valid(p)) p = p_start;
+      }
+    }
     // Velocity relative to the surface, for every contact the particle now rests on (within a
     // millionth of r of its plane; if none, the most constraining one): its approaching normal
     // part removed (restitution on the first pass), Coulomb friction on the tangential part, by
@@ -159,6 +209,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
   }
   stats.particles_moved = moved;
   stats.unresolved = unresolved;
+  stats.returned_to_start = returned;
   return stats;
 }
 

@@ -74,6 +74,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   detect.skipped_degenerate = o.detect.skipped_degenerate;
   response.particles_moved += o.response.particles_moved;
   response.unresolved += o.response.unresolved;
+  response.returned_to_start += o.response.returned_to_start;
   contacts += o.contacts;
   emitted += o.emitted;
   emit_ms += o.emit_ms;
@@ -156,6 +157,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
     const ResponseStats r = resolve_contacts(particles_, tissue_, contacts_, rs);
     stats.response.particles_moved += r.particles_moved;
     stats.response.unresolved += r.unresolved;
+    stats.response.returned_to_start += r.returned_to_start;
   }
   stats.contacts += contacts_.size();
   stats.detect_ms += 1e3 * (t1 - t0);

@@ -12,9 +12,9 @@ using namespace hemo;
 
 namespace {
 
-/// Runs detection (brute, the oracle) and response on particles whose Prev fields hold the start.
+/// Runs detection (brute, the oracle, unless told) and response on particles whose Prev fields hold the start.
 std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float r, float dt, float friction = 0.0f,
-                                        bool impulses = false) {
+                                        bool impulses = false, DetectorKind detector = DetectorKind::Brute) {
   UniformGrid g;
   EXPECT_TRUE(g.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), {4 * r}).ok());
   ps.permute(g.order());
@@ -25,7 +25,7 @@ std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float
   DetectStats st;
   DetectSettings ds;
   ds.radius = r;
-  EXPECT_TRUE(make_detector(DetectorKind::Brute)->detect(g, paths, s, ds, contacts, st).ok());
+  EXPECT_TRUE(make_detector(detector)->detect(g, paths, s, ds, contacts, st).ok());
   ResponseSettings rs;
   rs.radius = r;
   rs.dt = dt;
@@ -139,6 +139,64 @@ TEST(Response, FrictionAndTwoWayImpulsesConserveMomentum) {
   Vec3f J = Vec3f::Zero();
   for (const Vec3f& j : s.vertex_impulses()) J += j;
   EXPECT_LT((J + 1e-6f * (v1 - v0)).norm(), 1e-10f) << "tissue impulse must be equal and opposite";
+}
+
+// Steps of 2-8 mm (the implicit solvers' CFL 4 at ~2 m/s) from just outside the real liver,
+// aimed at its surface at grazing and steep angles. The 13,070-triangle mesh has creases and
+// notches a few millimetres wide: such a path touches a dozen triangles at different times, and
+// the contacts' planes, each satisfied, had left particles behind a touched face or pushed them
+// through one the path never came near (PBF's pour at CFL 4: 11 of 8,100 inside the liver).
+TEST(Response, LongStepsOntoTheRealLiverNeverEndBehindItsSurface) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  const float r = 0.001f, dt = 0.004f;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::size_t> pick(0, m.triangles.size() - 1);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  // Candidate starts on both sides of random triangles; the outside one is kept (ray parity).
+  struct Candidate {
+    Vec3f centre, n;
+    float lift;
+  };
+  std::vector<Candidate> cand;
+  std::vector<float> sx, sy, sz;
+  while (cand.size() < 20000) {
+    const Triangle& f = m.triangles[pick(rng)];
+    const Vec3f a = m.vertices[f[0]], b = m.vertices[f[1]], c = m.vertices[f[2]];
+    const Vec3f n = (b - a).cross(c - a);
+    if (!(n.norm() > 0.0f)) continue;
+    const Candidate k{(a + b + c) / 3.0f, n.normalized(), (1.05f + 2.0f * u(rng)) * r};
+    for (float side : {1.0f, -1.0f}) {
+      const Vec3f p = k.centre + side * k.lift * k.n;
+      sx.push_back(p.x()), sy.push_back(p.y()), sz.push_back(p.z());
+    }
+    cand.push_back(k);
+  }
+  std::vector<std::uint8_t> inside;
+  count_inside(s, sx.data(), sy.data(), sz.data(), sx.size(), &inside);
+  ParticleSet ps;
+  for (std::size_t q = 0; q < cand.size(); ++q) {
+    if (inside[2 * q] == inside[2 * q + 1]) continue;  // both sides in or out: a notch, skipped
+    const Vec3f n = inside[2 * q] ? Vec3f(-cand[q].n) : cand[q].n;
+    const Vec3f start = cand[q].centre + cand[q].lift * n;
+    // Into the surface at a random angle: from grazing to head-on.
+    Vec3f t = n.cross(Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f));
+    if (!(t.norm() > 1e-3f)) continue;
+    t.normalize();
+    const float steep = u(rng);
+    const Vec3f dir = (-steep * n + (1.0f - steep) * t).normalized();
+    add_moving(ps, start, start + (0.002f + 0.006f * u(rng)) * dir, dt);
+  }
+  ASSERT_GT(ps.size(), 15000u);
+  // Starts that lie within r of some other triangle of a notch are left in: they start in contact.
+  // The reused detector (the contact set of brute, tested in test_detectors): brute takes ~50 s here.
+  const auto contacts = detect_and_resolve(ps, s, r, dt, 0.0f, false, DetectorKind::Reused);
+  ASSERT_GT(contacts.size(), ps.size()) << "the paths must reach the surface";
+  ASSERT_EQ(count_inside(s, ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ), ps.size()), 0u);
+  EXPECT_EQ(count_inside(s, ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size()), 0u)
+      << "particles that started outside ended inside the liver";
 }
 
 TEST(Response, PouringOntoASquashedLiverForTwoSecondsNeverLeaksLosesOrBreaks) {
