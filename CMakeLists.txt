@@ -52,6 +52,7 @@ add_library(hemo
   src/sph/fluid_solver.cpp
   src/sph/wcsph.cpp
   src/sph/dfsph.cpp
+  src/sph/pbf.cpp
   src/sph/boundary.cpp
   src/geometry/closest_point.cpp
   src/geometry/ccd.cpp

@@ -12,6 +12,7 @@ set(HEMO_TEST_SOURCES
   sph/test_boundary.cpp
   sph/test_validation.cpp
   sph/test_viscosity.cpp
+  sph/test_pbf.cpp
   io/test_io.cpp
   geometry/test_geometry.cpp
   collision/test_detectors.cpp

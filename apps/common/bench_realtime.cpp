@@ -23,7 +23,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   scene.amplitude = o.squash;
   SimulationSettings& s = scene.settings;
   if (!parse_solver(o.solver, s.fluid.solver)) {
-    err << "hemo bench realtime: unknown solver '" << o.solver << "' (wcsph or dfsph)\n";
+    err << "hemo bench realtime: unknown solver '" << o.solver << "' (wcsph, dfsph or pbf)\n";
     return 2;
   }
   if (!parse_viscosity_model(o.viscosity, s.fluid.viscosity_model)) {
@@ -32,6 +32,13 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   s.fluid.threads = o.threads;
   if (o.cfl > 0.0f) s.fluid.cfl = o.cfl;
+  if (o.max_dt > 0.0f) s.fluid.max_time_step = o.max_dt;
+  if (o.iterations > 0) s.fluid.max_iterations = o.iterations;
+  if (o.tolerance > 0.0f) s.fluid.density_tolerance = o.tolerance;
+  if (Status st = s.validate(); !st) {
+    err << "hemo bench realtime: " << st.message() << "\n";
+    return 2;
+  }
   if (!parse_boundary_model(o.boundary_model, s.fluid.boundary_model)) {
     err << "hemo bench realtime: unknown boundary model '" << o.boundary_model << "' (akinci or short)\n";
     return 2;
@@ -95,6 +102,9 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"density_solver", o.density_solver},
                      {"viscosity_model", o.viscosity},
                      {"cfl", s.fluid.cfl},
+                     {"max_time_step_ms", 1e3 * s.fluid.max_time_step},
+                     {"max_iterations", s.fluid.max_iterations},
+                     {"density_tolerance", s.fluid.density_tolerance},
                      {"squash_amplitude", o.squash},
                      {"particles", sim.particles().size()},
                      {"triangles", sim.tissue().triangle_count()},
@@ -118,6 +128,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"contacts_per_step", total.detect.contacts / steps},
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
+                     {"density_error_max", f.density_error},
                      {"gauss_seidel_rescues", f.gauss_seidel_rescues},
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},

@@ -63,6 +63,9 @@ struct RealtimeBenchOptions {
   std::string boundary_model = "akinci";  ///< akinci or short (FluidSettings::boundary_model)
   std::string density_solver = "jacobi";  ///< jacobi or gauss_seidel (FluidSettings::density_solver)
   float cfl = 0.0f;      ///< > 0: FluidSettings::cfl (else the solver's default)
+  float max_dt = 0.0f;   ///< > 0: FluidSettings::max_time_step
+  int iterations = 0;    ///< > 0: FluidSettings::max_iterations
+  float tolerance = 0.0f;  ///< > 0: FluidSettings::density_tolerance
   bool json = false;
   int threads = 0;
 };

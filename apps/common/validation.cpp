@@ -65,7 +65,7 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
 
 /// The validation runs' --dfsph-cfl: > 0 sets a DFSPH run's CFL number (WCSPH keeps its own).
 void set_dfsph_cfl(FluidSettings& f, float dfsph_cfl) {
-  if (f.solver == SolverKind::Dfsph && dfsph_cfl > 0.0f) f.cfl = dfsph_cfl;
+  if (f.solver != SolverKind::Wcsph && dfsph_cfl > 0.0f) f.cfl = dfsph_cfl;
 }
 
 }  // namespace

@@ -43,7 +43,11 @@ int main(int argc, char** argv) {
 
   hemo::apps::RealtimeBenchOptions rt;
   auto* rt_cmd = bench->add_subcommand("realtime", "Blood on the squashed 13,070-triangle liver: real-time factor");
-  rt_cmd->add_option("--solver", rt.solver, "dfsph or wcsph")->check(CLI::IsMember({"dfsph", "wcsph"}))->capture_default_str();
+  rt_cmd->add_option("--solver", rt.solver, "dfsph, pbf or wcsph")->check(CLI::IsMember({"dfsph", "pbf", "wcsph"}))->capture_default_str();
+  rt_cmd->add_option("--max-dt", rt.max_dt, "Longest time step (s; 0 = the scene's)")->check(CLI::Range(0.0, 0.1));
+  rt_cmd->add_option("--iterations", rt.iterations, "Cap of the density solver's iterations (0 = the scene's)")
+      ->check(CLI::Range(0, 1000));
+  rt_cmd->add_option("--tolerance", rt.tolerance, "Density tolerance (mean compression; 0 = the scene's)")->check(CLI::Range(0.0, 0.1));
   rt_cmd->add_option("--particles", rt.particles, "Blood particles")->check(CLI::Range(100, 1000000))->capture_default_str();
   rt_cmd->add_option("--seconds", rt.seconds, "Simulated time")->check(CLI::Range(0.01, 60.0))->capture_default_str();
   rt_cmd->add_option("--adhesion", rt.adhesion, "Akinci adhesion beta")->check(CLI::Range(0.0, 1000.0));

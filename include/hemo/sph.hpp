@@ -1,6 +1,7 @@
 #pragma once
-/// SPH blood: a weakly compressible solver (WCSPH, Becker & Teschner 2007) and an implicit
-/// incompressible one (DFSPH, Bender & Koschier 2015/2017), behind one interface.
+/// SPH blood: a weakly compressible solver (WCSPH, Becker & Teschner 2007) and two implicit
+/// incompressible ones (DFSPH, Bender & Koschier 2015/2017; Position Based Fluids, Macklin &
+/// Mueller 2013), behind one interface.
 ///
 /// One step: NNPS grid over the particles (the particle set is reordered into cell order, so
 /// sorted index == particle index for the rest of the step and for the collision detector that
@@ -35,9 +36,10 @@ struct BoxDomain {
 enum class SolverKind : std::uint8_t {
   Wcsph,  ///< weakly compressible, Tait equation of state; time step limited by the speed of sound
   Dfsph,  ///< divergence-free SPH: implicit density and divergence solvers, CFL time step
+  Pbf,    ///< position based fluids: density constraints projected on the positions, CFL time step
 };
 std::string_view solver_name(SolverKind kind);
-/// "wcsph" or "dfsph"; false for anything else.
+/// "wcsph", "dfsph" or "pbf"; false for anything else.
 bool parse_solver(std::string_view name, SolverKind& out);
 
 /// How the dynamic viscosity depends on the flow.
@@ -92,9 +94,10 @@ struct FluidSettings {
   float speed_of_sound = 0.0f;        ///< m/s; 0 = 10 sqrt(2 |g| H), H = domain or fluid height
   float tait_exponent = 7.0f;
   Vec3f gravity{0.0f, 0.0f, -9.81f};  ///< m/s^2
-  float cfl = 0.4f;                   ///< WCSPH: dt <= cfl d / (c + v_max), cfl <= 1; DFSPH: dt <= cfl d / v_max, cfl <= 4
+  float cfl = 0.4f;                   ///< WCSPH: dt <= cfl d / (c + v_max), cfl <= 1; DFSPH, PBF: dt <= cfl d / v_max, cfl <= 4
   float max_time_step = 0.002f;       ///< s
-  // Implicit solver (DFSPH).
+  // Implicit solvers (DFSPH, PBF; PBF's iterations project positions, its error is the mean
+  // compression after the last projection).
   float density_tolerance = 0.001f;    ///< stop when the mean compression is below this (0.1%)
   float divergence_tolerance = 0.001f; ///< stop when the mean density change per step is below this
   int max_iterations = 100;            ///< cap of each solver
@@ -102,7 +105,8 @@ struct FluidSettings {
   /// keeps a tank at rest from settling: see the README's tank rows).
   DensitySolver density_solver = DensitySolver::Jacobi;
   /// Kinematic viscosity (m^2/s) added to the physical one in the Laplacian to damp particle
-  /// noise; < 0: automatic (0 for WCSPH, which has artificial_viscosity; 0.1 h sqrt(|g| h) for DFSPH).
+  /// noise; < 0: automatic (0 for WCSPH, which has artificial_viscosity; 0.1 h sqrt(|g| h) for
+  /// DFSPH and PBF).
   float numerical_viscosity = -1.0f;
   // Tissue boundary and blood on tissue.
   /// Dynamic viscosity (Pa s) between blood and boundary samples (tissue friction); < 0: the
@@ -137,7 +141,7 @@ enum class StepLimit : std::uint8_t {
   MaxTimeStep,  ///< FluidSettings::max_time_step
   Viscous,      ///< the explicit viscosity's stability: 0.125 h^2 / nu, 1 / max_i sum_j c_ij
   Speed,        ///< CFL on the fastest particle: WCSPH cfl d / (c + v_max), DFSPH cfl d / v_max
-  Force,        ///< body accelerations a: WCSPH 0.25 sqrt(h / a), DFSPH 0.1 sqrt(h / a)
+  Force,        ///< body accelerations a: WCSPH and PBF 0.25 sqrt(h / a), DFSPH 0.1 sqrt(h / a)
   Caller,       ///< the caller's max_dt (the end of a frame, a host's own bound)
   Tissue,       ///< Simulation::advance: tissue vertices move at most max_tissue_motion radii per step
 };
@@ -218,8 +222,9 @@ class FluidSolver {
  protected:
   /// Grid, reorder, neighbour lists, boundary binding.
   Status build_neighborhoods(ParticleSet& ps, BoundarySamples* boundary, StepStats& stats);
-  /// rho_i = sum_j m_j W_ij + sum_b rho0 s V_b W_b(x_i - x_b) (including i itself).
-  void compute_density(ParticleSet& ps);
+  /// rho_i = sum_j m_j W_ij + sum_b rho0 s V_b W_b(x_i - x_b) (including i itself). With
+  /// store_gradients, also the pairs' kernel gradient factors, for compute_non_pressure.
+  void compute_density(ParticleSet& ps, bool store_gradients = false);
   /// a = gravity + viscosity (fluid and boundary) + surface tension + adhesion; XSPH offsets.
   void compute_non_pressure(ParticleSet& ps);
   /// x += dt (v + xsph) for the velocities already advanced; box domain, kill box, flags.
@@ -313,6 +318,35 @@ class DfsphSolver final : public FluidSolver {
   std::vector<float> kappa_sum_;  // sum of k over the step's corrections -> pressure rho0 sum / dt
   float max_compression_ = 0.0f;  // largest rho_i / rho0 - 1 at the step's start (factor pass)
   float last_dt_ = 0.0f;
+};
+
+/// Position Based Fluids (Macklin & Mueller 2013) on the neighbourhoods of the step's start.
+/// compute_forces finds the non-pressure accelerations as the other solvers do; integrate
+/// advances the velocities with them, predicts the positions, and projects the density
+/// constraints C_i = max(rho_i / rho0 - 1, 0) (tissue boundary samples included, at their end of
+/// step positions) by Jacobi iterations until the mean compression is below the tolerance or the
+/// iteration cap is reached; the velocity is the projected displacement over dt. The constraint
+/// is one-sided (no s_corr term), so nothing pulls particles together at a free surface.
+class PbfSolver final : public FluidSolver {
+ public:
+  explicit PbfSolver(const FluidSettings& settings);
+  Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) override;
+  /// CFL on the particle size: dt <= cfl d / v_max, and force and viscous limits.
+  using FluidSolver::stable_time_step;
+  float stable_time_step(const ParticleSet& particles, StepLimit& limit) const override;
+  void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
+
+ private:
+  /// One constraint pass at the predicted positions: lambda_ and the pair gradients; returns
+  /// the mean compression.
+  float constraint_pass(const ParticleSet& ps, float dt);
+  /// p_i += sum_j V_j (lambda_i + lambda_j) grad W_ij + lambda_i sum_b s V_b grad W_b.
+  void projection_pass(const ParticleSet& ps);
+  std::vector<float> predicted_;        // predicted position and volume V = m / rho0, 4 per particle
+  std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair at the predicted positions
+  std::vector<float> boundary_gradient_;  // s sum_b V_b grad W_b per particle (3 floats)
+  std::vector<float> lambda_, lambda_sum_;
+  std::vector<float> scratch_;  // the Jacobi displacements, 3 per particle
 };
 
 }  // namespace hemo

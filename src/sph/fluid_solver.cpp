@@ -37,15 +37,28 @@ struct Names {
     return true;
   }
 };
-constexpr Names<SolverKind> kSolvers{SolverKind::Wcsph, "wcsph", SolverKind::Dfsph, "dfsph"};
 constexpr Names<ViscosityModel> kViscosityModels{ViscosityModel::Newtonian, "newtonian", ViscosityModel::Carreau, "carreau"};
 constexpr Names<BoundaryModel> kBoundaryModels{BoundaryModel::Akinci, "akinci", BoundaryModel::Short, "short"};
 constexpr Names<DensitySolver> kDensitySolvers{DensitySolver::Jacobi, "jacobi", DensitySolver::GaussSeidel, "gauss_seidel"};
 
 }  // namespace
 
-std::string_view solver_name(SolverKind kind) { return kSolvers.name_of(kind); }
-bool parse_solver(std::string_view name, SolverKind& out) { return kSolvers.parse(name, out); }
+std::string_view solver_name(SolverKind kind) {
+  switch (kind) {
+    case SolverKind::Wcsph: return "wcsph";
+    case SolverKind::Dfsph: return "dfsph";
+    case SolverKind::Pbf: return "pbf";
+  }
+  return "?";
+}
+bool parse_solver(std::string_view name, SolverKind& out) {
+  for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph, SolverKind::Pbf})
+    if (name == solver_name(k)) {
+      out = k;
+      return true;
+    }
+  return false;
+}
 std::string_view viscosity_model_name(ViscosityModel model) { return kViscosityModels.name_of(model); }
 bool parse_viscosity_model(std::string_view name, ViscosityModel& out) { return kViscosityModels.parse(name, out); }
 std::string_view boundary_model_name(BoundaryModel model) { return kBoundaryModels.name_of(model); }
@@ -81,8 +94,8 @@ float FluidSettings::effective_boundary_spacing() const {
 }
 
 Status FluidSettings::validate() const {
-  if (!kSolvers.known(solver))
-    return Status::error("fluid setting 'solver' must be wcsph or dfsph");
+  if (solver != SolverKind::Wcsph && solver != SolverKind::Dfsph && solver != SolverKind::Pbf)
+    return Status::error("fluid setting 'solver' must be wcsph, dfsph or pbf");
   if (!(particle_radius > 1e-6f && particle_radius < 1.0f))
     return bad("particle_radius", particle_radius, "a radius between 1e-6 and 1 m");
   if (!(support_factor >= 2.0f && support_factor <= 8.0f))
@@ -113,10 +126,10 @@ Status FluidSettings::validate() const {
     return bad("tait_exponent", tait_exponent, "1..7");
   if (!finite3(gravity) || gravity.norm() > 1e4f)
     return Status::error("fluid setting 'gravity' must be finite and below 1e4 m/s^2");
-  // DFSPH's neighbourhoods are those of the step's start: beyond 4 particle diameters per step
-  // (two supports) they would miss most new neighbours.
-  if (solver == SolverKind::Dfsph ? !(cfl > 0.0f && cfl <= 4.0f) : !(cfl > 0.0f && cfl <= 1.0f))
-    return bad("cfl", cfl, solver == SolverKind::Dfsph ? "0 < cfl <= 4 for DFSPH" : "0 < cfl <= 1 for WCSPH");
+  // The implicit solvers' neighbourhoods are those of the step's start: beyond 4 particle
+  // diameters per step (two supports) they would miss most new neighbours.
+  if (solver != SolverKind::Wcsph ? !(cfl > 0.0f && cfl <= 4.0f) : !(cfl > 0.0f && cfl <= 1.0f))
+    return bad("cfl", cfl, solver != SolverKind::Wcsph ? "0 < cfl <= 4 for DFSPH and PBF" : "0 < cfl <= 1 for WCSPH");
   if (!(max_time_step > 0.0f && max_time_step <= 1.0f))
     return bad("max_time_step", max_time_step, "0 < dt <= 1 s");
   if (!(density_tolerance >= 1e-6f && density_tolerance <= 0.1f))
@@ -160,6 +173,7 @@ FluidSolver::FluidSolver(const FluidSettings& settings)
 
 std::unique_ptr<FluidSolver> FluidSolver::create(const FluidSettings& settings) {
   if (settings.solver == SolverKind::Dfsph) return std::make_unique<DfsphSolver>(settings);
+  if (settings.solver == SolverKind::Pbf) return std::make_unique<PbfSolver>(settings);
   return std::make_unique<WcsphSolver>(settings);
 }
 
@@ -183,7 +197,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   return {};
 }
 
-void FluidSolver::compute_density(ParticleSet& ps) {
+void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
@@ -194,13 +208,26 @@ void FluidSolver::compute_density(ParticleSet& ps) {
   const CubicSplineKernel W = kernel_, Wb = boundary_kernel_;
   const float rho0 = settings_.rest_density, strength = boundary_strength_;
   const BoundarySamples* bd = boundary_;
+  if (store_gradients) {
+    pair_gradient_.resize(neighbors_.total());
+    boundary_pair_gradient_.resize(bd ? bd->indices().size() : 0);
+  }
+  float* pg = store_gradients ? pair_gradient_.data() : nullptr;
+  float* bpg = store_gradients ? boundary_pair_gradient_.data() : nullptr;
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     float sum = m[i] * W.value_at_zero();
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
       const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-      sum += m[j] * W.value(std::sqrt(dx * dx + dy * dy + dz * dz));
+      const float r = std::sqrt(dx * dx + dy * dy + dz * dz);
+      if (pg) {
+        float w;
+        W.value_and_gradient(r, w, pg[k]);
+        sum += m[j] * w;
+      } else {
+        sum += m[j] * W.value(r);
+      }
     }
     if (bd) {
       const std::uint32_t* bo = bd->offsets().data();
@@ -210,12 +237,20 @@ void FluidSolver::compute_density(ParticleSet& ps) {
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
         const std::uint32_t b = bi[k];
         const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
-        bsum += bv[b] * Wb.value(std::sqrt(dx * dx + dy * dy + dz * dz));
+        const float r = std::sqrt(dx * dx + dy * dy + dz * dz);
+        if (bpg) {
+          float w;
+          Wb.value_and_gradient(r, w, bpg[k]);
+          bsum += bv[b] * w;
+        } else {
+          bsum += bv[b] * Wb.value(r);
+        }
       }
       sum += rho0 * strength * bsum;
     }
     rho[i] = sum;
   }
+  if (store_gradients) have_pair_gradients_ = true;
 }
 
 void FluidSolver::compute_non_pressure(ParticleSet& ps) {

@@ -1,0 +1,302 @@
+// Position Based Fluids (Macklin & Mueller 2013) in volume-normalised form (V = m / rho0), on
+// the neighbour lists of the step's start (pairs are re-evaluated at the moved positions; a pair
+// that moves beyond h drops out, one that comes closer from beyond h is missed for this step:
+// the CFL bound keeps that to fast impacts).
+//
+//   C_i = max(rho_i / rho0 - 1, 0),   rho_i / rho0 = sum_j V_j W_ij + sum_b s V_b W_b(p_i - x_b)
+//   grad_i C_i = sum_j V_j grad W_ij + sum_b s V_b grad W_b,   grad_j C_i = -V_j grad W_ij
+//   lambda_i = -C_i / (|grad_i C_i|^2 + sum_j |V_j grad W_ij|^2)
+//   dp_i = sum_j V_j (lambda_i + lambda_j) grad W_ij + lambda_i sum_b s V_b grad W_b
+//
+// The denominator is DFSPH's alpha's (dfsph.cpp), with the same floor. The boundary samples stand
+// at their end-of-step positions x_b + dt v_b and take the particle's own lambda (Akinci et al.
+// 2012, as in DFSPH). The constraint is one-sided: no s_corr, so no attraction at a free surface
+// and no denormals from its high power. The pressure written out is the one whose force would
+// have made the same displacement: p_i = -rho0 sum_iterations lambda_i / dt^2.
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include <cstring>
+
+#include "../collision/simd.hpp"
+#include "hemo/parallel.hpp"
+#include "hemo/sph.hpp"
+
+namespace hemo {
+namespace {
+
+// Smallest constraint-gradient denominator, in units of 1 / h^2 (as DFSPH's kMinDenominator).
+constexpr float kMinDenominator = 1.0f;
+alignas(16) constexpr float kZeroRecord[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+
+}  // namespace
+
+PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {}
+
+Status PbfSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
+  if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
+  const double t0 = omp_get_wtime();
+  compute_density(ps, true);  // the gradients are read again by compute_non_pressure
+  const double t1 = omp_get_wtime();
+  compute_non_pressure(ps);
+  max_speed_ = max_speed(ps);
+  stats.density_ms += 1e3 * (t1 - t0);
+  stats.force_ms += 1e3 * (omp_get_wtime() - t1);
+  return {};
+}
+
+float PbfSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
+  const float d = settings_.spacing(), h = kernel_.support();
+  float dt = viscous_time_step_bound(limit);
+  if (max_speed_ > 0.0f)
+    if (const float c = settings_.cfl * d / max_speed_; c < dt) dt = c, limit = StepLimit::Speed;
+  // The explicit non-pressure accelerations (adhesion, cohesion) move a particle by a dt^2 per
+  // step: at most h / 16 per step from rest, as WCSPH's bound.
+  if (max_body_accel_ > 0.0f)
+    if (const float a = 0.25f * std::sqrt(h / max_body_accel_); a < dt) dt = a, limit = StepLimit::Force;
+  return dt;
+}
+
+namespace {
+
+using detail::simd::f8;
+using detail::simd::splat;
+
+float hsum(f8 v) {
+  float s = 0.0f;
+  for (int k = 0; k < 8; ++k) s += v[k];
+  return s;
+}
+
+/// The cubic spline's W and gradient factor g (grad W = g (x_i - x_j)) in eight lanes, without
+/// branches: both pieces evaluated and blended (as CubicSplineKernel::value_and_gradient).
+struct SplineLanes {
+  f8 k, k_hh, k6_h, inv_h;
+  explicit SplineLanes(const CubicSplineKernel& W)
+      : k(splat(W.value_at_zero())),
+        k_hh(splat(W.value_at_zero() * W.inverse_support() * W.inverse_support())),
+        k6_h(splat(-6.0f * W.value_at_zero() * W.inverse_support())),
+        inv_h(splat(W.inverse_support())) {}
+  void eval(f8 r, f8& w, f8& g) const {
+    const f8 q = r * inv_h;
+    const f8 a = detail::simd::vmax(1.0f - q, splat(0.0f));
+    const f8 w_in = k * (6.0f * q * q * (q - 1.0f) + 1.0f), w_out = 2.0f * k * a * a * a;
+    const f8 g_in = k_hh * (18.0f * q - 12.0f);
+    const f8 g_out = k6_h * a * a / detail::simd::vmax(r, splat(1e-30f));
+    const auto inner = q <= 0.5f;
+    w = inner ? w_in : w_out;
+    g = inner ? g_in : g_out;
+  }
+};
+
+/// Eight indices from idx, of which len (1..8) are real: idx itself for a full chunk, else a copy
+/// padded with zeros (gather and load read eight entries; the lists are not padded).
+struct Chunk {
+  std::uint32_t pad[8];
+  const std::uint32_t* idx;
+  Chunk(const std::uint32_t* p, std::uint32_t len) : pad{}, idx(len == 8 ? p : pad) {
+    if (len < 8) std::memcpy(pad, p, len * sizeof(std::uint32_t));
+  }
+};
+
+/// Eight floats from p, of which len are real (the rest zero).
+f8 load_lanes(const float* p, std::uint32_t len) {
+  if (len == 8) return detail::simd::load(p);
+  f8 v{};
+  for (std::uint32_t l = 0; l < len; ++l) v[l] = p[l];
+  return v;
+}
+
+/// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
+/// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
+/// where four gathers cost several times more on the machines measured (AMD EPYC).
+void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
+                  f8& z, f8& w) {
+  const float* p[8];
+  for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
+#if defined(__AVX__)
+  const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[0])), _mm_loadu_ps(p[4]), 1);
+  const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[1])), _mm_loadu_ps(p[5]), 1);
+  const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[2])), _mm_loadu_ps(p[6]), 1);
+  const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[3])), _mm_loadu_ps(p[7]), 1);
+  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1 | x4 x5 y4 y5, z.. w..
+  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+  x = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
+  y = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
+  z = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
+  w = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2)));
+#else
+  for (int l = 0; l < 8; ++l) x[l] = p[l][0], y[l] = p[l][1], z[l] = p[l][2], w[l] = p[l][3];
+#endif
+}
+
+void store_lanes(float* out, f8 v, std::uint32_t len) {
+  if (len == 8) std::memcpy(out, &v, sizeof v);
+  else for (std::uint32_t l = 0; l < len; ++l) out[l] = v[l];
+}
+
+}  // namespace
+
+float PbfSolver::constraint_pass(const ParticleSet& ps, float dt) {
+  using namespace detail::simd;
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
+  const float* rec = predicted_.data();  // x, y, z, V per particle
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const SplineLanes W(kernel_), Wb(boundary_kernel_);
+  const float w0 = kernel_.value_at_zero();
+  const float strength = boundary_strength_;
+  const float h = kernel_.support();
+  const BoundarySamples* bd = boundary_;
+  const bool moving = bd && !bd->still();
+  float* lam = lambda_.data();
+  float *gx = gx_.data(), *gy = gy_.data(), *gz = gz_.data();
+  double total = 0.0;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const float* ri = rec + 4 * i;
+    const f8 xi = splat(ri[0]), yi = splat(ri[1]), zi = splat(ri[2]);
+    f8 sx{}, sy{}, sz{}, sq{}, dens{};
+    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
+      const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
+      // Lanes from len on read a zero volume: they add nothing.
+      f8 xj, yj, zj, Vj;
+      load_records(rec, nb + k, len, kZeroRecord, xj, yj, zj, Vj);
+      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
+      const f8 r2 = dx * dx + dy * dy + dz * dz;
+      f8 w, g;
+      W.eval(vsqrt(r2), w, g);
+      dens += Vj * w;
+      const f8 c = Vj * g;
+      const f8 cx = c * dx, cy = c * dy, cz = c * dz;
+      store_lanes(gx + k, cx, len), store_lanes(gy + k, cy, len), store_lanes(gz + k, cz, len);
+      sx += cx, sy += cy, sz += cz;
+      sq += c * c * r2;
+    }
+    float density = ri[3] * w0 + hsum(dens);
+    float bsx = 0, bsy = 0, bsz = 0;
+    if (bd) {
+      const std::uint32_t* bo = bd->offsets().data();
+      const std::uint32_t* bi = bd->indices().data();
+      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+      const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
+      f8 bs{}, gbx{}, gby{}, gbz{};
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
+        const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
+        const Chunk ch(bi + k, len);
+        const f8 V = gather(bv, ch.idx, len);  // zero beyond len
+        f8 dx = xi - gather(bx, ch.idx, len), dy = yi - gather(by, ch.idx, len), dz = zi - gather(bz, ch.idx, len);
+        if (moving) {  // the samples' end-of-step positions
+          dx -= dt * gather(bvx, ch.idx, len), dy -= dt * gather(bvy, ch.idx, len), dz -= dt * gather(bvz, ch.idx, len);
+        }
+        f8 w, g;
+        Wb.eval(vsqrt(dx * dx + dy * dy + dz * dz), w, g);
+        bs += V * w;
+        const f8 c = V * g;
+        gbx += c * dx, gby += c * dy, gbz += c * dz;
+      }
+      density += strength * hsum(bs);
+      bsx = strength * hsum(gbx), bsy = strength * hsum(gby), bsz = strength * hsum(gbz);
+      boundary_gradient_[3 * i] = bsx;
+      boundary_gradient_[3 * i + 1] = bsy;
+      boundary_gradient_[3 * i + 2] = bsz;
+    }
+    const float C = std::max(density - 1.0f, 0.0f);
+    const float tx = hsum(sx) + bsx, ty = hsum(sy) + bsy, tz = hsum(sz) + bsz;
+    const float denom = std::max(tx * tx + ty * ty + tz * tz + hsum(sq), kMinDenominator / (h * h));
+    lam[i] = -C / denom;
+    total += C;
+  }
+  return n > 0 ? static_cast<float>(total / static_cast<double>(n)) : 0.0f;
+}
+
+void PbfSolver::projection_pass(const ParticleSet& ps) {
+  using namespace detail::simd;
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const int threads = threads_for(settings_.threads, ps.size());
+  const std::uint32_t* off = neighbors_.offsets().data();
+  const std::uint32_t* nb = neighbors_.indices().data();
+  const float* lam = lambda_.data();
+  const float* G = boundary_ ? boundary_gradient_.data() : nullptr;
+  const float *gx = gx_.data(), *gy = gy_.data(), *gz = gz_.data();
+  float* rec = predicted_.data();
+  // Jacobi: every displacement from the same lambdas and gradients, then all applied.
+  std::vector<float>& d = scratch_;
+  d.resize(3 * static_cast<std::size_t>(n));
+#pragma omp parallel num_threads(threads)
+  {
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      const float li = lam[i];
+      f8 sx{}, sy{}, sz{};
+      for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
+        const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
+        const Chunk ch(nb + k, len);
+        const f8 c = splat(li) + gather(lam, ch.idx, len);  // beyond len: li, times zero gradients
+        sx += c * load_lanes(gx + k, len), sy += c * load_lanes(gy + k, len), sz += c * load_lanes(gz + k, len);
+      }
+      float dx = hsum(sx), dy = hsum(sy), dz = hsum(sz);
+      if (G) dx += li * G[3 * i], dy += li * G[3 * i + 1], dz += li * G[3 * i + 2];
+      d[3 * i] = dx, d[3 * i + 1] = dy, d[3 * i + 2] = dz;
+    }
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      rec[4 * i] += d[3 * i];
+      rec[4 * i + 1] += d[3 * i + 1];
+      rec[4 * i + 2] += d[3 * i + 2];
+    }
+  }
+  for (std::int64_t i = 0; i < n; ++i) lambda_sum_[i] += lam[i];
+}
+
+void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
+  const double t0 = omp_get_wtime();
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  apply_accelerations(ps, dt);
+  const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* m = ps.data(Field::Mass);
+  const float inv_rho0 = 1.0f / settings_.rest_density;
+  predicted_.resize(4 * n);
+  for (std::int64_t i = 0; i < n; ++i) {
+    predicted_[4 * i] = x[i] + dt * vx[i];
+    predicted_[4 * i + 1] = y[i] + dt * vy[i];
+    predicted_[4 * i + 2] = z[i] + dt * vz[i];
+    predicted_[4 * i + 3] = m[i] * inv_rho0;
+  }
+  const std::size_t pairs = neighbors_.total();
+  gx_.resize(pairs), gy_.resize(pairs), gz_.resize(pairs);
+  boundary_gradient_.assign(boundary_ ? 3 * n : 0, 0.0f);
+  lambda_.resize(n);
+  lambda_sum_.assign(n, 0.0f);
+  int it = 0;
+  float e = constraint_pass(ps, dt);
+  while (e > settings_.density_tolerance && it < settings_.max_iterations) {
+    projection_pass(ps);
+    ++it;
+    e = constraint_pass(ps, dt);
+  }
+  stats.pressure_iterations += it;
+  stats.density_error = e;
+  // The velocity that carries the particle to its projected position; advance_positions then
+  // moves it there (plus the XSPH offset) and applies the domain and sinks.
+  const float inv_dt = 1.0f / dt;
+  float* p = ps.data(Field::Pressure);
+  const float scale = -settings_.rest_density * inv_dt * inv_dt;
+  for (std::int64_t i = 0; i < n; ++i) {
+    vx[i] = (predicted_[4 * i] - x[i]) * inv_dt;
+    vy[i] = (predicted_[4 * i + 1] - y[i]) * inv_dt;
+    vz[i] = (predicted_[4 * i + 2] - z[i]) * inv_dt;
+    p[i] = scale * lambda_sum_[i];
+  }
+  const double t1 = omp_get_wtime();
+  advance_positions(ps, dt, stats);
+  stats.pressure_ms += 1e3 * (t1 - t0);
+  stats.integrate_ms += 1e3 * (omp_get_wtime() - t1);
+}
+
+}  // namespace hemo

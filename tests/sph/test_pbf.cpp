@@ -1,0 +1,183 @@
+// Position Based Fluids (PbfSolver): naming and settings, the projection on a lattice, a tank at
+// rest, adhesion on a tilted plate, the pour onto the real liver at CFL 4, determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+
+#include "hemo/collision.hpp"
+#include "hemo/simulation.hpp"
+#include "hemo/sph.hpp"
+#include "validation.hpp"
+#include "workloads.hpp"
+
+using namespace hemo;
+using namespace hemo::apps;
+
+TEST(Pbf, IsNamedCreatedAndTakesTheImplicitSolversCflRange) {
+  SolverKind k = SolverKind::Wcsph;
+  ASSERT_TRUE(parse_solver("pbf", k));
+  EXPECT_EQ(k, SolverKind::Pbf);
+  EXPECT_EQ(solver_name(SolverKind::Pbf), "pbf");
+  EXPECT_FALSE(parse_solver("PBF", k));
+  FluidSettings s;
+  s.solver = SolverKind::Pbf;
+  s.cfl = 4.0f;
+  EXPECT_TRUE(s.validate().ok());
+  s.cfl = 4.5f;
+  const Status bad = s.validate();
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("cfl"), std::string::npos) << bad.message();
+  s.cfl = 2.0f;
+  EXPECT_NE(dynamic_cast<PbfSolver*>(FluidSolver::create(s).get()), nullptr);
+}
+
+// A block compressed by 3% along every axis (9% in volume) and let go without gravity: the
+// projection must bring the mean compression below the tolerance within the iteration cap, report
+// those iterations and that error, move particles outwards only (the constraint is one-sided),
+// and give the step's velocities as the displacement over dt.
+TEST(Pbf, ProjectionRemovesACompressionAndReportsItsIterations) {
+  FluidSettings s;
+  s.solver = SolverKind::Pbf;
+  s.particle_radius = 0.001f;
+  s.gravity = Vec3f::Zero();
+  s.max_iterations = 100;
+  ParticleSet ps;
+  const float L = 12 * s.spacing();
+  add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(L));
+  const Vec3f centre = Vec3f::Constant(0.5f * L);
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.set_position(i, centre + 0.97f * (ps.position(i) - centre));
+  PbfSolver solver(s);
+  StepStats st;
+  ASSERT_TRUE(solver.compute_forces(ps, st).ok());
+  // Mean density of the particles farther than h from the block's faces (the outer ones miss
+  // neighbours and read low).
+  double rho_before = 0.0;
+  std::size_t interior = 0;
+  const float h = s.support(), lo = 0.5f * L - 0.97f * (0.5f * L - h), hi = L - lo;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if ((ps.position(i).array() > lo).all() && (ps.position(i).array() < hi).all())
+      rho_before += ps.get(Field::Density, i), ++interior;
+  ASSERT_GT(interior, 200u);
+  rho_before /= static_cast<double>(interior);
+  const float dt = 0.002f;
+  solver.integrate(ps, dt, st);
+  EXPECT_GE(st.pressure_iterations, 1);
+  EXPECT_LT(st.pressure_iterations, s.max_iterations);
+  EXPECT_LE(st.density_error, s.density_tolerance);
+  std::size_t outwards = 0, moved = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p0 = ps.previous_position(i), p1 = ps.position(i);
+    const Vec3f d = p1 - p0;
+    ASSERT_NEAR((ps.velocity(i) - d / dt).norm(), 0.0f, 1e-3f) << "velocity = displacement / dt";
+    if (d.norm() < 1e-7f) continue;
+    ++moved;
+    outwards += d.dot(p0 - centre) > 0.0f;
+  }
+  EXPECT_GT(moved, ps.size() / 2);
+  EXPECT_GE(outwards, moved * 99 / 100) << "a compressed block expands";
+  std::cout << "[ pbf block ] mean interior density before " << rho_before / s.rest_density << " rho0, "
+            << st.pressure_iterations << " iterations to " << st.density_error << "\n";
+  EXPECT_GT(rho_before, 1.05 * s.rest_density) << "the block must start compressed";
+}
+
+// The small tank at rest of the DFSPH tests (8 x 8 x 12 spacings, short boundary, 0.8 s) with
+// PBF: the same bars as DFSPH's there (bottom within 5%, layer RMS 4%; the goals' 2% / 3% are for
+// `hemo validate`'s size), and no particle pushed out or lost.
+TEST(Pbf, TankAtRestReadsTheHydrostaticPressure) {
+  const HydrostaticResult t = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, 0.0f, BoundaryModel::Short);
+  ASSERT_TRUE(t.cost.error.empty()) << t.cost.error;
+  const float bottom = t.bottom_pressure / t.rho_g_h - 1.0f;
+  std::cout << "[ tank 8 x 8 x 12 pbf short ] bottom " << 100 * bottom << "%, RMS " << 100 * t.profile_rms
+            << "%, v_max " << 1e3f * t.max_speed << " mm/s (median " << 1e3f * t.median_speed << "), "
+            << t.cost.mean_pressure_iterations << " iterations, dt " << t.cost.mean_dt_ms << " ms\n";
+  EXPECT_LT(std::abs(bottom), 0.05f);
+  EXPECT_LT(t.profile_rms, 0.04f);
+  EXPECT_LT(t.max_speed, 0.05f) << "settled: slower than 5 cm/s";
+}
+
+TEST(Pbf, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
+  TiltedPlateCase c;
+  c.solver = SolverKind::Pbf;
+  c.surface_tension = 0.2f;
+  c.adhesion = 5.0f;
+  const TiltedPlateResult on = run_tilted_plate(c);
+  c.adhesion = 0.0f;
+  const TiltedPlateResult off = run_tilted_plate(c);
+  std::cout << "[ tilted plate pbf ] adhesion on: " << 100 * on.attached << "% attached, " << 1e3 * on.travelled
+            << " mm downhill; off: " << 100 * off.attached << "% attached, " << 1e3 * off.travelled << " mm\n";
+  ASSERT_TRUE(on.cost.error.empty() && off.cost.error.empty()) << on.cost.error << off.cost.error;
+  EXPECT_GE(on.attached, 0.9f) << "with adhesion the drop stays on the plate";
+  EXPECT_GT(on.travelled, 0.004f) << "and runs down (more than two spacings)";
+  EXPECT_GT(off.travelled, 2.0f * on.travelled) << "without adhesion it slides faster";
+}
+
+namespace {
+
+struct PourRun {
+  ParticleSet ps;
+  std::size_t emitted = 0, max_inside = 0, steps = 0;
+  float mean_dt = 0.0f;
+};
+
+// Blood poured on the squashed 2,052-triangle liver in its tray with PBF at CFL 4, stepped in 60 Hz
+// frames as a host would; the liver's inside counted after every frame.
+PourRun pour(double seconds, int threads) {
+  PourRun out;
+  LiverPour scene;
+  EXPECT_TRUE(make_liver_pour("liver_openhelp_2052.stl", 0.001f, 0.006f, 2000, scene).ok());
+  scene.amplitude = 0.12f;
+  SimulationSettings& s = scene.settings;
+  s.fluid.solver = SolverKind::Pbf;
+  s.fluid.cfl = 4.0f;
+  s.fluid.max_time_step = 1.0f / 240.0f;
+  s.fluid.max_iterations = 4;
+  s.fluid.threads = threads;
+  s.tissue_boundary = true;
+  const SurfaceMesh mesh = scene.in_tray();
+  TissueSurface liver;
+  EXPECT_TRUE(liver.set_mesh(scene.rest).ok());
+  Simulation sim(s);
+  EXPECT_TRUE(sim.tissue().set_mesh(mesh).ok());
+  std::vector<Vec3f> target;
+  const double frame = 1.0 / 60.0;
+  double dt_sum = 0.0;
+  while (sim.time() < seconds - 1e-9) {
+    scene.deformed_in_tray(sim.time() + frame, mesh, target);
+    SimulationStepStats st;
+    EXPECT_TRUE(sim.advance(frame, target, st).ok());
+    EXPECT_EQ(st.fluid.removed_non_finite, 0u);
+    EXPECT_LE(st.fluid.pressure_iterations, st.steps * s.fluid.max_iterations);
+    out.emitted += st.emitted;
+    out.steps += static_cast<std::size_t>(st.steps);
+    dt_sum += frame;
+    std::size_t inside = 0;
+    EXPECT_TRUE(scene.count_inside_liver(sim, liver, inside).ok());
+    out.max_inside = std::max(out.max_inside, inside);
+  }
+  out.mean_dt = static_cast<float>(dt_sum / std::max<std::size_t>(1, out.steps));
+  out.ps = sim.particles();
+  return out;
+}
+
+}  // namespace
+
+TEST(Pbf, PourOntoASquashedLiverAtCfl4KeepsEveryParticleOutAndNoneLost) {
+  const PourRun r = pour(0.8, 0);
+  std::cout << "[ pbf pour ] " << r.ps.size() << " particles, " << r.steps << " steps (mean dt "
+            << 1e3f * r.mean_dt << " ms), most inside after a frame " << r.max_inside << "\n";
+  EXPECT_EQ(r.ps.size(), r.emitted) << "none lost";
+  EXPECT_GE(r.emitted, 1500u);
+  EXPECT_EQ(r.max_inside, 0u) << "blood inside the liver";
+  EXPECT_GT(r.mean_dt, 0.0025f) << "the implicit solver's long steps (WCSPH needs ~0.1 ms)";
+}
+
+TEST(Pbf, SameInputGivesTheSameOutputWhateverTheThreadCount) {
+  const PourRun a = pour(0.25, 1), b = pour(0.25, 2);
+  ASSERT_EQ(a.steps, b.steps);
+  ASSERT_EQ(a.ps.size(), b.ps.size());
+  for (std::size_t i = 0; i < a.ps.size(); ++i) {
+    ASSERT_EQ(a.ps.ids()[i], b.ps.ids()[i]);
+    ASSERT_EQ(a.ps.position(i), b.ps.position(i)) << "thread count changed the result at particle " << i;
+  }
+}
