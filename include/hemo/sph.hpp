@@ -258,6 +258,7 @@ class FluidSolver {
   std::vector<float> pair_gradient_, boundary_pair_gradient_;
   bool have_pair_gradients_ = false;
   std::vector<float> xsph_dv_;
+  std::vector<float> records_;  // compute_density: x, y, z, m per particle
   std::vector<float> normals_;  // surface tension: 3 per particle
   std::vector<std::uint8_t> remove_flags_;
   std::size_t pending_removals_ = 0;
@@ -339,12 +340,16 @@ class PbfSolver final : public FluidSolver {
  private:
   /// One constraint pass at the predicted positions: lambda_ and the pair gradients; returns
   /// the mean compression.
-  float constraint_pass(const ParticleSet& ps, float dt);
+  float constraint_pass(const ParticleSet& ps);
+  /// The boundary pairs' samples at their end-of-step positions with their volumes, 4 floats per
+  /// pair in list order: the constraint passes read them without gathers.
+  void boundary_records(const ParticleSet& ps, float dt);
   /// p_i += sum_j V_j (lambda_i + lambda_j) grad W_ij + lambda_i sum_b s V_b grad W_b.
   void projection_pass(const ParticleSet& ps);
   std::vector<float> predicted_;        // predicted position and volume V = m / rho0, 4 per particle
   std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair at the predicted positions
   std::vector<float> boundary_gradient_;  // s sum_b V_b grad W_b per particle (3 floats)
+  std::vector<float> boundary_records_;   // x, y, z at the step's end and V per boundary pair
   std::vector<float> lambda_, lambda_sum_;
   std::vector<float> scratch_;  // the Jacobi displacements, 3 per particle
 };

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "hemo/parallel.hpp"
+#include "pair_lanes.hpp"
 #include "hemo/sph.hpp"
 
 namespace hemo {
@@ -198,6 +199,8 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
 }
 
 void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
+  using namespace detail::sph_lanes;
+  namespace simd = detail::simd;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
@@ -205,7 +208,8 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   float* rho = ps.data(Field::Density);
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
-  const CubicSplineKernel W = kernel_, Wb = boundary_kernel_;
+  const SplineLanes W(kernel_), Wb(boundary_kernel_);
+  const float w0 = kernel_.value_at_zero();
   const float rho0 = settings_.rest_density, strength = boundary_strength_;
   const BoundarySamples* bd = boundary_;
   if (store_gradients) {
@@ -214,41 +218,44 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   }
   float* pg = store_gradients ? pair_gradient_.data() : nullptr;
   float* bpg = store_gradients ? boundary_pair_gradient_.data() : nullptr;
+  // Position and mass as one record per particle (pair_lanes.hpp: no gathers).
+  records_.resize(4 * static_cast<std::size_t>(n));
+  float* rec = records_.data();
+  for (std::int64_t i = 0; i < n; ++i) rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    float sum = m[i] * W.value_at_zero();
-    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-      const std::uint32_t j = nb[k];
-      const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-      const float r = std::sqrt(dx * dx + dy * dy + dz * dz);
-      if (pg) {
-        float w;
-        W.value_and_gradient(r, w, pg[k]);
-        sum += m[j] * w;
-      } else {
-        sum += m[j] * W.value(r);
-      }
+    const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
+    f8 sum{};
+    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
+      const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
+      f8 xj, yj, zj, mj;  // mj zero beyond len
+      load_records(rec, nb + k, len, kZeroRecord, xj, yj, zj, mj);
+      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
+      f8 w, g;
+      W.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
+      sum += mj * w;
+      if (pg) store_lanes(pg + k, g, len);
     }
+    float density = m[i] * w0 + hsum(sum);
     if (bd) {
       const std::uint32_t* bo = bd->offsets().data();
       const std::uint32_t* bi = bd->indices().data();
       const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
-      float bsum = 0.0f;
-      for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
-        const std::uint32_t b = bi[k];
-        const float dx = x[i] - bx[b], dy = y[i] - by[b], dz = z[i] - bz[b];
-        const float r = std::sqrt(dx * dx + dy * dy + dz * dz);
-        if (bpg) {
-          float w;
-          Wb.value_and_gradient(r, w, bpg[k]);
-          bsum += bv[b] * w;
-        } else {
-          bsum += bv[b] * Wb.value(r);
-        }
+      f8 bsum{};
+      for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
+        const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
+        const Chunk ch(bi + k, len);
+        const f8 V = simd::gather(bv, ch.idx, len);  // zero beyond len
+        const f8 dx = xi - simd::gather(bx, ch.idx, len), dy = yi - simd::gather(by, ch.idx, len),
+                 dz = zi - simd::gather(bz, ch.idx, len);
+        f8 w, g;
+        Wb.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
+        bsum += V * w;
+        if (bpg) store_lanes(bpg + k, g, len);
       }
-      sum += rho0 * strength * bsum;
+      density += rho0 * strength * hsum(bsum);
     }
-    rho[i] = sum;
+    rho[i] = density;
   }
   if (store_gradients) have_pair_gradients_ = true;
 }

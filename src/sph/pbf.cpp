@@ -21,7 +21,7 @@
 
 #include <cstring>
 
-#include "../collision/simd.hpp"
+#include "pair_lanes.hpp"
 #include "hemo/parallel.hpp"
 #include "hemo/sph.hpp"
 
@@ -30,7 +30,6 @@ namespace {
 
 // Smallest constraint-gradient denominator, in units of 1 / h^2 (as DFSPH's kMinDenominator).
 constexpr float kMinDenominator = 1.0f;
-alignas(16) constexpr float kZeroRecord[4] = {0.0f, 0.0f, 0.0f, 0.0f};
 
 }  // namespace
 
@@ -60,87 +59,18 @@ float PbfSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
   return dt;
 }
 
-namespace {
-
 using detail::simd::f8;
 using detail::simd::splat;
+using detail::sph_lanes::Chunk;
+using detail::sph_lanes::hsum;
+using detail::sph_lanes::kLanes;
+using detail::sph_lanes::kZeroRecord;
+using detail::sph_lanes::load_lanes;
+using detail::sph_lanes::load_records;
+using detail::sph_lanes::SplineLanes;
+using detail::sph_lanes::store_lanes;
 
-float hsum(f8 v) {
-  float s = 0.0f;
-  for (int k = 0; k < 8; ++k) s += v[k];
-  return s;
-}
-
-/// The cubic spline's W and gradient factor g (grad W = g (x_i - x_j)) in eight lanes, without
-/// branches: both pieces evaluated and blended (as CubicSplineKernel::value_and_gradient).
-struct SplineLanes {
-  f8 k, k_hh, k6_h, inv_h;
-  explicit SplineLanes(const CubicSplineKernel& W)
-      : k(splat(W.value_at_zero())),
-        k_hh(splat(W.value_at_zero() * W.inverse_support() * W.inverse_support())),
-        k6_h(splat(-6.0f * W.value_at_zero() * W.inverse_support())),
-        inv_h(splat(W.inverse_support())) {}
-  void eval(f8 r, f8& w, f8& g) const {
-    const f8 q = r * inv_h;
-    const f8 a = detail::simd::vmax(1.0f - q, splat(0.0f));
-    const f8 w_in = k * (6.0f * q * q * (q - 1.0f) + 1.0f), w_out = 2.0f * k * a * a * a;
-    const f8 g_in = k_hh * (18.0f * q - 12.0f);
-    const f8 g_out = k6_h * a * a / detail::simd::vmax(r, splat(1e-30f));
-    const auto inner = q <= 0.5f;
-    w = inner ? w_in : w_out;
-    g = inner ? g_in : g_out;
-  }
-};
-
-/// Eight indices from idx, of which len (1..8) are real: idx itself for a full chunk, else a copy
-/// padded with zeros (gather and load read eight entries; the lists are not padded).
-struct Chunk {
-  std::uint32_t pad[8];
-  const std::uint32_t* idx;
-  Chunk(const std::uint32_t* p, std::uint32_t len) : pad{}, idx(len == 8 ? p : pad) {
-    if (len < 8) std::memcpy(pad, p, len * sizeof(std::uint32_t));
-  }
-};
-
-/// Eight floats from p, of which len are real (the rest zero).
-f8 load_lanes(const float* p, std::uint32_t len) {
-  if (len == 8) return detail::simd::load(p);
-  f8 v{};
-  for (std::uint32_t l = 0; l < len; ++l) v[l] = p[l];
-  return v;
-}
-
-/// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
-/// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
-/// where four gathers cost several times more on the machines measured (AMD EPYC).
-void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
-                  f8& z, f8& w) {
-  const float* p[8];
-  for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
-#if defined(__AVX__)
-  const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[0])), _mm_loadu_ps(p[4]), 1);
-  const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[1])), _mm_loadu_ps(p[5]), 1);
-  const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[2])), _mm_loadu_ps(p[6]), 1);
-  const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[3])), _mm_loadu_ps(p[7]), 1);
-  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1 | x4 x5 y4 y5, z.. w..
-  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
-  x = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
-  y = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
-  z = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
-  w = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2)));
-#else
-  for (int l = 0; l < 8; ++l) x[l] = p[l][0], y[l] = p[l][1], z[l] = p[l][2], w[l] = p[l][3];
-#endif
-}
-
-void store_lanes(float* out, f8 v, std::uint32_t len) {
-  if (len == 8) std::memcpy(out, &v, sizeof v);
-  else for (std::uint32_t l = 0; l < len; ++l) out[l] = v[l];
-}
-
-}  // namespace
-
-float PbfSolver::constraint_pass(const ParticleSet& ps, float dt) {
+float PbfSolver::constraint_pass(const ParticleSet& ps) {
   using namespace detail::simd;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
@@ -152,7 +82,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, float dt) {
   const float strength = boundary_strength_;
   const float h = kernel_.support();
   const BoundarySamples* bd = boundary_;
-  const bool moving = bd && !bd->still();
+  const float* brec = boundary_records_.data();
   float* lam = lambda_.data();
   float *gx = gx_.data(), *gy = gy_.data(), *gz = gz_.data();
   double total = 0.0;
@@ -181,18 +111,12 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, float dt) {
     float bsx = 0, bsy = 0, bsz = 0;
     if (bd) {
       const std::uint32_t* bo = bd->offsets().data();
-      const std::uint32_t* bi = bd->indices().data();
-      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
-      const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
       f8 bs{}, gbx{}, gby{}, gbz{};
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
         const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
-        const Chunk ch(bi + k, len);
-        const f8 V = gather(bv, ch.idx, len);  // zero beyond len
-        f8 dx = xi - gather(bx, ch.idx, len), dy = yi - gather(by, ch.idx, len), dz = zi - gather(bz, ch.idx, len);
-        if (moving) {  // the samples' end-of-step positions
-          dx -= dt * gather(bvx, ch.idx, len), dy -= dt * gather(bvy, ch.idx, len), dz -= dt * gather(bvz, ch.idx, len);
-        }
+        f8 bxj, byj, bzj, V;  // V zero beyond len
+        load_records(brec + 4 * static_cast<std::size_t>(k), kLanes, len, kZeroRecord, bxj, byj, bzj, V);
+        const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
         f8 w, g;
         Wb.eval(vsqrt(dx * dx + dy * dy + dz * dz), w, g);
         bs += V * w;
@@ -212,6 +136,29 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, float dt) {
     total += C;
   }
   return n > 0 ? static_cast<float>(total / static_cast<double>(n)) : 0.0f;
+}
+
+void PbfSolver::boundary_records(const ParticleSet& ps, float dt) {
+  const BoundarySamples* bd = boundary_;
+  if (!bd) return;
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const std::uint32_t* bo = bd->offsets().data();
+  const std::uint32_t* bi = bd->indices().data();
+  const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+  const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
+  const float step = bd->still() ? 0.0f : dt;  // a still surface's velocities are zero
+  boundary_records_.resize(4 * static_cast<std::size_t>(bo[n]));
+  float* rec = boundary_records_.data();
+#pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i)
+    for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+      const std::uint32_t b = bi[k];
+      float* r = rec + 4 * static_cast<std::size_t>(k);
+      r[0] = bx[b] + step * bvx[b];
+      r[1] = by[b] + step * bvy[b];
+      r[2] = bz[b] + step * bvz[b];
+      r[3] = bv[b];
+    }
 }
 
 void PbfSolver::projection_pass(const ParticleSet& ps) {
@@ -274,11 +221,12 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   lambda_.resize(n);
   lambda_sum_.assign(n, 0.0f);
   int it = 0;
-  float e = constraint_pass(ps, dt);
+  boundary_records(ps, dt);
+  float e = constraint_pass(ps);
   while (e > settings_.density_tolerance && it < settings_.max_iterations) {
     projection_pass(ps);
     ++it;
-    e = constraint_pass(ps, dt);
+    e = constraint_pass(ps);
   }
   stats.pressure_iterations += it;
   stats.density_error = e;

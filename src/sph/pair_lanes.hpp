@@ -1,0 +1,93 @@
+#pragma once
+// Internal: SPH pair sums eight neighbours at a time (PBF's constraint passes, the density pass):
+// the cubic spline without branches, and neighbour data read as 16-byte records and transposed.
+#include <cstdint>
+#include <cstring>
+
+#include "../collision/simd.hpp"
+#include "hemo/kernels.hpp"
+
+namespace hemo::detail::sph_lanes {
+
+using simd::f8;
+using simd::splat;
+
+alignas(16) inline constexpr float kZeroRecord[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+/// Record offsets of eight consecutive records (load_records on an array in list order).
+inline constexpr std::uint32_t kLanes[8] = {0, 1, 2, 3, 4, 5, 6, 7};
+
+inline float hsum(f8 v) {
+  float s = 0.0f;
+  for (int k = 0; k < 8; ++k) s += v[k];
+  return s;
+}
+
+/// The cubic spline's W and gradient factor g (grad W = g (x_i - x_j)) in eight lanes, without
+/// branches: both pieces evaluated and blended (as CubicSplineKernel::value_and_gradient).
+struct SplineLanes {
+  f8 k, k_hh, k6_h, inv_h;
+  explicit SplineLanes(const CubicSplineKernel& W)
+      : k(splat(W.value_at_zero())),
+        k_hh(splat(W.value_at_zero() * W.inverse_support() * W.inverse_support())),
+        k6_h(splat(-6.0f * W.value_at_zero() * W.inverse_support())),
+        inv_h(splat(W.inverse_support())) {}
+  void eval(f8 r, f8& w, f8& g) const {
+    const f8 q = r * inv_h;
+    const f8 a = simd::vmax(1.0f - q, splat(0.0f));
+    const f8 w_in = k * (6.0f * q * q * (q - 1.0f) + 1.0f), w_out = 2.0f * k * a * a * a;
+    const f8 g_in = k_hh * (18.0f * q - 12.0f);
+    const f8 g_out = k6_h * a * a / simd::vmax(r, splat(1e-30f));
+    const auto inner = q <= 0.5f;
+    w = inner ? w_in : w_out;
+    g = inner ? g_in : g_out;
+  }
+};
+
+/// Eight indices from idx, of which len (1..8) are real: idx itself for a full chunk, else a copy
+/// padded with zeros (gather and load read eight entries; the lists are not padded).
+struct Chunk {
+  std::uint32_t pad[8];
+  const std::uint32_t* idx;
+  Chunk(const std::uint32_t* p, std::uint32_t len) : pad{}, idx(len == 8 ? p : pad) {
+    if (len < 8) std::memcpy(pad, p, len * sizeof(std::uint32_t));
+  }
+};
+
+/// Eight floats from p, of which len are real (the rest zero).
+inline f8 load_lanes(const float* p, std::uint32_t len) {
+  if (len == 8) return simd::load(p);
+  f8 v{};
+  for (std::uint32_t l = 0; l < len; ++l) v[l] = p[l];
+  return v;
+}
+
+/// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
+/// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
+/// where four gathers cost several times more on the machines measured (AMD EPYC).
+inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
+                  f8& z, f8& w) {
+  const float* p[8];
+  for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
+#if defined(__AVX__)
+  const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[0])), _mm_loadu_ps(p[4]), 1);
+  const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[1])), _mm_loadu_ps(p[5]), 1);
+  const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[2])), _mm_loadu_ps(p[6]), 1);
+  const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[3])), _mm_loadu_ps(p[7]), 1);
+  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1 | x4 x5 y4 y5, z.. w..
+  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+  x = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0)));
+  y = reinterpret_cast<f8>(_mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2)));
+  z = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0)));
+  w = reinterpret_cast<f8>(_mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2)));
+#else
+  for (int l = 0; l < 8; ++l) x[l] = p[l][0], y[l] = p[l][1], z[l] = p[l][2], w[l] = p[l][3];
+#endif
+}
+
+inline void store_lanes(float* out, f8 v, std::uint32_t len) {
+  if (len == 8) std::memcpy(out, &v, sizeof v);
+  else for (std::uint32_t l = 0; l < len; ++l) out[l] = v[l];
+}
+
+
+}  // namespace hemo::detail::sph_lanes
