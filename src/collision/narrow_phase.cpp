@@ -269,13 +269,18 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       set_direction(start, p0, c);
       return true;
     }
-    if (end_hit && start.distance > r + delta) {
-      // Came from outside r and ends inside: a contact. The side it came from is the direction
-      // at the start; the exact first-contact time is not needed by the response.
+    const Vec3f d = p0 - start.point, e = p1 - end.point;
+    const bool interior = (start.bary.array() > 0.0f).all() && (end.bary.array() > 0.0f).all();
+    if (end_hit && start.distance > r + delta && interior && d.dot(e) > 0.0f) {
+      // Came from outside r and ends inside, over the triangle's face at both ends and on the same
+      // side of it: the straight path cannot have passed through the face, and the side it came
+      // from is the direction at the start; the exact first-contact time is not needed by the
+      // response. Otherwise (a closest point on an edge or a vertex: the particle may start
+      // behind the triangle's plane in a notch or come round a rim; or ending on the other side)
+      // only the continuous search below tells which side it came from.
       c.distance = end.distance;
       c.time = 1.0f;
       c.bary = end.bary;
-      const Vec3f d = p0 - start.point;
       c.direction = d / d.norm();
       return true;
     }

@@ -102,54 +102,58 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       normal[k] = face || dir.squaredNorm() < 0.5 ? front : dir;
       anchor[k] = c.bary.x() * ts.a + c.bary.y() * ts.b + c.bary.z() * ts.c;
     }
-    bool any = false;
-    for (int it = 0; it < rs.iterations; ++it) {
-      bool changed = false;
-      for (std::size_t k = 0; k < nc; ++k) {
-        const double gap = (p - anchor[k]).dot(normal[k]) - r;
-        if (gap >= -1e-9 * r) continue;
-        if (gap < -2.0 * r && it == 0)
-          p = anchor[k] + r * normal[k];  // passed through: back to where it touched
-        else
-          p -= gap * normal[k];           // resting or shallow: along the constraint normal
-        changed = any = true;
+    auto violated = [&](const Vec3d& q) {
+      for (std::size_t k = 0; k < nc; ++k)
+        if ((q - anchor[k]).dot(normal[k]) - r < -1e-6 * r) return true;
+      return false;
+    };
+    // Gauss-Seidel over the particle's planes from q; `jump`: a particle more than 2r behind a
+    // plane on the first pass passed through it and goes back to where it touched.
+    auto project = [&](Vec3d& q, bool jump) {
+      bool changed_any = false;
+      for (int it = 0; it < rs.iterations; ++it) {
+        bool changed = false;
+        for (std::size_t k = 0; k < nc; ++k) {
+          const double gap = (q - anchor[k]).dot(normal[k]) - r;
+          if (gap >= -1e-9 * r) continue;
+          if (jump && gap < -2.0 * r && it == 0)
+            q = anchor[k] + r * normal[k];
+          else
+            q -= gap * normal[k];  // resting or shallow: along the constraint normal
+          changed = changed_any = true;
+        }
+        if (!changed) break;
       }
-      if (!changed) break;
-      if (it == rs.iterations - 1) {
-        for (std::size_t k = 0; k < nc; ++k)
-          if ((p - anchor[k]).dot(normal[k]) - r < -1e-6 * r) {
-            ++unresolved;
-            break;
-          }
-      }
-    }
+      return changed_any;
+    };
+    const bool any = project(p, true);
     if (!any) continue;
-    if (all_static && nc == c1 - c0) {
-      // The planes are each contact's own: a long step through a crevice can meet several at
-      // different times of its path, and a position that satisfies them all can still lie behind
-      // one of the faces, or beyond a face the path never came near. On still triangles the
-      // start position is on the right side of every face, and a position p is too if the segment
-      // from the start to p crosses none of the touched faces and p lies within r of the path:
-      // then every point of that segment does, and a face it crossed would be within r of the
-      // path, i.e. touched. Otherwise the particle goes back to its start, then the same
-      // projections without the jump to the touched point; if that fails too it stays at its start.
-      const Vec3d p_end = ps.position(i).cast<double>();
-      auto valid = [&](const Vec3d& q) {
-        if (distance_to_segment(q, p_start, p_end) > r * (1.0 + 1e-6)) return false;
-        for (std::size_t k = 0; k < nc; ++k)
-          if (crosses(p_start, q, tri[k])) return false;
-        return true;
-      };
-      if (!valid(p)) {
-        ++returned;
-        p = p_start;
-        for (int it = 0; it < rs.iterations; ++it)
-          for (std::size_t k = 0; k < nc; ++k) {
-            const double gap = (p - anchor[k]).dot(normal[k]) - r;
-            if (gap < -1e-9 * r) p -= gap * normal[k];
-          }
-        if (!valid(p)) p = p_start;
-      }
+    // The planes are each contact's own, met at its own time of the path, and they can disagree:
+    // a long step through a crevice, or a particle coming edge-on at a rim thinner than 2r, whose
+    // two faces' planes (each the side the particle came from) exclude each other. Then, or when
+    // a position satisfying them all is not on the side the particle came from, it goes back to
+    // its start, which lies on the approach side of every plane (each touch point was met moving
+    // towards it), and the projections run again from there without the jump.
+    bool bad = violated(p);
+    const bool checkable = all_static && nc == c1 - c0;
+    const Vec3d p_end = ps.position(i).cast<double>();
+    // On still triangles the start is on the right side of every face, and so is p if the segment
+    // from the start to p crosses none of the touched faces and p lies within r of the path: then
+    // every point of that segment does, and a face it crossed would be within r of the path, i.e.
+    // touched.
+    auto valid = [&](const Vec3d& q) {
+      if (distance_to_segment(q, p_start, p_end) > r * (1.0 + 1e-6)) return false;
+      for (std::size_t k = 0; k < nc; ++k)
+        if (crosses(p_start, q, tri[k])) return false;
+      return true;
+    };
+    if (!bad && checkable) bad = !valid(p);
+    if (bad) {
+      ++returned;
+      p = p_start;
+      project(p, false);
+      if (checkable ? !valid(p) : false) p = p_start;
+      if (violated(p)) ++unresolved;
     }
     // Velocity relative to the surface, for every contact the particle now rests on (within a
     // millionth of r of its plane; if none, the most constraining one): its approaching normal

@@ -141,30 +141,29 @@ TEST(Response, FrictionAndTwoWayImpulsesConserveMomentum) {
   EXPECT_LT((J + 1e-6f * (v1 - v0)).norm(), 1e-10f) << "tissue impulse must be equal and opposite";
 }
 
-// Steps of 2-8 mm (the implicit solvers' CFL 4 at ~2 m/s) from just outside the real liver,
-// aimed at its surface at grazing and steep angles. The 13,070-triangle mesh has creases and
-// notches a few millimetres wide: such a path touches a dozen triangles at different times, and
-// the contacts' planes, each satisfied, had left particles behind a touched face or pushed them
-// through one the path never came near (PBF's pour at CFL 4: 11 of 8,100 inside the liver).
-TEST(Response, LongStepsOntoTheRealLiverNeverEndBehindItsSurface) {
-  SurfaceMesh m;
-  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
-  TissueSurface s;
-  ASSERT_TRUE(s.set_mesh(m).ok());
-  const float r = 0.001f, dt = 0.004f;
-  std::mt19937 rng(7);
-  std::uniform_int_distribution<std::size_t> pick(0, m.triangles.size() - 1);
+namespace {
+
+// Steps of 2-8 mm (the implicit solvers' CFL 4 at ~2 m/s) from just outside surface `from` (the
+// tissue's start state; `s` holds it as previous and its end state as current), aimed at it at
+// grazing and steep angles, then detection and response. Returns how many end inside the end
+// state; `reached` is set if the paths met the surface.
+std::size_t long_steps_onto(const SurfaceMesh& from, TissueSurface& s, float dt, std::uint32_t seed, bool& reached) {
+  const float r = 0.001f;
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<std::size_t> pick(0, from.triangles.size() - 1);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   // Candidate starts on both sides of random triangles; the outside one is kept (ray parity).
   struct Candidate {
     Vec3f centre, n;
     float lift;
   };
+  TissueSurface start_state;
+  EXPECT_TRUE(start_state.set_mesh(from).ok());
   std::vector<Candidate> cand;
   std::vector<float> sx, sy, sz;
   while (cand.size() < 20000) {
-    const Triangle& f = m.triangles[pick(rng)];
-    const Vec3f a = m.vertices[f[0]], b = m.vertices[f[1]], c = m.vertices[f[2]];
+    const Triangle& f = from.triangles[pick(rng)];
+    const Vec3f a = from.vertices[f[0]], b = from.vertices[f[1]], c = from.vertices[f[2]];
     const Vec3f n = (b - a).cross(c - a);
     if (!(n.norm() > 0.0f)) continue;
     const Candidate k{(a + b + c) / 3.0f, n.normalized(), (1.05f + 2.0f * u(rng)) * r};
@@ -175,7 +174,7 @@ TEST(Response, LongStepsOntoTheRealLiverNeverEndBehindItsSurface) {
     cand.push_back(k);
   }
   std::vector<std::uint8_t> inside;
-  count_inside(s, sx.data(), sy.data(), sz.data(), sx.size(), &inside);
+  count_inside(start_state, sx.data(), sy.data(), sz.data(), sx.size(), &inside);
   ParticleSet ps;
   for (std::size_t q = 0; q < cand.size(); ++q) {
     if (inside[2 * q] == inside[2 * q + 1]) continue;  // both sides in or out: a notch, skipped
@@ -189,14 +188,53 @@ TEST(Response, LongStepsOntoTheRealLiverNeverEndBehindItsSurface) {
     const Vec3f dir = (-steep * n + (1.0f - steep) * t).normalized();
     add_moving(ps, start, start + (0.002f + 0.006f * u(rng)) * dir, dt);
   }
-  ASSERT_GT(ps.size(), 15000u);
+  EXPECT_GT(ps.size(), 15000u);
+  EXPECT_EQ(count_inside(start_state, ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ), ps.size()), 0u);
   // Starts that lie within r of some other triangle of a notch are left in: they start in contact.
   // The reused detector (the contact set of brute, tested in test_detectors): brute takes ~50 s here.
   const auto contacts = detect_and_resolve(ps, s, r, dt, 0.0f, false, DetectorKind::Reused);
-  ASSERT_GT(contacts.size(), ps.size()) << "the paths must reach the surface";
-  ASSERT_EQ(count_inside(s, ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ), ps.size()), 0u);
-  EXPECT_EQ(count_inside(s, ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size()), 0u)
-      << "particles that started outside ended inside the liver";
+  reached = contacts.size() > ps.size();
+  return count_inside(s, ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size());
+}
+
+}  // namespace
+
+// The 13,070-triangle liver has creases, notches and rims a few millimetres wide: such a path
+// touches a dozen triangles at different times. Their planes, each satisfied, had left particles
+// behind a touched face or pushed them through one the path never came near (static liver: 19 of
+// ~17,000 inside), and a particle ending on the far side of a plane it started behind, coming
+// round an edge, had been given the side of the plane it started on, pushed r behind the face
+// (moving liver; in PBF's pour at CFL 4: 1 to 11 of 8,100 inside).
+TEST(Response, LongStepsOntoTheRealLiverStillOrSquashedNeverEndBehindItsSurface) {
+  apps::LiverPour scene;
+  ASSERT_TRUE(apps::make_liver_pour("liver_openhelp_13070.stl", 0.001f, 0.008f, 100, scene).ok());
+  {
+    TissueSurface s;
+    ASSERT_TRUE(s.set_mesh(scene.rest).ok());
+    bool reached = false;
+    EXPECT_EQ(long_steps_onto(scene.rest, s, 0.004f, 7, reached), 0u) << "still liver: particles ended inside";
+    EXPECT_TRUE(reached) << "the paths must reach the surface";
+  }
+  // Squashed: vertices move up to ~0.5 m/s, 1 mm (r) over the step of 2 ms.
+  const double t0 = 0.1, dt = 0.002;
+  SurfaceMesh a = scene.rest, b = scene.rest;
+  scene.deformed(t0, a.vertices);
+  scene.deformed(t0 + dt, b.vertices);
+  float motion = 0.0f;
+  for (std::size_t v = 0; v < a.vertices.size(); ++v) motion = std::max(motion, (b.vertices[v] - a.vertices[v]).norm());
+  EXPECT_GT(motion, 0.0005f);
+  EXPECT_LE(motion, 0.0011f);
+  // Four draws: before the narrow phase ran the continuous search for arrivals over an edge, 19
+  // of 20 draws left 1-6 particles inside.
+  for (std::uint32_t seed : {11u, 12u, 13u, 14u}) {
+    TissueSurface s;
+    ASSERT_TRUE(s.set_mesh(a).ok());
+    ASSERT_TRUE(s.set_positions(b.vertices).ok());
+    bool reached = false;
+    EXPECT_EQ(long_steps_onto(a, s, static_cast<float>(dt), seed, reached), 0u)
+        << "squashed liver, draw " << seed << ": particles ended inside";
+    EXPECT_TRUE(reached);
+  }
 }
 
 TEST(Response, PouringOntoASquashedLiverForTwoSecondsNeverLeaksLosesOrBreaks) {
