@@ -113,6 +113,9 @@ class BoundarySamples {
   const float* vy() const { return bvy_.data(); }
   const float* vz() const { return bvz_.data(); }
   const float* volume() const { return bvol_.data(); }
+  /// x, y, z, volume of binned sample b at [4 b, 4 b + 4), for the samples some particle lists
+  /// (the others are not set).
+  const float* records() const { return records_.data(); }
   std::size_t binned_count() const { return bsrc_.size(); }
   /// Of which the steady part (the first ones).
   std::size_t steady_count() const { return steady_.end; }
@@ -130,6 +133,7 @@ class BoundarySamples {
   std::vector<Vec3f> bary_;
   std::vector<std::uint32_t> first_;  // samples of triangle t: [first_[t], first_[t + 1])
   std::vector<Vec3f> pos_;              // placed in bind, for triangles near the fluid only
+  std::vector<float> records_;          // records(): 4 floats per binned sample
   const TissueSurface* surface_ = nullptr;
   bool at_previous_ = false;
   float dt_ = 0.0f;

@@ -659,6 +659,15 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       volume_normal_[src] = normal;
     }
   }
+  // Position and volume of every sample some particle reads, as one record (the fluid's pair
+  // sums read them eight at a time without gathers; the others are not read).
+  records_.resize(4 * bsrc_.size());
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t a = 0; a < nai; ++a) {
+    const std::uint32_t b = active_[a];
+    float* r = records_.data() + 4 * static_cast<std::size_t>(b);
+    r[0] = bx_[b], r[1] = by_[b], r[2] = bz_[b], r[3] = bvol_[b];
+  }
   stats.active = active_.size();
   stats.volumes_computed = computed;
   stats.volumes_scaled = scaled;

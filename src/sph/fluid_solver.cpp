@@ -222,6 +222,7 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   records_.resize(4 * static_cast<std::size_t>(n));
   float* rec = records_.data();
   for (std::int64_t i = 0; i < n; ++i) rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
+  const float* brec = bd ? bd->records() : nullptr;
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
@@ -240,14 +241,13 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
     if (bd) {
       const std::uint32_t* bo = bd->offsets().data();
       const std::uint32_t* bi = bd->indices().data();
-      const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+      // Eight samples at a time from their records (position and volume, no gathers).
       f8 bsum{};
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
         const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
-        const Chunk ch(bi + k, len);
-        const f8 V = simd::gather(bv, ch.idx, len);  // zero beyond len
-        const f8 dx = xi - simd::gather(bx, ch.idx, len), dy = yi - simd::gather(by, ch.idx, len),
-                 dz = zi - simd::gather(bz, ch.idx, len);
+        f8 bxj, byj, bzj, V;  // V zero beyond len
+        load_records(brec, bi + k, len, kZeroRecord, bxj, byj, bzj, V);
+        const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
         f8 w, g;
         Wb.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
         bsum += V * w;

@@ -144,9 +144,9 @@ void PbfSolver::boundary_records(const ParticleSet& ps, float dt) {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const std::uint32_t* bo = bd->offsets().data();
   const std::uint32_t* bi = bd->indices().data();
-  const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bv = bd->volume();
+  const float* src = bd->records();
   const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
-  const float step = bd->still() ? 0.0f : dt;  // a still surface's velocities are zero
+  const bool moving = !bd->still();  // a still surface's velocities are zero
   boundary_records_.resize(4 * static_cast<std::size_t>(bo[n]));
   float* rec = boundary_records_.data();
 #pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
@@ -154,10 +154,8 @@ void PbfSolver::boundary_records(const ParticleSet& ps, float dt) {
     for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
       const std::uint32_t b = bi[k];
       float* r = rec + 4 * static_cast<std::size_t>(k);
-      r[0] = bx[b] + step * bvx[b];
-      r[1] = by[b] + step * bvy[b];
-      r[2] = bz[b] + step * bvz[b];
-      r[3] = bv[b];
+      std::memcpy(r, src + 4 * static_cast<std::size_t>(b), 4 * sizeof(float));
+      if (moving) r[0] += dt * bvx[b], r[1] += dt * bvy[b], r[2] += dt * bvz[b];
     }
 }
 
@@ -179,14 +177,11 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       const float li = lam[i];
-      f8 sx{}, sy{}, sz{};
-      for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
-        const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
-        const Chunk ch(nb + k, len);
-        const f8 c = splat(li) + gather(lam, ch.idx, len);  // beyond len: li, times zero gradients
-        sx += c * load_lanes(gx + k, len), sy += c * load_lanes(gy + k, len), sz += c * load_lanes(gz + k, len);
+      float dx = 0, dy = 0, dz = 0;
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const float c = li + lam[nb[k]];
+        dx += c * gx[k], dy += c * gy[k], dz += c * gz[k];
       }
-      float dx = hsum(sx), dy = hsum(sy), dz = hsum(sz);
       if (G) dx += li * G[3 * i], dy += li * G[3 * i + 1], dz += li * G[3 * i + 2];
       d[3 * i] = dx, d[3 * i + 1] = dy, d[3 * i + 2] = dz;
     }
