@@ -31,6 +31,13 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
     return 2;
   }
   s.fluid.threads = o.threads;
+  if (s.fluid.solver == SolverKind::Pbf) {
+    // Set for speed: four steps per 60 Hz frame at most, the CFL bound of the implicit solvers,
+    // a few projections (the mean compression reached is reported against the tolerance).
+    s.fluid.cfl = 4.0f;
+    s.fluid.max_time_step = 1.0f / 240.0f;
+    s.fluid.max_iterations = 4;
+  }
   if (o.cfl > 0.0f) s.fluid.cfl = o.cfl;
   if (o.max_dt > 0.0f) s.fluid.max_time_step = o.max_dt;
   if (o.iterations > 0) s.fluid.max_iterations = o.iterations;

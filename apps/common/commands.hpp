@@ -53,7 +53,8 @@ struct CollisionBenchOptions {
 int bench_collision(const CollisionBenchOptions& o, std::ostream& out, std::ostream& err);
 
 struct RealtimeBenchOptions {
-  std::string solver = "dfsph";
+  /// pbf takes cfl 4, max_dt 1/240 s and 4 iterations unless they are given.
+  std::string solver = "pbf";
   std::size_t particles = 8100;
   double seconds = 1.0;        ///< simulated time
   float adhesion = 0.0f, surface_tension = 0.0f;

@@ -218,6 +218,10 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
       << "  simulated time   " << sim.time() << " s in " << sim_wall << " s of simulation wall time ("
       << (sim_wall > 0 ? sim.time() / sim_wall : 0.0) << "x real time; " << wall << " s with output)\n"
       << step_phases_line(total) << "  fastest particle " << total.fluid.max_speed << " m/s\n";
+  if (fs.solver == SolverKind::Pbf)
+    out << "  PBF              " << total.fluid.pressure_iterations / steps
+        << " projections per step (cap " << fs.max_iterations << "); worst mean compression "
+        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%)\n";
   if (fs.solver == SolverKind::Dfsph)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
@@ -258,6 +262,10 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                         {"response", total.response_ms / steps},       {"total", total.total_ms() / steps}};
   js["ms_per_step"] = phases;
   js["steps_limited_by"] = step_limits_json(total.fluid.limited_by);
+  if (fs.solver == SolverKind::Pbf) {
+    js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
+    js["worst_mean_compression"] = total.fluid.density_error;
+  }
   if (fs.solver == SolverKind::Dfsph) {
     js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
     js["divergence_iterations_per_step"] = total.fluid.divergence_iterations / steps;

@@ -152,7 +152,7 @@ void read_box(Reader& r, Vec3f& lo, Vec3f& hi) {
 }
 
 void read_fluid(Reader& r, FluidSettings& f) {
-  r.choice("solver", f.solver, parse_solver, "wcsph or dfsph");
+  r.choice("solver", f.solver, parse_solver, "wcsph, dfsph or pbf");
   r.number("particle_radius", f.particle_radius, 1e-6, 1.0);
   r.number("support_factor", f.support_factor, 2.0, 8.0);
   r.number("rest_density", f.rest_density, 1.0, 1e5);

@@ -26,7 +26,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   const std::filesystem::path dir(o.out_dir);
   std::ostringstream md;
   bool all_ok = true;
-  md << "# Hemo validation report\n\nSolvers: WCSPH (Becker & Teschner 2007) and DFSPH (Bender & Koschier 2017). "
+  md << "# Hemo validation report\n\nSolvers: WCSPH (Becker & Teschner 2007), DFSPH (Bender & Koschier 2017) and PBF "
+        "(Macklin & Mueller 2013). "
         "Walls and plates are triangle meshes sampled as Akinci et al. (2012) boundary particles; the "
         "collision response stays as the guarantee.\n\n";
 
@@ -56,7 +57,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     pts.markers = true;
     const bool akinci = bm == BoundaryModel::Akinci;
     pts.color = k == SolverKind::Wcsph ? (akinci ? std::array<unsigned char, 3>{150, 200, 150} : std::array<unsigned char, 3>{0, 150, 0})
-                                       : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
+                : k == SolverKind::Pbf   ? (akinci ? std::array<unsigned char, 3>{240, 190, 120} : std::array<unsigned char, 3>{230, 130, 0})
+                                         : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
     for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
     hydro_plot.series.push_back(pts);
     hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
@@ -75,6 +77,9 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   // DFSPH with the Gauss-Seidel density solver: quiet where Jacobi jitters (full size at 5 s: median
   // 0.10 mm/s against Jacobi's 1.1; its fastest few, at the free surface by the walls, 1.2-1.4 mm/s).
   tank_row(SolverKind::Dfsph, BoundaryModel::Short, DensitySolver::GaussSeidel, o.quick ? 1.5 : 5.0);
+  // PBF, the real-time solver, at the tanks' default settings (cfl 0.4, steps of at most 2 ms, up
+  // to 100 projections per step).
+  tank_row(SolverKind::Pbf, BoundaryModel::Short, DensitySolver::Jacobi, o.quick ? 1.5 : 2.5);
   hydro_plot.y_max = 1.5f * 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max;
   hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
   if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
@@ -82,7 +87,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "1e-3 sqrt(g H). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
         "kernel; short, samples 0.4 spacings apart with half the kernel support, calibrated to the fluid a wall "
         "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
-        "third particle, WCSPH green, DFSPH blue (pale: akinci, dark: short); black line rho g depth.*\n\n";
+        "third particle, WCSPH green, DFSPH blue, PBF orange (pale: akinci, dark: short); black line rho g depth.*\n\n";
 
   // Dam break: the implicit solver at two resolutions, WCSPH beside it for the wall time.
   md << "## Dam break (Martin & Moyce 1952, square column, a = 5 cm, 6 particles deep between side walls)\n\n"
@@ -100,19 +105,21 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   PlotSeries experiment;
   experiment.markers = true;
   for (const auto& [T, Z] : martin_moyce_square()) experiment.points.emplace_back(T, Z);
-  const std::array<unsigned char, 3> colors[] = {{150, 170, 230}, {230, 150, 150}, {150, 200, 150},
-                                                  {0, 70, 220},    {220, 30, 30},   {0, 150, 0}};
+  const std::array<unsigned char, 3> colors[] = {{150, 170, 230}, {230, 150, 150}, {150, 200, 150}, {240, 200, 140}, {240, 170, 90},
+                                                  {0, 70, 220},    {220, 30, 30},   {0, 150, 0},     {200, 120, 0},   {150, 80, 0}};
   int run_index = 0;
-  const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32}};
+  const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32},
+                                             {SolverKind::Pbf, 32},   {SolverKind::Pbf, 40}};
   for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short}) {
-  float previous_error = 1e30f;
+  float previous_error = 1e30f, previous_pbf_error = 1e30f;
   for (const auto& [k, per_a] : runs) {
     const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, o.dfsph_cfl, bm);
     if (!db.cost.error.empty()) err << "dam break: " << db.cost.error << "\n";
     bool ok = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
-    if (k == SolverKind::Dfsph) {
-      ok = ok && db.max_rel_error < previous_error;
-      previous_error = db.max_rel_error;
+    if (k != SolverKind::Wcsph) {  // the implicit solvers run at two resolutions: the finer closer
+      float& previous = k == SolverKind::Dfsph ? previous_error : previous_pbf_error;
+      ok = ok && db.max_rel_error < previous;
+      previous = db.max_rel_error;
     }
     all_ok = all_ok && ok;
     md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << per_a << " | " << db.cost.particles << " | " << db.cost.steps << " | "
@@ -134,7 +141,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, the finer run closer. "
         "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n![surge front](dam_break.png)\n\n"
         "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH 32 per a blue, "
-        "DFSPH 40 red, WCSPH 32 green (pale: akinci boundary, dark: short); dots: Martin & Moyce 1952.*\n\n";
+        "DFSPH 40 red, WCSPH 32 green, PBF 32 light orange, PBF 40 dark orange (pale: akinci boundary, dark: "
+        "short); dots: Martin & Moyce 1952.*\n\n";
 
   // Drop on a tilted plate.
   md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2, akinci boundary)\n\n"

@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
 
   hemo::apps::RealtimeBenchOptions rt;
   auto* rt_cmd = bench->add_subcommand("realtime", "Blood on the squashed 13,070-triangle liver: real-time factor");
-  rt_cmd->add_option("--solver", rt.solver, "dfsph, pbf or wcsph")->check(CLI::IsMember({"dfsph", "pbf", "wcsph"}))->capture_default_str();
+  rt_cmd->add_option("--solver", rt.solver, "pbf (CFL 4, steps of at most 1/240 s, at most 4 projections unless set), dfsph or wcsph")->check(CLI::IsMember({"dfsph", "pbf", "wcsph"}))->capture_default_str();
   rt_cmd->add_option("--max-dt", rt.max_dt, "Longest time step (s; 0 = the scene's)")->check(CLI::Range(0.0, 0.1));
   rt_cmd->add_option("--iterations", rt.iterations, "Cap of the density solver's iterations (0 = the scene's)")
       ->check(CLI::Range(0, 1000));
@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
   rt_cmd->add_option("--density-solver", rt.density_solver, "DFSPH's density solver: jacobi (parallel) or gauss_seidel (serial)")
       ->check(CLI::IsMember({"jacobi", "gauss_seidel"}))
       ->capture_default_str();
-  rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (default 0.4; DFSPH stays stable well above 1)")
+  rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (pbf: 4; else the solver's default 0.4; DFSPH stays stable well above 1)")
       ->check(CLI::Range(0.01, 4.0));
   rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");
   rt_cmd->add_option("--threads", rt.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));

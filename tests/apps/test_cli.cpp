@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -213,6 +215,43 @@ TEST(BenchCli, NnpsJsonHasTheContractFields) {
   ASSERT_EQ(apps::bench_nnps(o, out, err), 0);
   for (const char* key : {"\"particles\"", "\"threads\"", "\"ns_per_particle\"", "\"avg_neighbors\"", "\"sph_step_ms\""})
     EXPECT_NE(out.str().find(key), std::string::npos) << key;
+}
+
+// A short run of the real-time benchmark: PBF by default with its speed settings, both solvers
+// report the same fields, nothing ends inside the liver or is lost; a bad setting is refused.
+TEST(BenchCli, RealtimeRunsBothImplicitSolversAndReportsTheirSettings) {
+  for (const char* solver : {"pbf", "dfsph"}) {
+    apps::RealtimeBenchOptions o;
+    if (std::string(solver) == "dfsph") o.solver = solver, o.cfl = 2.0f;
+    o.particles = 800;
+    o.seconds = 0.05;
+    o.json = true;
+    std::ostringstream out, err;
+    ASSERT_EQ(apps::bench_realtime(o, out, err), 0) << err.str();
+    const nlohmann::json rows = nlohmann::json::parse(out.str());
+    ASSERT_EQ(rows.size(), 1u);
+    const nlohmann::json& r = rows[0];
+    EXPECT_EQ(r["solver"], solver);
+    for (const char* key : {"realtime_factor", "mean_dt_ms", "ms_per_step", "pressure_iterations", "density_error_max",
+                            "max_iterations", "max_time_step_ms", "steps_limited_by", "collision_ms", "boundary_ms"})
+      EXPECT_TRUE(r.contains(key)) << solver << ": " << key;
+    EXPECT_EQ(r["inside_at_end"], 0) << solver;
+    EXPECT_EQ(r["lost"], 0) << solver;
+    EXPECT_EQ(r["particles"], 800) << solver;
+    EXPECT_GT(r["steps"].get<int>(), 0);
+    if (std::string(solver) == "pbf") {
+      EXPECT_FLOAT_EQ(r["cfl"].get<float>(), 4.0f);
+      EXPECT_EQ(r["max_iterations"], 4);
+      EXPECT_LE(r["pressure_iterations"].get<double>(), 4.0);
+      EXPECT_NEAR(r["max_time_step_ms"].get<double>(), 1e3 / 240.0, 1e-3);
+    }
+  }
+  apps::RealtimeBenchOptions bad;
+  bad.solver = "dfsph";
+  bad.cfl = 9.0f;  // beyond DFSPH's 4
+  std::ostringstream out, err;
+  EXPECT_EQ(apps::bench_realtime(bad, out, err), 2);
+  EXPECT_NE(err.str().find("cfl"), std::string::npos) << err.str();
 }
 
 TEST(DemoCli, LiverDemoPoursWithTheImplicitSolverAndWritesTheLiverAlone) {

@@ -149,7 +149,7 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "fluid": { "particle_radus": 0.002 }, "blocks": [] })", "unknown key 'fluid.particle_radus'"},
       {R"({ "fluid": { "particle_radius": "2mm" } })", "fluid.particle_radius: expected a number, got a string"},
       {R"({ "fluid": { "particle_radius": -1 } })", "fluid.particle_radius: -1 is out of range"},
-      {R"({ "fluid": { "solver": "sph" } })", "fluid.solver: 'sph' is not wcsph or dfsph"},
+      {R"({ "fluid": { "solver": "sph" } })", "fluid.solver: 'sph' is not wcsph, dfsph or pbf"},
       {R"({ "fluid": { "density_solver": "sor" } })", "fluid.density_solver: 'sor' is not jacobi or gauss_seidel"},
       {R"({ "fluid": { "gravity": [0, 0] } })", "fluid.gravity: expected [x, y, z]"},
       {R"({ "fluid": { "max_iterations": 2.5 } })", "fluid.max_iterations: expected a whole number"},
