@@ -42,6 +42,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   if (o.max_dt > 0.0f) s.fluid.max_time_step = o.max_dt;
   if (o.iterations > 0) s.fluid.max_iterations = o.iterations;
   if (o.tolerance > 0.0f) s.fluid.density_tolerance = o.tolerance;
+  if (o.max_tissue_motion > 0.0f) s.max_tissue_motion = o.max_tissue_motion;
   if (Status st = s.validate(); !st) {
     err << "hemo bench realtime: " << st.message() << "\n";
     return 2;
@@ -111,6 +112,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"cfl", s.fluid.cfl},
                      {"max_time_step_ms", 1e3 * s.fluid.max_time_step},
                      {"max_iterations", s.fluid.max_iterations},
+                     {"max_tissue_motion", s.max_tissue_motion},
                      {"density_tolerance", s.fluid.density_tolerance},
                      {"squash_amplitude", o.squash},
                      {"particles", sim.particles().size()},

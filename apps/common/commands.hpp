@@ -67,6 +67,7 @@ struct RealtimeBenchOptions {
   float max_dt = 0.0f;   ///< > 0: FluidSettings::max_time_step
   int iterations = 0;    ///< > 0: FluidSettings::max_iterations
   float tolerance = 0.0f;  ///< > 0: FluidSettings::density_tolerance
+  float max_tissue_motion = 0.0f;  ///< > 0: SimulationSettings::max_tissue_motion
   bool json = false;
   int threads = 0;
 };

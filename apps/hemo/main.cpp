@@ -47,6 +47,9 @@ int main(int argc, char** argv) {
   rt_cmd->add_option("--max-dt", rt.max_dt, "Longest time step (s; 0 = the scene's)")->check(CLI::Range(0.0, 0.1));
   rt_cmd->add_option("--iterations", rt.iterations, "Cap of the density solver's iterations (0 = the scene's)")
       ->check(CLI::Range(0, 1000));
+  rt_cmd->add_option("--max-tissue-motion", rt.max_tissue_motion,
+                     "Tissue vertices move at most this many particle radii per step (0 = the default 1)")
+      ->check(CLI::Range(0.0, 100.0));
   rt_cmd->add_option("--tolerance", rt.tolerance, "Density tolerance (mean compression; 0 = the scene's)")->check(CLI::Range(0.0, 0.1));
   rt_cmd->add_option("--particles", rt.particles, "Blood particles")->check(CLI::Range(100, 1000000))->capture_default_str();
   rt_cmd->add_option("--seconds", rt.seconds, "Simulated time")->check(CLI::Range(0.01, 60.0))->capture_default_str();
