@@ -84,9 +84,19 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
 #endif
 }
 
+/// The first len (1..8) lanes of v to out (a masked store: nothing beyond out[len - 1] is touched).
 inline void store_lanes(float* out, f8 v, std::uint32_t len) {
-  if (len == 8) std::memcpy(out, &v, sizeof v);
-  else for (std::uint32_t l = 0; l < len; ++l) out[l] = v[l];
+  if (len == 8) {
+    std::memcpy(out, &v, sizeof v);
+    return;
+  }
+#if defined(__AVX__)
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i on = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(len)), lane);
+  _mm256_maskstore_ps(out, on, reinterpret_cast<__m256>(v));
+#else
+  for (std::uint32_t l = 0; l < len; ++l) out[l] = v[l];
+#endif
 }
 
 
