@@ -35,7 +35,7 @@ struct ValidateOptions {
   bool overwrite = false;
   bool quick = false;  ///< smaller resolutions (test-suite size)
   int threads = 0;
-  float dfsph_cfl = 0.0f;  ///< > 0: the implicit solver's CFL number (else FluidSettings' default)
+  float dfsph_cfl = 0.0f;  ///< > 0: the implicit solvers' (DFSPH, PBF) CFL number (else FluidSettings' default)
 };
 /// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);

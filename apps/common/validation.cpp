@@ -63,7 +63,7 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   return {};
 }
 
-/// The validation runs' --dfsph-cfl: > 0 sets a DFSPH run's CFL number (WCSPH keeps its own).
+/// The validation runs' --dfsph-cfl: > 0 sets a DFSPH or PBF run's CFL number (WCSPH keeps its own).
 void set_dfsph_cfl(FluidSettings& f, float dfsph_cfl) {
   if (f.solver != SolverKind::Wcsph && dfsph_cfl > 0.0f) f.cfl = dfsph_cfl;
 }

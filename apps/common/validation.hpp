@@ -14,7 +14,7 @@ namespace hemo::apps {
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile = 0.0f);
 /// Blood (the settings' defaults) of particle radius r in the box [lo, hi] whose walls are tissue
 /// (an open_box, as SPH boundary; no friction): the settings of the tank and the dam break.
-/// dfsph_cfl > 0 sets a DFSPH run's CFL number.
+/// dfsph_cfl > 0 sets a DFSPH or PBF run's CFL number.
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
                                  float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci);
 
@@ -44,7 +44,7 @@ struct HydrostaticResult {
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };
-/// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH run
+/// numerical_viscosity (m^2/s) damps the settling. dfsph_cfl > 0: FluidSettings::cfl of a DFSPH or PBF run
 /// (else the default; run_dam_break and TiltedPlateCase take it the same way).
 HydrostaticResult run_hydrostatic(SolverKind solver, float particle_radius, int nx, int nz, double t_end, float numerical_viscosity,
                                   int threads = 0, float dfsph_cfl = 0.0f, BoundaryModel boundary = BoundaryModel::Akinci,

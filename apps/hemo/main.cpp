@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
   val_cmd->add_option("--out", val.out_dir, "Output folder")->capture_default_str();
   val_cmd->add_flag("--overwrite", val.overwrite, "Replace files in a non-empty output folder");
   val_cmd->add_flag("--quick", val.quick, "Smaller resolutions");
-  val_cmd->add_option("--dfsph-cfl", val.dfsph_cfl, "CFL number of every DFSPH run (default 0.4)")
+  val_cmd->add_option("--dfsph-cfl", val.dfsph_cfl, "CFL number of every DFSPH and PBF run (default 0.4)")
       ->check(CLI::Range(0.01, 4.0));
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 

@@ -258,7 +258,11 @@ class FluidSolver {
   std::vector<float> pair_gradient_, boundary_pair_gradient_;
   bool have_pair_gradients_ = false;
   std::vector<float> xsph_dv_;
-  std::vector<float> records_;  // compute_density: x, y, z, m per particle
+  std::vector<float> records_;  // compute_density: x, y, z, m per particle (compute_non_pressure: x, y, z)
+  std::vector<float> velocity_records_;  // compute_non_pressure: vx, vy, vz, m / rho per particle
+  /// compute_non_pressure sums the fluid pairs' viscosity eight at a time where it can (PBF; the
+  /// other solvers keep the scalar sums their validation figures were measured with).
+  bool lanes_viscosity_ = false;
   std::vector<float> normals_;  // surface tension: 3 per particle
   std::vector<std::uint8_t> remove_flags_;
   std::size_t pending_removals_ = 0;

@@ -313,6 +313,25 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
 
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
   const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
+  // Viscosity alone among the fluid pairs (no surface tension, no XSPH, one viscosity) with the
+  // gradients stored: eight neighbours at a time from records (position; velocity and m / rho),
+  // for the solvers that ask (lanes_viscosity_).
+  const bool lanes = lanes_viscosity_ && pair_g && gamma == 0.0f && xsph == 0.0f &&
+                     settings_.viscosity_model == ViscosityModel::Newtonian;
+  if (lanes) {
+    records_.resize(4 * static_cast<std::size_t>(n));
+    velocity_records_.resize(4 * static_cast<std::size_t>(n));
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      float* r = records_.data() + 4 * i;
+      float* v = velocity_records_.data() + 4 * i;
+      r[0] = x[i], r[1] = y[i], r[2] = z[i], r[3] = 0.0f;
+      v[0] = vx[i], v[1] = vy[i], v[2] = vz[i], v[3] = m[i] / rho[i];
+    }
+  }
+  const float* prec = records_.data();
+  const float* vrec = velocity_records_.data();
+  const float mu_pair = 2.0f * settings_.dynamic_viscosity + 2.0f * mu_num;  // mu_i + mu_j + 2 mu_num
   float amax = 0.0f, bmax = 0.0f, rmax = 0.0f;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(max : amax, bmax, rmax)
   for (std::int64_t i = 0; i < n; ++i) {
@@ -320,7 +339,30 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
     float vfx = 0, vfy = 0, vfz = 0;  // the viscous part (limited by the viscous step bound instead)
     float rate = 0.0f;                // sum of the viscous coefficients (1/s): the term's diagonal
     const float rho_i = rho[i];
-    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+    if (lanes) {
+      using namespace detail::sph_lanes;
+      namespace simd = detail::simd;
+      const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
+      const f8 vxi = splat(vx[i]), vyi = splat(vy[i]), vzi = splat(vz[i]);
+      const f8 coef = splat(mu_pair / rho_i), eps = splat(eps_h2);
+      f8 ax8{}, ay8{}, az8{}, rate8{};
+      for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
+        const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
+        f8 xj, yj, zj, unused, vxj, vyj, vzj, Vj;  // Vj = m_j / rho_j, zero beyond len
+        load_records(prec, nb + k, len, kZeroRecord, xj, yj, zj, unused);
+        load_records(vrec, nb + k, len, kZeroRecord, vxj, vyj, vzj, Vj);
+        f8 gw{};
+        if (len == 8) gw = simd::load(pair_g + k);
+        else for (std::uint32_t l = 0; l < len; ++l) gw[l] = pair_g[k + l];
+        const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
+        const f8 r2 = dx * dx + dy * dy + dz * dz;
+        const f8 visc = Vj * coef * gw * r2 / (r2 + eps);
+        ax8 += visc * (vxi - vxj), ay8 += visc * (vyi - vyj), az8 += visc * (vzi - vzj);
+        rate8 -= visc;
+      }
+      vfx = hsum(ax8), vfy = hsum(ay8), vfz = hsum(az8), rate = hsum(rate8);
+    }
+    for (std::uint32_t k = lanes ? off[i + 1] : off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
       const float dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
       const float r2 = dx * dx + dy * dy + dz * dz;

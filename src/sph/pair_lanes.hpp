@@ -43,29 +43,11 @@ struct SplineLanes {
   }
 };
 
-/// Eight indices from idx, of which len (1..8) are real: idx itself for a full chunk, else a copy
-/// padded with zeros (gather and load read eight entries; the lists are not padded).
-struct Chunk {
-  std::uint32_t pad[8];
-  const std::uint32_t* idx;
-  Chunk(const std::uint32_t* p, std::uint32_t len) : pad{}, idx(len == 8 ? p : pad) {
-    if (len < 8) std::memcpy(pad, p, len * sizeof(std::uint32_t));
-  }
-};
-
-/// Eight floats from p, of which len are real (the rest zero).
-inline f8 load_lanes(const float* p, std::uint32_t len) {
-  if (len == 8) return simd::load(p);
-  f8 v{};
-  for (std::uint32_t l = 0; l < len; ++l) v[l] = p[l];
-  return v;
-}
-
 /// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
 /// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
 /// where four gathers cost several times more on the machines measured (AMD EPYC).
 inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
-                  f8& z, f8& w) {
+                         f8& z, f8& w) {
   const float* p[8];
   for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
 #if defined(__AVX__)

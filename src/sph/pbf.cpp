@@ -17,15 +17,24 @@
 
 #include <algorithm>
 #include <cmath>
-#include <utility>
-
 #include <cstring>
+#include <utility>
 
 #include "pair_lanes.hpp"
 #include "hemo/parallel.hpp"
 #include "hemo/sph.hpp"
 
 namespace hemo {
+
+using detail::simd::f8;
+using detail::simd::splat;
+using detail::sph_lanes::hsum;
+using detail::sph_lanes::kLanes;
+using detail::sph_lanes::kZeroRecord;
+using detail::sph_lanes::load_records;
+using detail::sph_lanes::SplineLanes;
+using detail::sph_lanes::store_lanes;
+
 namespace {
 
 // Smallest constraint-gradient denominator, in units of 1 / h^2 (as DFSPH's kMinDenominator).
@@ -33,7 +42,7 @@ constexpr float kMinDenominator = 1.0f;
 
 }  // namespace
 
-PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {}
+PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) { lanes_viscosity_ = true; }
 
 Status PbfSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
   if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
@@ -58,17 +67,6 @@ float PbfSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
     if (const float a = 0.25f * std::sqrt(h / max_body_accel_); a < dt) dt = a, limit = StepLimit::Force;
   return dt;
 }
-
-using detail::simd::f8;
-using detail::simd::splat;
-using detail::sph_lanes::Chunk;
-using detail::sph_lanes::hsum;
-using detail::sph_lanes::kLanes;
-using detail::sph_lanes::kZeroRecord;
-using detail::sph_lanes::load_lanes;
-using detail::sph_lanes::load_records;
-using detail::sph_lanes::SplineLanes;
-using detail::sph_lanes::store_lanes;
 
 float PbfSolver::constraint_pass(const ParticleSet& ps) {
   using namespace detail::simd;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <random>
 
 #include "hemo/collision.hpp"
 #include "hemo/simulation.hpp"
@@ -79,6 +80,51 @@ TEST(Pbf, ProjectionRemovesACompressionAndReportsItsIterations) {
   std::cout << "[ pbf block ] mean interior density before " << rho_before / s.rest_density << " rho0, "
             << st.pressure_iterations << " iterations to " << st.density_error << "\n";
   EXPECT_GT(rho_before, 1.05 * s.rest_density) << "the block must start compressed";
+}
+
+// compute_forces' viscous accelerations (PBF sums them eight neighbours at a time) against the
+// Morris et al. (1997) Laplacian summed directly over every pair within h: a block with a shear
+// flow and noise, no gravity.
+TEST(Pbf, ViscousAccelerationsEqualTheMorrisLaplacianSummedDirectly) {
+  FluidSettings s;
+  s.solver = SolverKind::Pbf;
+  s.particle_radius = 0.001f;
+  s.gravity = Vec3f::Zero();
+  s.dynamic_viscosity = 0.05f;
+  ParticleSet ps;
+  const float L = 10 * s.spacing();
+  add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(L));
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f p = ps.position(i) + 0.1f * s.spacing() * Vec3f(u(rng), u(rng), u(rng));
+    ps.set_position(i, p);
+    ps.set_velocity(i, Vec3f(2.0f * p.z(), 0.0f, 0.0f) + 0.01f * Vec3f(u(rng), u(rng), u(rng)));
+  }
+  PbfSolver solver(s);
+  StepStats st;
+  ASSERT_TRUE(solver.compute_forces(ps, st).ok());
+  const CubicSplineKernel W(s.support());
+  const float h = s.support(), mu = s.dynamic_viscosity + s.rest_density * s.effective_numerical_viscosity();
+  double worst = 0.0, scale = 0.0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    Vec3d a = Vec3d::Zero();
+    for (std::size_t j = 0; j < ps.size(); ++j) {
+      if (j == i) continue;
+      const Vec3d xij = (ps.position(i) - ps.position(j)).cast<double>();
+      const double r2 = xij.squaredNorm();
+      if (r2 >= double(h) * h) continue;
+      const double g = W.gradient_factor(static_cast<float>(std::sqrt(r2)));
+      const double c = ps.get(Field::Mass, j) * 2.0 * mu / (double(ps.get(Field::Density, i)) * ps.get(Field::Density, j)) *
+                       g * r2 / (r2 + 0.01 * double(h) * h);
+      a += c * (ps.velocity(i) - ps.velocity(j)).cast<double>();
+    }
+    const Vec3d got(ps.get(Field::AX, i), ps.get(Field::AY, i), ps.get(Field::AZ, i));
+    worst = std::max(worst, (got - a).norm());
+    scale = std::max(scale, a.norm());
+  }
+  ASSERT_GT(scale, 0.01) << "the shear must give viscous accelerations";
+  EXPECT_LT(worst, 1e-4 * scale) << "largest difference " << worst << " m/s^2 of " << scale;
 }
 
 // The small tank at rest of the DFSPH tests (8 x 8 x 12 spacings, short boundary, 0.8 s) with
