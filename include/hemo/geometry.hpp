@@ -17,6 +17,8 @@ using ClosestPoint = ClosestPointT<double>;
 ClosestPointT<double> closest_point_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
 /// Single-precision version, for fast decisions away from the contact threshold.
 ClosestPointT<float> closest_point_on_triangle_f(const Vec3f& p, const Vec3f& a, const Vec3f& b, const Vec3f& c);
+/// Closest point to p on the segment [a, b] (a itself if a == b).
+Vec3d closest_point_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b);
 
 /// A point moving linearly from p0 to p1 and a triangle whose vertices move linearly from
 /// (a0, b0, c0) to (a1, b1, c1) during t in [0, 1]. Contact when their distance falls to r or

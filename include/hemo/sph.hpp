@@ -238,6 +238,9 @@ class FluidSolver {
   /// and 1 / max_i D_i with D_i the diagonal of the last non-pressure pass's viscous terms (fluid
   /// and boundary friction): the explicit update's stability limit.
   float viscous_time_step_bound(StepLimit& limit) const;
+  /// The implicit solvers' bound: viscous_time_step_bound, CFL on the particle size
+  /// (dt <= cfl d / v_max) and the body-force bound force_factor sqrt(h / a).
+  float implicit_time_step_bound(float force_factor, StepLimit& limit) const;
 
   FluidSettings settings_;
   CubicSplineKernel kernel_;
@@ -258,7 +261,8 @@ class FluidSolver {
   std::vector<float> pair_gradient_, boundary_pair_gradient_;
   bool have_pair_gradients_ = false;
   std::vector<float> xsph_dv_;
-  std::vector<float> records_;  // compute_density: x, y, z, m per particle (compute_non_pressure: x, y, z)
+  std::vector<float> records_;  // compute_density: x, y, z, m per particle (read by compute_non_pressure)
+  bool records_fresh_ = false;  // records_ hold this step's positions (cleared by build_neighborhoods)
   std::vector<float> velocity_records_;  // compute_non_pressure: vx, vy, vz, m / rho per particle
   /// compute_non_pressure sums the fluid pairs' viscosity eight at a time where it can (PBF; the
   /// other solvers keep the scalar sums their validation figures were measured with).

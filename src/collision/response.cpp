@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "hemo/collision.hpp"
+#include "hemo/geometry.hpp"
 #include "hemo/parallel.hpp"
 #include "hemo/particles.hpp"
 
@@ -23,13 +24,6 @@ bool crosses(const Vec3d& q0, const Vec3d& q1, const TriangleState& ts) {
   const double eps = -1e-9 * (ts.b - ts.a).squaredNorm();
   return ts.n.dot((ts.b - ts.a).cross(x - ts.a)) >= eps && ts.n.dot((ts.c - ts.b).cross(x - ts.b)) >= eps &&
          ts.n.dot((ts.a - ts.c).cross(x - ts.c)) >= eps;
-}
-
-double distance_to_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
-  const Vec3d ab = b - a;
-  const double len2 = ab.squaredNorm();
-  const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-  return (p - (a + t * ab)).norm();
 }
 
 TriangleState end_state(const TissueSurface& s, std::uint32_t t) {
@@ -126,8 +120,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       }
       return changed_any;
     };
-    const bool any = project(p, true);
-    if (!any) continue;
+    if (!project(p, true)) continue;
     // The planes are each contact's own, met at its own time of the path, and they can disagree:
     // a long step through a crevice, or a particle coming edge-on at a rim thinner than 2r, whose
     // two faces' planes (each the side the particle came from) exclude each other. Then, or when
@@ -142,7 +135,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
     // every point of that segment does, and a face it crossed would be within r of the path, i.e.
     // touched.
     auto valid = [&](const Vec3d& q) {
-      if (distance_to_segment(q, p_start, p_end) > r * (1.0 + 1e-6)) return false;
+      if ((q - closest_point_on_segment(q, p_start, p_end)).norm() > r * (1.0 + 1e-6)) return false;
       for (std::size_t k = 0; k < nc; ++k)
         if (crosses(p_start, q, tri[k])) return false;
       return true;
@@ -152,7 +145,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       ++returned;
       p = p_start;
       project(p, false);
-      if (checkable ? !valid(p) : false) p = p_start;
+      if (checkable && !valid(p)) p = p_start;
       if (violated(p)) ++unresolved;
     }
     // Velocity relative to the surface, for every contact the particle now rests on (within a

@@ -82,4 +82,9 @@ ClosestPointT<float> closest_point_on_triangle_f(const Vec3f& p, const Vec3f& a,
   return closest_point_t<float>(p, a, b, c);
 }
 
+Vec3d closest_point_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  double t;
+  return closest_on_segment(p, a, b, t);
+}
+
 }  // namespace hemo

@@ -307,17 +307,11 @@ Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
 }
 
 float DfsphSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
-  const float d = settings_.spacing(), h = kernel_.support();
-  float dt = viscous_time_step_bound(limit);
-  if (max_speed_ > 0.0f)
-    if (const float c = settings_.cfl * d / max_speed_; c < dt) dt = c, limit = StepLimit::Speed;
-  // Force limit (body forces: gravity, surface tension, adhesion; viscosity has its own bound
-  // below), tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density
-  // prediction fails for particles close to boundary samples (measured: a tank at rest starts to
-  // boil at dt = 3.5 ms with h = 4 mm and settles at 2 ms).
-  if (max_body_accel_ > 0.0f)
-    if (const float a = 0.1f * std::sqrt(h / max_body_accel_); a < dt) dt = a, limit = StepLimit::Force;
-  return dt;
+  // Force limit (body forces: gravity, surface tension, adhesion; viscosity has its own bound),
+  // tighter than WCSPH's 0.25: above ~0.1 sqrt(h / a) the first-order density prediction fails
+  // for particles close to boundary samples (measured: a tank at rest starts to boil at
+  // dt = 3.5 ms with h = 4 mm and settles at 2 ms).
+  return implicit_time_step_bound(0.1f, limit);
 }
 
 void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {

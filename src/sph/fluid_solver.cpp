@@ -194,6 +194,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   stats.neighbor_ms += 1e3 * (t2 - t1);
   boundary_ = boundary;
   have_pair_gradients_ = false;
+  records_fresh_ = false;
   if (boundary_) return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary);
   return {};
 }
@@ -222,38 +223,15 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   records_.resize(4 * static_cast<std::size_t>(n));
   float* rec = records_.data();
   for (std::int64_t i = 0; i < n; ++i) rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
+  records_fresh_ = true;  // for compute_non_pressure's viscosity lanes (same positions)
   const float* brec = bd ? bd->records() : nullptr;
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
-    f8 sum{};
-    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
-      const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
-      f8 xj, yj, zj, mj;  // mj zero beyond len
-      load_records(rec, nb + k, len, kZeroRecord, xj, yj, zj, mj);
-      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
-      f8 w, g;
-      W.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
-      sum += mj * w;
-      if (pg) store_lanes(pg + k, g, len);
-    }
-    float density = m[i] * w0 + hsum(sum);
-    if (bd) {
+    float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg));
+    if (bd) {  // the samples' records: position and volume
       const std::uint32_t* bo = bd->offsets().data();
-      const std::uint32_t* bi = bd->indices().data();
-      // Eight samples at a time from their records (position and volume, no gathers).
-      f8 bsum{};
-      for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
-        const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
-        f8 bxj, byj, bzj, V;  // V zero beyond len
-        load_records(brec, bi + k, len, kZeroRecord, bxj, byj, bzj, V);
-        const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
-        f8 w, g;
-        Wb.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
-        bsum += V * w;
-        if (bpg) store_lanes(bpg + k, g, len);
-      }
-      density += rho0 * strength * hsum(bsum);
+      density += rho0 * strength * hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg));
     }
     rho[i] = density;
   }
@@ -316,16 +294,14 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   // Viscosity alone among the fluid pairs (no surface tension, no XSPH, one viscosity) with the
   // gradients stored: eight neighbours at a time from records (position; velocity and m / rho),
   // for the solvers that ask (lanes_viscosity_).
-  const bool lanes = lanes_viscosity_ && pair_g && gamma == 0.0f && xsph == 0.0f &&
+  // The positions' records are compute_density's of this step.
+  const bool lanes = lanes_viscosity_ && pair_g && records_fresh_ && gamma == 0.0f && xsph == 0.0f &&
                      settings_.viscosity_model == ViscosityModel::Newtonian;
   if (lanes) {
-    records_.resize(4 * static_cast<std::size_t>(n));
     velocity_records_.resize(4 * static_cast<std::size_t>(n));
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
-      float* r = records_.data() + 4 * i;
       float* v = velocity_records_.data() + 4 * i;
-      r[0] = x[i], r[1] = y[i], r[2] = z[i], r[3] = 0.0f;
       v[0] = vx[i], v[1] = vy[i], v[2] = vz[i], v[3] = m[i] / rho[i];
     }
   }
@@ -348,8 +324,8 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
       f8 ax8{}, ay8{}, az8{}, rate8{};
       for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
         const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
-        f8 xj, yj, zj, unused, vxj, vyj, vzj, Vj;  // Vj = m_j / rho_j, zero beyond len
-        load_records(prec, nb + k, len, kZeroRecord, xj, yj, zj, unused);
+        f8 xj, yj, zj, mj, vxj, vyj, vzj, Vj;  // Vj = m_j / rho_j, zero beyond len (mj unused)
+        load_records(prec, nb + k, len, kZeroRecord, xj, yj, zj, mj);
         load_records(vrec, nb + k, len, kZeroRecord, vxj, vyj, vzj, Vj);
         f8 gw{};
         if (len == 8) gw = simd::load(pair_g + k);
@@ -505,6 +481,16 @@ float FluidSolver::viscous_time_step_bound(StepLimit& limit) const {
   // above cannot see (measured: a tank at rest with a numerical viscosity of 2e-4 m^2/s had
   // D = 580/s in its corners and blew up there at dt = 2 ms; its bulk particles' D is ~230/s).
   if (max_viscous_rate_ > 0.0f && 1.0f / max_viscous_rate_ < dt) dt = 1.0f / max_viscous_rate_, limit = StepLimit::Viscous;
+  return dt;
+}
+
+float FluidSolver::implicit_time_step_bound(float force_factor, StepLimit& limit) const {
+  const float d = settings_.spacing(), h = kernel_.support();
+  float dt = viscous_time_step_bound(limit);
+  if (max_speed_ > 0.0f)
+    if (const float c = settings_.cfl * d / max_speed_; c < dt) dt = c, limit = StepLimit::Speed;
+  if (max_body_accel_ > 0.0f)
+    if (const float a = force_factor * std::sqrt(h / max_body_accel_); a < dt) dt = a, limit = StepLimit::Force;
   return dt;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Internal: SPH pair sums eight neighbours at a time (PBF's constraint passes, the density pass):
 // the cubic spline without branches, and neighbour data read as 16-byte records and transposed.
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 
@@ -81,5 +82,23 @@ inline void store_lanes(float* out, f8 v, std::uint32_t len) {
 #endif
 }
 
+
+/// sum_k w_k W(|x_i - x_k|) over the records rec[idx[k]] (x, y, z, w) for k in [begin, end), eight
+/// at a time, in lanes (the caller sums them); the gradient factors to g_out[k] if not null.
+inline f8 kernel_sum(const float* rec, const std::uint32_t* idx, std::uint32_t begin, std::uint32_t end, f8 xi, f8 yi,
+                     f8 zi, const SplineLanes& W, float* g_out) {
+  f8 sum{};
+  for (std::uint32_t k = begin; k < end; k += 8) {
+    const std::uint32_t len = std::min<std::uint32_t>(8, end - k);
+    f8 xj, yj, zj, wj;  // wj zero beyond len
+    load_records(rec, idx + k, len, kZeroRecord, xj, yj, zj, wj);
+    const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
+    f8 w, g;
+    W.eval(simd::vsqrt(dx * dx + dy * dy + dz * dz), w, g);
+    sum += wj * w;
+    if (g_out) store_lanes(g_out + k, g, len);
+  }
+  return sum;
+}
 
 }  // namespace hemo::detail::sph_lanes

@@ -57,15 +57,9 @@ Status PbfSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamp
 }
 
 float PbfSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
-  const float d = settings_.spacing(), h = kernel_.support();
-  float dt = viscous_time_step_bound(limit);
-  if (max_speed_ > 0.0f)
-    if (const float c = settings_.cfl * d / max_speed_; c < dt) dt = c, limit = StepLimit::Speed;
   // The explicit non-pressure accelerations (adhesion, cohesion) move a particle by a dt^2 per
   // step: at most h / 16 per step from rest, as WCSPH's bound.
-  if (max_body_accel_ > 0.0f)
-    if (const float a = 0.25f * std::sqrt(h / max_body_accel_); a < dt) dt = a, limit = StepLimit::Force;
-  return dt;
+  return implicit_time_step_bound(0.25f, limit);
 }
 
 float PbfSolver::constraint_pass(const ParticleSet& ps) {

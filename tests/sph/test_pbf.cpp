@@ -15,6 +15,19 @@
 using namespace hemo;
 using namespace hemo::apps;
 
+namespace {
+
+/// PBF blood of 1 mm radius without gravity.
+FluidSettings weightless_pbf() {
+  FluidSettings s;
+  s.solver = SolverKind::Pbf;
+  s.particle_radius = 0.001f;
+  s.gravity = Vec3f::Zero();
+  return s;
+}
+
+}  // namespace
+
 TEST(Pbf, IsNamedCreatedAndTakesTheImplicitSolversCflRange) {
   SolverKind k = SolverKind::Wcsph;
   ASSERT_TRUE(parse_solver("pbf", k));
@@ -38,10 +51,7 @@ TEST(Pbf, IsNamedCreatedAndTakesTheImplicitSolversCflRange) {
 // those iterations and that error, move particles outwards only (the constraint is one-sided),
 // and give the step's velocities as the displacement over dt.
 TEST(Pbf, ProjectionRemovesACompressionAndReportsItsIterations) {
-  FluidSettings s;
-  s.solver = SolverKind::Pbf;
-  s.particle_radius = 0.001f;
-  s.gravity = Vec3f::Zero();
+  FluidSettings s = weightless_pbf();
   s.max_iterations = 100;
   ParticleSet ps;
   const float L = 12 * s.spacing();
@@ -86,10 +96,7 @@ TEST(Pbf, ProjectionRemovesACompressionAndReportsItsIterations) {
 // Morris et al. (1997) Laplacian summed directly over every pair within h: a block with a shear
 // flow and noise, no gravity.
 TEST(Pbf, ViscousAccelerationsEqualTheMorrisLaplacianSummedDirectly) {
-  FluidSettings s;
-  s.solver = SolverKind::Pbf;
-  s.particle_radius = 0.001f;
-  s.gravity = Vec3f::Zero();
+  FluidSettings s = weightless_pbf();
   s.dynamic_viscosity = 0.05f;
   ParticleSet ps;
   const float L = 10 * s.spacing();
