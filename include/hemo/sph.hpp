@@ -347,15 +347,19 @@ class PbfSolver final : public FluidSolver {
 
  private:
   /// One constraint pass at the predicted positions: lambda_ and the pair gradients; returns
-  /// the mean compression.
-  float constraint_pass(const ParticleSet& ps);
+  /// the mean compression. all = false: only the particles that moved in the last projection or
+  /// have a neighbour that did (the others' values stand).
+  float constraint_pass(const ParticleSet& ps, bool all);
   /// The boundary pairs' samples at their end-of-step positions with their volumes, 4 floats per
   /// pair in list order: the constraint passes read them without gathers.
   void boundary_records(const ParticleSet& ps, float dt);
   /// p_i += sum_j V_j (lambda_i + lambda_j) grad W_ij + lambda_i sum_b s V_b grad W_b.
   void projection_pass(const ParticleSet& ps);
   std::vector<float> predicted_;        // predicted position and volume V = m / rho0, 4 per particle
-  std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair at the predicted positions
+  std::vector<float> pair_factor_;      // V_j g_ij per fluid pair (V_j grad W_ij = V_j g_ij (x_i - x_j))
+  std::vector<std::uint32_t> gradient_offsets_;  // particle i's pairs from pair_factor_[offsets[i]] (multiples of 8)
+  std::vector<float> compression_;      // C_i of the last constraint pass
+  std::vector<std::uint8_t> moved_;     // moved in the last projection
   std::vector<float> boundary_gradient_;  // s sum_b V_b grad W_b per particle (3 floats)
   std::vector<float> boundary_records_;   // x, y, z at the step's end and V per boundary pair
   std::vector<float> lambda_, lambda_sum_;

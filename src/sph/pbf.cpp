@@ -62,13 +62,15 @@ float PbfSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
   return implicit_time_step_bound(0.25f, limit);
 }
 
-float PbfSolver::constraint_pass(const ParticleSet& ps) {
+float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
   using namespace detail::simd;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float* rec = predicted_.data();  // x, y, z, V per particle
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
+  const std::uint32_t* goff = gradient_offsets_.data();
+  const std::uint8_t* moved = moved_.data();
   const SplineLanes W(kernel_), Wb(boundary_kernel_);
   const float w0 = kernel_.value_at_zero();
   const float strength = boundary_strength_;
@@ -76,16 +78,32 @@ float PbfSolver::constraint_pass(const ParticleSet& ps) {
   const BoundarySamples* bd = boundary_;
   const float* brec = boundary_records_.data();
   float* lam = lambda_.data();
-  float *gx = gx_.data(), *gy = gy_.data(), *gz = gz_.data();
+  float* compression = compression_.data();
+  float* factors = pair_factor_.data();
   double total = 0.0;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
   for (std::int64_t i = 0; i < n; ++i) {
+    if (!all) {
+      // Neither the particle nor any neighbour moved in the last projection: its density,
+      // gradients and lambda are those of the last pass (the one-sided constraint leaves the
+      // uncompressed parts of the fluid, a falling stream, its spreading front, where they are).
+      bool dirty = moved[i] != 0;
+      for (std::uint32_t k = off[i]; k < off[i + 1] && !dirty; ++k) dirty = moved[nb[k]] != 0;
+      if (!dirty) {
+        total += compression[i];
+        continue;
+      }
+    }
     const float* ri = rec + 4 * i;
     const f8 xi = splat(ri[0]), yi = splat(ri[1]), zi = splat(ri[2]);
     f8 sx{}, sy{}, sz{}, sq{}, dens{};
-    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8) {
+    // The pairs' gradient factors in blocks of eight from a start at a multiple of eight
+    // (gradient_offsets_): whole stores, where a masked store of the last, partial block cost
+    // several times more.
+    float* ci = factors + goff[i];
+    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8, ci += 8) {
       const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
-      // Lanes from len on read a zero volume: they add nothing.
+      // Lanes from len on read a zero volume: they add nothing, and store zero gradients.
       f8 xj, yj, zj, Vj;
       load_records(rec, nb + k, len, kZeroRecord, xj, yj, zj, Vj);
       const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
@@ -95,7 +113,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps) {
       dens += Vj * w;
       const f8 c = Vj * g;
       const f8 cx = c * dx, cy = c * dy, cz = c * dz;
-      store_lanes(gx + k, cx, len), store_lanes(gy + k, cy, len), store_lanes(gz + k, cz, len);
+      std::memcpy(ci, &c, sizeof c);
       sx += cx, sy += cy, sz += cz;
       sq += c * c * r2;
     }
@@ -125,6 +143,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps) {
     const float tx = hsum(sx) + bsx, ty = hsum(sy) + bsy, tz = hsum(sz) + bsz;
     const float denom = std::max(tx * tx + ty * ty + tz * tz + hsum(sq), kMinDenominator / (h * h));
     lam[i] = -C / denom;
+    compression[i] = C;
     total += C;
   }
   return n > 0 ? static_cast<float>(total / static_cast<double>(n)) : 0.0f;
@@ -157,10 +176,13 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
   const int threads = threads_for(settings_.threads, ps.size());
   const std::uint32_t* off = neighbors_.offsets().data();
   const std::uint32_t* nb = neighbors_.indices().data();
+  const std::uint32_t* goff = gradient_offsets_.data();
   const float* lam = lambda_.data();
   const float* G = boundary_ ? boundary_gradient_.data() : nullptr;
-  const float *gx = gx_.data(), *gy = gy_.data(), *gz = gz_.data();
+  const float* factors = pair_factor_.data();
   float* rec = predicted_.data();
+  float* lsum = lambda_sum_.data();
+  std::uint8_t* moved = moved_.data();
   // Jacobi: every displacement from the same lambdas and gradients, then all applied.
   std::vector<float>& d = scratch_;
   d.resize(3 * static_cast<std::size_t>(n));
@@ -169,13 +191,22 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
       const float li = lam[i];
+      const float xi = rec[4 * i], yi = rec[4 * i + 1], zi = rec[4 * i + 2];
+      // The gradient V_j grad W_ij from its factor and the positions (as the constraint pass
+      // formed it): the factors are a quarter of the three components' memory traffic.
+      const float* ci = factors + goff[i] - off[i];
       float dx = 0, dy = 0, dz = 0;
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        const float c = li + lam[nb[k]];
-        dx += c * gx[k], dy += c * gy[k], dz += c * gz[k];
+        const std::uint32_t j = nb[k];
+        const float c = li + lam[j];
+        const float* rj = rec + 4 * static_cast<std::size_t>(j);
+        const float gx = ci[k] * (xi - rj[0]), gy = ci[k] * (yi - rj[1]), gz = ci[k] * (zi - rj[2]);
+        dx += c * gx, dy += c * gy, dz += c * gz;
       }
       if (G) dx += li * G[3 * i], dy += li * G[3 * i + 1], dz += li * G[3 * i + 2];
       d[3 * i] = dx, d[3 * i + 1] = dy, d[3 * i + 2] = dz;
+      moved[i] = dx != 0.0f || dy != 0.0f || dz != 0.0f;
+      lsum[i] += li;
     }
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i) {
@@ -184,7 +215,6 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
       rec[4 * i + 2] += d[3 * i + 2];
     }
   }
-  for (std::int64_t i = 0; i < n; ++i) lambda_sum_[i] += lam[i];
 }
 
 void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
@@ -202,18 +232,26 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     predicted_[4 * i + 2] = z[i] + dt * vz[i];
     predicted_[4 * i + 3] = m[i] * inv_rho0;
   }
-  const std::size_t pairs = neighbors_.total();
-  gx_.resize(pairs), gy_.resize(pairs), gz_.resize(pairs);
+  // Each particle's pair gradients start at a multiple of eight.
+  gradient_offsets_.resize(n + 1);
+  gradient_offsets_[0] = 0;
+  const std::uint32_t* off = neighbors_.offsets().data();
+  for (std::int64_t i = 0; i < n; ++i)
+    gradient_offsets_[i + 1] = gradient_offsets_[i] + ((off[i + 1] - off[i] + 7u) & ~7u);
+  const std::size_t slots = gradient_offsets_[n];
+  pair_factor_.resize(slots);
   boundary_gradient_.assign(boundary_ ? 3 * n : 0, 0.0f);
   lambda_.resize(n);
+  compression_.resize(n);
+  moved_.resize(n);
   lambda_sum_.assign(n, 0.0f);
   int it = 0;
   boundary_records(ps, dt);
-  float e = constraint_pass(ps);
+  float e = constraint_pass(ps, /*all=*/true);
   while (e > settings_.density_tolerance && it < settings_.max_iterations) {
     projection_pass(ps);
     ++it;
-    e = constraint_pass(ps);
+    e = constraint_pass(ps, /*all=*/false);
   }
   stats.pressure_iterations += it;
   stats.density_error = e;
