@@ -23,6 +23,25 @@ inline float hsum(f8 v) {
   return s;
 }
 
+/// The lane sums of eight vectors at once: lane k of the result is v[k]'s sum, by a tree of
+/// pairwise sums (six horizontal adds, a swap of halves and one add: ~9 instructions, where eight
+/// hsum calls are ~15 each, their adds in one dependent chain).
+inline f8 hsum8(const f8 (&v)[8]) {
+#if defined(__AVX__)
+  auto m = [](const f8& a) { return reinterpret_cast<__m256>(a); };
+  const __m256 t0 = _mm256_hadd_ps(m(v[0]), m(v[1])), t1 = _mm256_hadd_ps(m(v[2]), m(v[3]));
+  const __m256 t2 = _mm256_hadd_ps(m(v[4]), m(v[5])), t3 = _mm256_hadd_ps(m(v[6]), m(v[7]));
+  // u0: lanes 0-3 the sums of v[0..3]'s low halves, lanes 4-7 those of their high halves.
+  const __m256 u0 = _mm256_hadd_ps(t0, t1), u1 = _mm256_hadd_ps(t2, t3);
+  const __m256 lo = _mm256_permute2f128_ps(u0, u1, 0x20), hi = _mm256_permute2f128_ps(u0, u1, 0x31);
+  return reinterpret_cast<f8>(_mm256_add_ps(lo, hi));
+#else
+  f8 r;
+  for (int k = 0; k < 8; ++k) r[k] = hsum(v[k]);
+  return r;
+#endif
+}
+
 /// The cubic spline's W and gradient factor g (grad W = g (x_i - x_j)) in eight lanes, without
 /// branches: both pieces evaluated and blended (as CubicSplineKernel::value_and_gradient).
 struct SplineLanes {

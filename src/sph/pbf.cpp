@@ -28,7 +28,7 @@ namespace hemo {
 
 using detail::simd::f8;
 using detail::simd::splat;
-using detail::sph_lanes::hsum;
+using detail::sph_lanes::hsum8;
 using detail::sph_lanes::kLanes;
 using detail::sph_lanes::kZeroRecord;
 using detail::sph_lanes::load_records;
@@ -117,11 +117,10 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
       sx += cx, sy += cy, sz += cz;
       sq += c * c * r2;
     }
-    float density = ri[3] * w0 + hsum(dens);
-    float bsx = 0, bsy = 0, bsz = 0;
+    f8 gbx{}, gby{}, gbz{};  // the boundary's gradient sum, kept apart for the projection
     if (bd) {
       const std::uint32_t* bo = bd->offsets().data();
-      f8 bs{}, gbx{}, gby{}, gbz{};
+      const f8 s = splat(strength);
       for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
         const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
         f8 bxj, byj, bzj, V;  // V zero beyond len
@@ -129,19 +128,25 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
         const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
         f8 w, g;
         Wb.eval(vsqrt(dx * dx + dy * dy + dz * dz), w, g);
-        bs += V * w;
-        const f8 c = V * g;
+        const f8 sV = s * V;
+        dens += sV * w;
+        const f8 c = sV * g;
         gbx += c * dx, gby += c * dy, gbz += c * dz;
       }
-      density += strength * hsum(bs);
-      bsx = strength * hsum(gbx), bsy = strength * hsum(gby), bsz = strength * hsum(gbz);
+    }
+    // All eight sums in one reduction: density, the fluid's gradient sum, its squares, the
+    // boundary's gradient sum.
+    const f8 sums = hsum8({dens, sx, sy, sz, sq, gbx, gby, gbz});
+    const float density = ri[3] * w0 + sums[0];
+    const float bsx = sums[5], bsy = sums[6], bsz = sums[7];
+    if (bd) {
       boundary_gradient_[3 * i] = bsx;
       boundary_gradient_[3 * i + 1] = bsy;
       boundary_gradient_[3 * i + 2] = bsz;
     }
     const float C = std::max(density - 1.0f, 0.0f);
-    const float tx = hsum(sx) + bsx, ty = hsum(sy) + bsy, tz = hsum(sz) + bsz;
-    const float denom = std::max(tx * tx + ty * ty + tz * tz + hsum(sq), kMinDenominator / (h * h));
+    const float tx = sums[1] + bsx, ty = sums[2] + bsy, tz = sums[3] + bsz;
+    const float denom = std::max(tx * tx + ty * ty + tz * tz + sums[4], kMinDenominator / (h * h));
     lam[i] = -C / denom;
     compression[i] = C;
     total += C;
