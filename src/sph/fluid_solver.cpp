@@ -297,6 +297,9 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   // The positions' records are compute_density's of this step.
   const bool lanes = lanes_viscosity_ && pair_g && records_fresh_ && gamma == 0.0f && xsph == 0.0f &&
                      settings_.viscosity_model == ViscosityModel::Newtonian;
+  // The adhesion kernel's constant, for the lanes (AdhesionKernel's).
+  const float h_b = boundary_kernel_.support();
+  const detail::simd::f8 adh_a = detail::simd::splat(0.007f / std::pow(h_b, 3.25f));
   if (lanes) {
     velocity_records_.resize(4 * static_cast<std::size_t>(n));
 #pragma omp parallel for num_threads(threads) schedule(static)
@@ -336,7 +339,49 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         ax8 += visc * (vxi - vxj), ay8 += visc * (vyi - vyj), az8 += visc * (vzi - vzj);
         rate8 -= visc;
       }
-      vfx = hsum(ax8), vfy = hsum(ay8), vfz = hsum(az8), rate = hsum(rate8);
+      // The boundary's friction (and adhesion) in the same lanes: samples from their records
+      // (position, volume), their velocities gathered only where the surface moves.
+      f8 fx8{}, fy8{}, fz8{};
+      if (bd) {
+        const std::uint32_t* bo = bd->offsets().data();
+        const std::uint32_t* bi = bd->indices().data();
+        const float* brec = bd->records();
+        const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
+        const bool moving = !bd->still();
+        const f8 coef_b = splat(strength * 2.0f * settings_.effective_boundary_viscosity(mu[i]) / rho_i);
+        const f8 adh_k = splat(-beta * rho0 * strength), hv = splat(h_b), half_h = splat(0.5f * h_b);
+        for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
+          const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
+          f8 bxj, byj, bzj, Vb;  // Vb zero beyond len
+          load_records(brec, bi + k, len, kZeroRecord, bxj, byj, bzj, Vb);
+          f8 gw{};
+          if (len == 8) gw = simd::load(bpair_g + k);
+          else for (std::uint32_t l = 0; l < len; ++l) gw[l] = bpair_g[k + l];
+          const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
+          const f8 r2 = dx * dx + dy * dy + dz * dz;
+          const f8 visc = coef_b * Vb * gw * r2 / (r2 + eps);
+          f8 dvx = vxi, dvy = vyi, dvz = vzi;  // a still surface's velocities are zero
+          if (moving)
+            for (std::uint32_t l = 0; l < len; ++l) {
+              const std::uint32_t b = bi[k + l];
+              dvx[l] -= bvx[b], dvy[l] -= bvy[b], dvz[l] -= bvz[b];
+            }
+          ax8 += visc * dvx, ay8 += visc * dvy, az8 += visc * dvz;
+          rate8 -= visc;
+          if (beta > 0.0f) {
+            // Akinci's adhesion kernel, 0.007 / h^3.25 (-4 r^2 / h + 6 r - 2 h)^(1/4) on (h/2, h).
+            const f8 r = simd::vsqrt(r2);
+            const f8 poly = simd::vmax(-4.0f * r2 / hv + 6.0f * r - 2.0f * hv, splat(0.0f));
+            const f8 a = adh_a * simd::vsqrt(simd::vsqrt(poly));
+            const f8 adh = (r < hv) & (r > half_h) ? adh_k * Vb * a / simd::vmax(r, splat(1e-30f)) : splat(0.0f);
+            fx8 += adh * dx, fy8 += adh * dy, fz8 += adh * dz;
+          }
+        }
+      }
+      const f8 zero{};
+      const f8 sums = hsum8({ax8, ay8, az8, rate8, fx8, fy8, fz8, zero});
+      vfx = sums[0], vfy = sums[1], vfz = sums[2], rate = sums[3];
+      fx = sums[4], fy = sums[5], fz = sums[6];
     }
     for (std::uint32_t k = lanes ? off[i + 1] : off[i]; k < off[i + 1]; ++k) {
       const std::uint32_t j = nb[k];
@@ -366,7 +411,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         sz -= w * dvz;
       }
     }
-    if (bd) {
+    if (bd && !lanes) {
       const std::uint32_t* bo = bd->offsets().data();
       const std::uint32_t* bi = bd->indices().data();
       const float *bx = bd->x(), *by = bd->y(), *bz = bd->z(), *bvol = bd->volume();

@@ -6,7 +6,9 @@
 #include <iostream>
 #include <random>
 
+#include "hemo/boundary.hpp"
 #include "hemo/collision.hpp"
+#include "hemo/kernels.hpp"
 #include "hemo/simulation.hpp"
 #include "hemo/sph.hpp"
 #include "validation.hpp"
@@ -132,6 +134,85 @@ TEST(Pbf, ViscousAccelerationsEqualTheMorrisLaplacianSummedDirectly) {
   }
   ASSERT_GT(scale, 0.01) << "the shear must give viscous accelerations";
   EXPECT_LT(worst, 1e-4 * scale) << "largest difference " << worst << " m/s^2 of " << scale;
+}
+
+// The same with a moving tissue boundary under the block, boundary friction and adhesion (PBF
+// sums the boundary pairs eight at a time too): against the Morris Laplacian over every sample
+// within the boundary kernel's support and Akinci's adhesion, summed directly in double, for
+// both boundary models.
+TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
+  for (BoundaryModel model : {BoundaryModel::Akinci, BoundaryModel::Short}) {
+    FluidSettings s = weightless_pbf();
+    s.dynamic_viscosity = 0.05f;
+    s.adhesion = 5.0f;
+    s.boundary_model = model;
+    const float d = s.spacing(), L = 8 * d;
+    // An open box around it (floor 10 x 10 spacings, tiled), sliding along x and sinking a little
+    // over the step.
+    TissueSurface floor;
+    ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
+    std::vector<Vec3f> moved(floor.vertices().begin(), floor.vertices().end());
+    const float dt = 0.002f;
+    for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
+    ASSERT_TRUE(floor.set_positions(moved).ok());
+    ParticleSet ps;
+    add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      const Vec3f p = ps.position(i) + 0.1f * d * Vec3f(u(rng), u(rng), u(rng));
+      ps.set_position(i, p);
+      ps.set_velocity(i, Vec3f(2.0f * p.z(), 0.0f, 0.0f) + 0.01f * Vec3f(u(rng), u(rng), u(rng)));
+    }
+    BoundarySamples bd;
+    bd.place(floor, s.effective_boundary_spacing(), dt);
+    PbfSolver solver(s);
+    StepStats st;
+    ASSERT_TRUE(solver.compute_forces(ps, st, &bd).ok());
+    const CubicSplineKernel W(s.support()), Wb = solver.boundary_kernel();
+    const AdhesionKernel A(Wb.support());
+    const double h = s.support(), hb = Wb.support(), strength = solver.boundary_strength();
+    const double mu = s.dynamic_viscosity + s.rest_density * s.effective_numerical_viscosity();
+    const double mu_b = s.effective_boundary_viscosity(s.dynamic_viscosity);
+    double worst = 0.0, scale = 0.0, adhesion = 0.0;
+    std::size_t near_floor = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      const double rho_i = ps.get(Field::Density, i);
+      Vec3d a = Vec3d::Zero();
+      for (std::size_t j = 0; j < ps.size(); ++j) {
+        const Vec3d xij = (ps.position(i) - ps.position(j)).cast<double>();
+        const double r2 = xij.squaredNorm();
+        if (j == i || r2 >= h * h) continue;
+        const double g = W.gradient_factor(static_cast<float>(std::sqrt(r2)));
+        a += ps.get(Field::Mass, j) * 2.0 * mu / (rho_i * ps.get(Field::Density, j)) * g * r2 / (r2 + 0.01 * h * h) *
+             (ps.velocity(i) - ps.velocity(j)).cast<double>();
+      }
+      bool near = false;
+      for (std::size_t b = 0; b < bd.binned_count(); ++b) {
+        const Vec3d xib = ps.position(i).cast<double>() - Vec3d(bd.x()[b], bd.y()[b], bd.z()[b]);
+        const double r2 = xib.squaredNorm(), r = std::sqrt(r2);
+        if (r2 >= hb * hb || bd.volume()[b] == 0.0f) continue;
+        near = true;
+        const double V = bd.volume()[b];
+        const double g = Wb.gradient_factor(static_cast<float>(r));
+        const Vec3d vb(bd.vx()[b], bd.vy()[b], bd.vz()[b]);
+        a += strength * V * 2.0 * mu_b / rho_i * g * r2 / (r2 + 0.01 * h * h) * (ps.velocity(i).cast<double>() - vb);
+        if (r > 0.0) {
+          const Vec3d f = -double(s.adhesion) * s.rest_density * strength * V * A.value(static_cast<float>(r)) / r * xib;
+          a += f;
+          adhesion = std::max(adhesion, f.norm());
+        }
+      }
+      near_floor += near;
+      const Vec3d got(ps.get(Field::AX, i), ps.get(Field::AY, i), ps.get(Field::AZ, i));
+      worst = std::max(worst, (got - a).norm());
+      scale = std::max(scale, a.norm());
+    }
+    const char* name = model == BoundaryModel::Akinci ? "akinci" : "short";
+    ASSERT_GT(near_floor, 50u) << name << ": the bottom layers must have boundary neighbours";
+    ASSERT_GT(adhesion, 0.01 * scale) << name << ": adhesion must matter";
+    EXPECT_LT(worst, 1e-4 * scale) << name << ": largest difference " << worst << " m/s^2 of " << scale;
+  }
 }
 
 // The small tank at rest of the DFSPH tests (8 x 8 x 12 spacings, short boundary, 0.8 s) with
