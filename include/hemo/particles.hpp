@@ -82,6 +82,7 @@ class ParticleSet {
   std::vector<std::uint32_t> ids_;
   std::uint32_t next_id_ = 0;
   std::vector<float> scratch_;
+  std::array<std::vector<float>, kFieldCount> spare_;  // permute's per-field targets (few particles)
   std::vector<std::uint32_t> scratch_ids_;
 };
 
