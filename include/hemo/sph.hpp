@@ -346,7 +346,7 @@ class PbfSolver final : public FluidSolver {
   void integrate(ParticleSet& particles, float dt, StepStats& stats) override;
 
  private:
-  /// One constraint pass at the predicted positions: lambda_ and the pair gradients; returns
+  /// One constraint pass at the predicted positions: lambda_ and the pairs' gradient factors; returns
   /// the mean compression. all = false: only the particles that moved in the last projection or
   /// have a neighbour that did (the others' values stand).
   float constraint_pass(const ParticleSet& ps, bool all);
