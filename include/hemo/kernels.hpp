@@ -88,6 +88,9 @@ class AdhesionKernel {
     if (r >= h_ || 2.0f * r <= h_) return 0.0f;
     return k_ * std::pow(-4.0f * r * r / h_ + 6.0f * r - 2.0f * h_, 0.25f);
   }
+  float support() const { return h_; }
+  /// The constant 0.007 / h^3.25.
+  float coefficient() const { return k_; }
 
  private:
   float h_, k_;

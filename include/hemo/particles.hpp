@@ -81,8 +81,7 @@ class ParticleSet {
   std::array<std::vector<float>, kFieldCount> fields_;
   std::vector<std::uint32_t> ids_;
   std::uint32_t next_id_ = 0;
-  std::vector<float> scratch_;
-  std::array<std::vector<float>, kFieldCount> spare_;  // permute's per-field targets (few particles)
+  std::array<std::vector<float>, kFieldCount> spare_;  // permute's per-field targets
   std::vector<std::uint32_t> scratch_ids_;
 };
 

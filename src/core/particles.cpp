@@ -37,29 +37,25 @@ void ParticleSet::clear() {
 
 void ParticleSet::permute(std::span<const std::uint32_t> order) {
   assert(order.size() == size_);
+  // Each field gathered into its spare, which becomes the field. Many particles: each field by
+  // all threads; few: the fields shared out among the threads (every SPH step permutes ~20
+  // fields of a few thousand particles: serial, that was ~2% of the step).
   const std::int64_t n = static_cast<std::int64_t>(size_);
-  if (n > 50000) {  // each field by all threads
-    scratch_.resize(size_);
-    for (auto& f : fields_) {
-      const float* src = f.data();
-      float* dst = scratch_.data();
-#pragma omp parallel for num_threads(resolve_threads(0)) schedule(static)
-      for (std::int64_t k = 0; k < n; ++k) dst[k] = src[order[k]];
-      f.swap(scratch_);
-      scratch_.resize(size_);
-    }
+  const int nf = static_cast<int>(fields_.size());
+  const int threads = resolve_threads(0);
+  auto gather = [&](int q, int inner_threads) {
+    std::vector<float>& f = fields_[q];
+    std::vector<float>& dst = spare_[q];
+    dst.resize(size_);
+#pragma omp parallel for num_threads(inner_threads) schedule(static) if (inner_threads > 1)
+    for (std::int64_t k = 0; k < n; ++k) dst[k] = f[order[k]];
+    f.swap(dst);
+  };
+  if (n > 50000) {
+    for (int q = 0; q < nf; ++q) gather(q, threads);
   } else {
-    // Few particles: the fields shared out among the threads, each gathered into its own spare
-    // (every SPH step permutes ~20 fields of a few thousand particles: serial, ~2% of the step).
-    const int nf = static_cast<int>(fields_.size());
-#pragma omp parallel for num_threads(resolve_threads(0)) schedule(static) if (n > 2000)
-    for (int q = 0; q < nf; ++q) {
-      std::vector<float>& f = fields_[q];
-      std::vector<float>& dst = spare_[q];
-      dst.resize(size_);
-      for (std::int64_t k = 0; k < n; ++k) dst[k] = f[order[k]];
-      f.swap(dst);
-    }
+#pragma omp parallel for num_threads(threads) schedule(static) if (n > 2000)
+    for (int q = 0; q < nf; ++q) gather(q, 1);
   }
   scratch_ids_.resize(size_);
   for (std::size_t k = 0; k < size_; ++k) scratch_ids_[k] = ids_[order[k]];

@@ -297,9 +297,6 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   // The positions' records are compute_density's of this step.
   const bool lanes = lanes_viscosity_ && pair_g && records_fresh_ && gamma == 0.0f && xsph == 0.0f &&
                      settings_.viscosity_model == ViscosityModel::Newtonian;
-  // The adhesion kernel's constant, for the lanes (AdhesionKernel's).
-  const float h_b = boundary_kernel_.support();
-  const detail::simd::f8 adh_a = detail::simd::splat(0.007f / std::pow(h_b, 3.25f));
   if (lanes) {
     velocity_records_.resize(4 * static_cast<std::size_t>(n));
 #pragma omp parallel for num_threads(threads) schedule(static)
@@ -330,9 +327,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         f8 xj, yj, zj, mj, vxj, vyj, vzj, Vj;  // Vj = m_j / rho_j, zero beyond len (mj unused)
         load_records(prec, nb + k, len, kZeroRecord, xj, yj, zj, mj);
         load_records(vrec, nb + k, len, kZeroRecord, vxj, vyj, vzj, Vj);
-        f8 gw{};
-        if (len == 8) gw = simd::load(pair_g + k);
-        else for (std::uint32_t l = 0; l < len; ++l) gw[l] = pair_g[k + l];
+        const f8 gw = load_lanes(pair_g + k, len);
         const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
         const f8 r2 = dx * dx + dy * dy + dz * dz;
         const f8 visc = Vj * coef * gw * r2 / (r2 + eps);
@@ -349,14 +344,13 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         const float *bvx = bd->vx(), *bvy = bd->vy(), *bvz = bd->vz();
         const bool moving = !bd->still();
         const f8 coef_b = splat(strength * 2.0f * settings_.effective_boundary_viscosity(mu[i]) / rho_i);
-        const f8 adh_k = splat(-beta * rho0 * strength), hv = splat(h_b), half_h = splat(0.5f * h_b);
+        const f8 adh_k = splat(-beta * rho0 * strength);
+        const AdhesionLanes A8(A);
         for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
           const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
           f8 bxj, byj, bzj, Vb;  // Vb zero beyond len
           load_records(brec, bi + k, len, kZeroRecord, bxj, byj, bzj, Vb);
-          f8 gw{};
-          if (len == 8) gw = simd::load(bpair_g + k);
-          else for (std::uint32_t l = 0; l < len; ++l) gw[l] = bpair_g[k + l];
+          const f8 gw = load_lanes(bpair_g + k, len);
           const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
           const f8 r2 = dx * dx + dy * dy + dz * dz;
           const f8 visc = coef_b * Vb * gw * r2 / (r2 + eps);
@@ -368,12 +362,9 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
             }
           ax8 += visc * dvx, ay8 += visc * dvy, az8 += visc * dvz;
           rate8 -= visc;
-          if (beta > 0.0f) {
-            // Akinci's adhesion kernel, 0.007 / h^3.25 (-4 r^2 / h + 6 r - 2 h)^(1/4) on (h/2, h).
+          if (beta > 0.0f) {  // adhesion (Akinci et al. 2013), zero outside (h/2, h)
             const f8 r = simd::vsqrt(r2);
-            const f8 poly = simd::vmax(-4.0f * r2 / hv + 6.0f * r - 2.0f * hv, splat(0.0f));
-            const f8 a = adh_a * simd::vsqrt(simd::vsqrt(poly));
-            const f8 adh = (r < hv) & (r > half_h) ? adh_k * Vb * a / simd::vmax(r, splat(1e-30f)) : splat(0.0f);
+            const f8 adh = adh_k * Vb * A8.value(r, r2) / simd::vmax(r, splat(1e-30f));
             fx8 += adh * dx, fy8 += adh * dy, fz8 += adh * dz;
           }
         }

@@ -86,6 +86,28 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
 #endif
 }
 
+/// The first len (1..8) values at `in` in lanes 0..len-1, zeros beyond (nothing past
+/// in[len - 1] is read).
+inline f8 load_lanes(const float* in, std::uint32_t len) {
+  if (len == 8) return simd::load(in);
+  f8 v{};
+  for (std::uint32_t l = 0; l < len; ++l) v[l] = in[l];
+  return v;
+}
+
+/// Akinci's adhesion kernel in eight lanes (AdhesionKernel::value): 0.007 / h^3.25
+/// (-4 r^2 / h + 6 r - 2 h)^(1/4) on (h/2, h), zero elsewhere.
+struct AdhesionLanes {
+  f8 k, h, half_h;
+  explicit AdhesionLanes(const AdhesionKernel& A)
+      : k(splat(A.coefficient())), h(splat(A.support())), half_h(splat(0.5f * A.support())) {}
+  /// r and r2 = r^2 of each lane.
+  f8 value(f8 r, f8 r2) const {
+    const f8 poly = simd::vmax(-4.0f * r2 / h + 6.0f * r - 2.0f * h, splat(0.0f));
+    return (r < h) & (r > half_h) ? k * simd::vsqrt(simd::vsqrt(poly)) : splat(0.0f);
+  }
+};
+
 /// The first len (1..8) lanes of v to out (a masked store: nothing beyond out[len - 1] is touched).
 inline void store_lanes(float* out, f8 v, std::uint32_t len) {
   if (len == 8) {
