@@ -1,7 +1,7 @@
 #pragma once
 /// Soft-tissue surfaces: triangle meshes whose vertex positions the host updates every step,
 /// from whatever model it runs (mass-spring, FEM, PBD, or just positions). Topology may change
-/// between any two steps (cutting): nothing derived from it is kept across steps.
+/// between any two steps (cutting): what is derived from it is remade by the update that changes it.
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -77,6 +77,17 @@ class TissueSurface {
   std::span<const std::uint32_t> chunk_vertex_start() const { return chunk_vertex_start_; }
   std::span<const std::uint32_t> chunk_vertices() const { return chunk_vertices_; }
 
+  /// A still surface's triangle corners in spatial order: corner c of triangle spatial_order()[k]
+  /// at [3 k + c]; empty while the surface moves. Gathered when it comes to rest (set_mesh
+  /// without motion, or set_positions with unchanged positions), so that a pass over the
+  /// triangles in spatial order reads them in sequence where the vertex arrays are read at
+  /// random: cache misses in a simulation step, whose fluid passes evict the surface between two
+  /// detections. (A moving surface would gather them every step, for all of its triangles, where
+  /// a detection reads the few near the blood.)
+  std::span<const Vec3f> still_corners() const { return corners_; }
+  /// A still surface's chunk boxes (the bounds of chunk c's corners); empty while it moves.
+  std::span<const Aabb> still_chunk_boxes() const { return chunk_boxes_; }
+
   /// Triangles with repeated vertices or zero area at both ends of the step; detectors skip them.
   std::size_t degenerate_count() const { return degenerate_count_; }
   bool degenerate(std::size_t t) const { return degenerate_[t] != 0; }
@@ -93,12 +104,16 @@ class TissueSurface {
   /// they are computed too; `same`: the current shape equals the one flat_ was computed for.
   void classify(bool previous_flat, bool same);
   void sort_spatially();
+  /// corners_ and chunk_boxes_ from the current positions (still_corners()).
+  void gather_corners();
   std::vector<Vec3f> current_, previous_;
   std::vector<Triangle> triangles_;
   std::vector<std::uint8_t> degenerate_;
   std::vector<std::uint8_t> flat_;  // per triangle: zero area in the current shape
-  std::vector<std::uint32_t> spatial_order_;
+  std::vector<std::uint32_t> spatial_order_, spatial_rank_;  // rank: triangle t's place in the order
   std::vector<std::uint32_t> chunk_vertex_start_, chunk_vertices_;
+  std::vector<Vec3f> corners_;
+  std::vector<Aabb> chunk_boxes_;
   std::size_t degenerate_count_ = 0;
   std::vector<Vec3f> impulses_;
   std::uint64_t topology_version_ = 0;

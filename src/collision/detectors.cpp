@@ -375,6 +375,11 @@ class ReusedDetector final : public DetectorBase {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
       const bool still = surface.still();
+      // A still surface's corners in the triangles' spatial order: read in sequence.
+      const Vec3f* C = still && surface.still_corners().size() == 3 * static_cast<std::size_t>(m)
+                           ? surface.still_corners().data()
+                           : nullptr;
+      const Aabb* chunk_boxes = surface.still_chunk_boxes().data();
       // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
       // How far a box grown by the displacement bound shrinks to the slow particles' bound.
@@ -382,11 +387,15 @@ class ReusedDetector final : public DetectorBase {
 #pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
-        // The chunk's box: its distinct vertices at both ends of the step.
+        // The chunk's box: a still surface's, or its distinct vertices at both ends of the step.
         Aabb box;
-        for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
-          box.extend(V1[chunk_verts[q]]);
-          if (!still) box.extend(V0[chunk_verts[q]]);
+        if (C) {
+          box = chunk_boxes[ch];
+        } else {
+          for (std::uint32_t q = chunk_start[ch]; q < chunk_start[ch + 1]; ++q) {
+            box.extend(V1[chunk_verts[q]]);
+            if (!still) box.extend(V0[chunk_verts[q]]);
+          }
         }
         const Vec3f lo = box.lo - Vec3f::Constant(grow), hi = box.hi + Vec3f::Constant(grow);
         const Aabb& pb = ctx_.reach_bounds;
@@ -400,7 +409,16 @@ class ReusedDetector final : public DetectorBase {
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
-          detail::prepare_triangle(surface, ctx_, t, p);
+          // Its corners at the end (e1) and start (e0) of the step.
+          Vec3f c1[3], c0[3];
+          const Vec3f *e1 = c1, *e0 = c0;
+          if (C) {
+            e1 = e0 = C + 3 * k;
+          } else {
+            const Triangle& f = surface.triangles()[t];
+            for (int q = 0; q < 3; ++q) c1[q] = V1[f[q]], c0[q] = V0[f[q]];
+          }
+          detail::prepare_triangle(surface, ctx_, t, e1, e0, p);
           if (!p.active) continue;
           // Cells of the grown box; only triangles whose box holds an occupied block of cells
           // (the grid's coarse summary) matter.
@@ -413,7 +431,7 @@ class ReusedDetector final : public DetectorBase {
             // A moving triangle's reject reach holds the particles' displacement bound too.
             if (p.moving) p.reach -= ctx_.max_disp - fast_.slow;
           }
-          detail::compute_planes(surface, t, p);
+          detail::compute_planes(e1, e0, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
           // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
           TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap,

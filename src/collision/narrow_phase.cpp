@@ -51,16 +51,16 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
 namespace {
 /// Per-edge data of the double-precision branch: vertices, inverse squared edge lengths, and
 /// from the edge planes the inverse altitudes (the vertex opposite edge k lies at its altitude).
-void set_edge_data(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle& p) {
+void set_edge_data(const Vec3f* V, PreparedTriangle& p) {
   for (int k = 0; k < 3; ++k) {
-    const Vec3f& a = V[f[k]];
+    const Vec3f& a = V[k];
     p.vx[k] = a.x();
     p.vy[k] = a.y();
     p.vz[k] = a.z();
-    p.inv_len2[k] = 1.0f / (V[f[k == 2 ? 0 : k + 1]] - a).squaredNorm();
+    p.inv_len2[k] = 1.0f / (V[k == 2 ? 0 : k + 1] - a).squaredNorm();
   }
   for (int k = 0; k < 3; ++k) {
-    const Vec3f& o = V[f[(k + 2) % 3]];
+    const Vec3f& o = V[(k + 2) % 3];
     p.inv_alt[k] = 1.0f / (p.ex[k] * o.x() + p.ey[k] * o.y() + p.ez[k] * o.z() - p.ed[k]);
   }
 }
@@ -69,14 +69,12 @@ void set_edge_data(std::span<const Vec3f> V, const Triangle& f, PreparedTriangle
 namespace {
 
 /// The end-state planes of compute_planes.
-void compute_plane_data(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
-  const Triangle& f = surface.triangles()[t];
-  const auto V1 = surface.vertices();
+void compute_plane_data(const Vec3f* V1, PreparedTriangle& p) {
   // Well-shaped triangles (smallest angle above ~0.6 degrees) in single precision: the plane's
   // error is then ~1e-5 of the triangle's size, far inside the reject margin. Thin ones in
   // double: a float cross product of nearly parallel edges loses the normal's direction.
   {
-    const Vec3f v[3] = {V1[f[0]], V1[f[1]], V1[f[2]]};
+    const Vec3f* v = V1;
     const Vec3f E[3] = {v[1] - v[0], v[2] - v[1], v[0] - v[2]};  // edge k runs from vertex k to k + 1
     const float len2[3] = {E[0].squaredNorm(), E[1].squaredNorm(), E[2].squaredNorm()};
     const Vec3f n = E[0].cross(-E[2]);
@@ -110,7 +108,7 @@ void compute_plane_data(const TissueSurface& surface, std::uint32_t t, PreparedT
     }
   }
   // Double precision: for thin triangles a float cross product loses the normal's direction.
-  const Vec3d a = V1[f[0]].cast<double>(), b = V1[f[1]].cast<double>(), c = V1[f[2]].cast<double>();
+  const Vec3d a = V1[0].cast<double>(), b = V1[1].cast<double>(), c = V1[2].cast<double>();
   Vec3d n = (b - a).cross(c - a);
   const double len = n.norm();
   const double scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
@@ -135,21 +133,26 @@ void compute_plane_data(const TissueSurface& surface, std::uint32_t t, PreparedT
     p.ez[k] = static_cast<float>(in.z());
     p.ed[k] = static_cast<float>(in.dot(v[k]));
   }
-  set_edge_data(V1, f, p);
+  set_edge_data(V1, p);
 }
 
 }  // namespace
 
 void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
-  if (p.planes_ready) return;
-  p.planes_ready = true;
-  compute_plane_data(surface, t, p);
-  if (!p.moving) return;
   const Triangle& f = surface.triangles()[t];
   const auto V1 = surface.vertices();
   const auto V0 = surface.previous_vertices();
+  const Vec3f c1[3] = {V1[f[0]], V1[f[1]], V1[f[2]]}, c0[3] = {V0[f[0]], V0[f[1]], V0[f[2]]};
+  compute_planes(c1, c0, p);
+}
+
+void compute_planes(const Vec3f* c1, const Vec3f* c0, PreparedTriangle& p) {
+  if (p.planes_ready) return;
+  p.planes_ready = true;
+  compute_plane_data(c1, p);
+  if (!p.moving) return;
   for (int k = 0; k < 3; ++k) {
-    const Vec3f d = V1[f[k]] - V0[f[k]];
+    const Vec3f d = c1[k] - c0[k];
     p.dvx[k] = d.x(), p.dvy[k] = d.y(), p.dvz[k] = d.z();
   }
 }

@@ -63,36 +63,38 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
              const DetectSettings& s, int threads, CallContext& ctx);
 /// Planes of triangle t (idempotent).
 void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p);
+/// The same from the triangle's corners at the end (c1) and the start (c0) of the step.
+void compute_planes(const Vec3f* c1, const Vec3f* c0, PreparedTriangle& p);
 inline void compute_planes(const TissueSurface& surface, CallContext& ctx, std::uint32_t t) {
   compute_planes(surface, t, ctx.tris[t]);
 }
 
-inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
+/// prepare_triangle from the triangle's corners at the end (c1) and start (c0) of the step, as
+/// the surface holds them; c0 is read only if the surface moved.
+inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, const Vec3f* c1,
+                             const Vec3f* c0, PreparedTriangle& p) {
   p.planes_ready = false;
   if (surface.degenerate(t)) {
     p.active = false;
     return;
   }
-  const Triangle& f = surface.triangles()[t];
-  const Vec3f* V1 = surface.vertices().data();
-  const Vec3f* V0 = surface.previous_vertices().data();
   const float r = static_cast<float>(ctx.radius);
   float tri_disp = 0.0f, extent = 0.0f;
   if (surface.still()) {  // the three corners only; no motion
     for (int a = 0; a < 3; ++a) {
-      const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
-      p.lo[a] = std::min(std::min(c0, c1), c2);
-      p.hi[a] = std::max(std::max(c0, c1), c2);
+      const float e0 = c1[0][a], e1 = c1[1][a], e2 = c1[2][a];
+      p.lo[a] = std::min(std::min(e0, e1), e2);
+      p.hi[a] = std::max(std::max(e0, e1), e2);
       extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
     }
   } else {
     for (int a = 0; a < 3; ++a) {  // per axis: scalar min/max over the six corners
-      const float c0 = V1[f[0]][a], c1 = V1[f[1]][a], c2 = V1[f[2]][a];
-      const float q0 = V0[f[0]][a], q1 = V0[f[1]][a], q2 = V0[f[2]][a];
-      p.lo[a] = std::min(std::min(std::min(c0, c1), std::min(c2, q0)), std::min(q1, q2));
-      p.hi[a] = std::max(std::max(std::max(c0, c1), std::max(c2, q0)), std::max(q1, q2));
+      const float e0 = c1[0][a], e1 = c1[1][a], e2 = c1[2][a];
+      const float q0 = c0[0][a], q1 = c0[1][a], q2 = c0[2][a];
+      p.lo[a] = std::min(std::min(std::min(e0, e1), std::min(e2, q0)), std::min(q1, q2));
+      p.hi[a] = std::max(std::max(std::max(e0, e1), std::max(e2, q0)), std::max(q1, q2));
       extent = std::max(extent, std::max(std::fabs(p.lo[a]), std::fabs(p.hi[a])));
-      tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(c0 - q0), std::fabs(c1 - q1)), std::fabs(c2 - q2)));
+      tri_disp = std::max(tri_disp, std::max(std::max(std::fabs(e0 - q0), std::fabs(e1 - q1)), std::fabs(e2 - q2)));
     }
   }
   // Rounding margins from the size of the coordinates here, not of the whole scene: every
@@ -107,6 +109,15 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
   const Aabb& pb = ctx.reach_bounds;
   p.active = p.lo.x() <= pb.hi.x() && p.lo.y() <= pb.hi.y() && p.lo.z() <= pb.hi.z() && p.hi.x() >= pb.lo.x() &&
              p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
+}
+
+inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
+  const Triangle& f = surface.triangles()[t];
+  const Vec3f* V1 = surface.vertices().data();
+  const Vec3f* V0 = surface.previous_vertices().data();
+  const Vec3f c1[3] = {V1[f[0]], V1[f[1]], V1[f[2]]};
+  const Vec3f c0[3] = {V0[f[0]], V0[f[1]], V0[f[2]]};
+  prepare_triangle(surface, ctx, t, c1, c0, p);
 }
 
 /// Plane coefficients copied out of a PreparedTriangle: the rejects below broadcast them once per

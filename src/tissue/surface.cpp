@@ -38,6 +38,9 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
   still_ = previous.empty() || std::equal(previous_.begin(), previous_.end(), current_.begin());
   classify(false, false);
   sort_spatially();
+  corners_.clear();
+  chunk_boxes_.clear();
+  if (still_) gather_corners();
   ++topology_version_;
   ++geometry_version_;
   return {};
@@ -56,7 +59,30 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
   previous_.swap(current_);
   current_.assign(current.begin(), current.end());
   classify(true, same);
+  if (!same) {
+    corners_.clear();
+    chunk_boxes_.clear();
+  } else if (corners_.size() != 3 * triangles_.size()) {  // come to rest
+    gather_corners();
+  }
   return {};
+}
+
+void TissueSurface::gather_corners() {
+  // In triangle order, each triangle's corners stored at its place in the spatial order: the
+  // loads stream and the stores scatter (a gather in spatial order waits on every triangle's
+  // vertex loads: 2-3x slower, ~0.16 ms for the liver in its tray).
+  const std::size_t m = triangles_.size();
+  corners_.resize(3 * m);
+  for (std::size_t t = 0; t < m; ++t) {
+    const Triangle& f = triangles_[t];
+    Vec3f* o = corners_.data() + 3 * static_cast<std::size_t>(spatial_rank_[t]);
+    o[0] = current_[f[0]];
+    o[1] = current_[f[1]];
+    o[2] = current_[f[2]];
+  }
+  chunk_boxes_.assign((m + kChunk - 1) / kChunk, Aabb{});
+  for (std::size_t q = 0; q < 3 * m; ++q) chunk_boxes_[q / (3 * kChunk)].extend(corners_[q]);
 }
 
 void TissueSurface::sort_spatially() {
@@ -85,7 +111,11 @@ void TissueSurface::sort_spatially() {
   }
   std::sort(keys.begin(), keys.end());
   spatial_order_.resize(m);
-  for (std::size_t t = 0; t < m; ++t) spatial_order_[t] = static_cast<std::uint32_t>(keys[t] & 0xffffffffu);
+  spatial_rank_.resize(m);
+  for (std::size_t t = 0; t < m; ++t) {
+    spatial_order_[t] = static_cast<std::uint32_t>(keys[t] & 0xffffffffu);
+    spatial_rank_[spatial_order_[t]] = static_cast<std::uint32_t>(t);
+  }
   const std::size_t chunks = (m + kChunk - 1) / kChunk;
   chunk_vertex_start_.assign(chunks + 1, 0);
   chunk_vertices_.clear();

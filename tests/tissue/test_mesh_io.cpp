@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <cstring>
@@ -256,6 +257,67 @@ TEST(TissueSurface, ChunkVertexListsAreTheDistinctCornersOfEachChunk) {
     if (t % 3 != 0) cut.triangles.push_back(liver.triangles[liver.triangles.size() - 1 - t]);
   ASSERT_TRUE(s.set_mesh(cut).ok());
   check("after a cut");
+}
+
+// A still surface keeps its corners in spatial order (the detector reads them in sequence), a
+// moving one none; they follow every update: at rest, moving, coming to rest, a refused update,
+// a cut with previous positions (moving) and without (still).
+TEST(TissueSurface, StillCornersFollowEveryUpdate) {
+  SurfaceMesh liver;
+  ASSERT_TRUE(load_mesh(data("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
+  TissueSurface s;
+  auto check = [&](const char* when) {
+    SCOPED_TRACE(when);
+    const std::size_t m = s.triangle_count();
+    if (!s.still()) {
+      EXPECT_TRUE(s.still_corners().empty());
+      EXPECT_TRUE(s.still_chunk_boxes().empty());
+      return;
+    }
+    ASSERT_EQ(s.still_corners().size(), 3 * m);
+    const std::size_t K = TissueSurface::kChunk;
+    ASSERT_EQ(s.still_chunk_boxes().size(), (m + K - 1) / K);
+    for (std::size_t c = 0; c < s.still_chunk_boxes().size(); ++c) {
+      Aabb box;
+      for (std::size_t k = c * K; k < std::min(m, (c + 1) * K); ++k)
+        for (std::uint32_t v : s.triangles()[s.spatial_order()[k]]) box.extend(s.vertices()[v]);
+      ASSERT_EQ(s.still_chunk_boxes()[c].lo, box.lo) << "chunk " << c;
+      ASSERT_EQ(s.still_chunk_boxes()[c].hi, box.hi) << "chunk " << c;
+    }
+    for (std::size_t k = 0; k < m; ++k)
+      for (int c = 0; c < 3; ++c) {
+        const std::uint32_t v = s.triangles()[s.spatial_order()[k]][c];
+        ASSERT_EQ(s.still_corners()[3 * k + c], s.vertices()[v]) << "triangle " << k << " corner " << c;
+      }
+  };
+  ASSERT_TRUE(s.set_mesh(liver).ok());
+  ASSERT_TRUE(s.still());
+  check("first mesh");
+  std::vector<Vec3f> moved = liver.vertices;
+  for (std::size_t v = 0; v < moved.size(); ++v) moved[v] += Vec3f(0.001f * std::sin(float(v)), 0.0f, 0.002f);
+  ASSERT_TRUE(s.set_positions(moved).ok());
+  ASSERT_FALSE(s.still());
+  check("moved");
+  ASSERT_TRUE(s.set_positions(moved).ok());  // unchanged: at rest in the moved shape
+  ASSERT_TRUE(s.still());
+  check("at rest after a move");
+  ASSERT_TRUE(s.set_positions(moved).ok());
+  check("at rest twice");
+  std::vector<Vec3f> bad = moved;
+  bad[7].x() = std::nanf("");
+  ASSERT_FALSE(s.set_positions(bad).ok());
+  check("refused update");
+  SurfaceMesh cut = liver;
+  cut.triangles.resize(liver.triangles.size() / 2);
+  ASSERT_TRUE(s.set_mesh(cut, moved).ok());
+  ASSERT_FALSE(s.still());
+  check("cut with previous positions");
+  ASSERT_TRUE(s.set_positions(liver.vertices).ok());
+  ASSERT_TRUE(s.still());
+  check("at rest after the cut");
+  cut.vertices = moved;
+  ASSERT_TRUE(s.set_mesh(cut).ok());
+  check("cut at rest");
 }
 
 // A triangle is skipped as degenerate only while it has zero area at both ends of the step; the
