@@ -195,6 +195,8 @@ class BoundarySamples {
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;
   std::vector<std::uint8_t> used_;
   std::vector<std::uint32_t> active_;  // binned samples with fluid neighbours
+  std::vector<std::uint32_t> compact_; // bind's scratch for active_
+  bool velocities_zero_ = false;       // every entry of bvx_, bvy_, bvz_ is zero
   // The same (their samples and binned indices), in sampling order unless the surface is still.
   std::vector<std::uint32_t> active_samples_, active_by_sample_, sort_keys_, sort_payload_;
   Vec3i pad_dims_{Vec3i::Zero()};

@@ -68,12 +68,12 @@ class CellBlocks {
   void reset(const Vec3i& cell_dims) {
     dims_ = (cell_dims.array() + (kCells - 1)) / kCells;
     bits_.assign(static_cast<std::size_t>(dims_.x()) * dims_.y() * dims_.z(), 0);
-    sums_.clear();
+    table_ = false;
   }
   void clear() {
     dims_ = Vec3i::Zero();
     bits_.clear();
-    sums_.clear();
+    table_ = false;
   }
   /// Marks the block of a cell; threads may mark the same block at once (relaxed stores of 1).
   void mark(const Vec3i& cell) {
@@ -91,7 +91,7 @@ class CellBlocks {
     // A box of a few blocks reads them (a cache line or two); a larger one the table's corners
     // (eight loads, but scattered over a table four times the blocks' size: slower for small
     // boxes of a large grid).
-    if (sums_.empty() || (i1 - i0) * (j1 - j0) * (k1 - k0) <= kScanBlocks) return any_marked(a, b);
+    if (!table_ || (i1 - i0) * (j1 - j0) * (k1 - k0) <= kScanBlocks) return any_marked(a, b);
     // Inclusion-exclusion over the corners (unsigned: exact modulo 2^32, counts are smaller).
     const std::uint32_t n = sum_at(i1, j1, k1) - sum_at(i0, j1, k1) - sum_at(i1, j0, k1) - sum_at(i1, j1, k0) +
                             sum_at(i0, j0, k1) + sum_at(i0, j1, k0) + sum_at(i1, j0, k0) - sum_at(i0, j0, k0);
@@ -119,6 +119,8 @@ class CellBlocks {
   std::vector<std::uint8_t> bits_;
   std::vector<std::uint32_t> sums_;  // (dims + 1)^3, zero on the low faces
   std::size_t sx_ = 0, sy_ = 0;
+  Vec3i sums_dims_{Vec3i::Zero()};   // the dims sums_ was laid out for (its low faces stay zero)
+  bool table_ = false;               // finish() made sums_ for the current marks
 };
 
 class UniformGrid {

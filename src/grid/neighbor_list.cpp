@@ -56,8 +56,10 @@ inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz
 void NeighborList::build(const UniformGrid& grid, float radius, int threads_requested) {
   const std::size_t n = grid.particle_count();
   offsets_.assign(n + 1, 0);
-  indices_.clear();
-  if (n == 0) return;
+  if (n == 0) {
+    indices_.clear();
+    return;
+  }
   const int threads = n < 4000 ? 1 : resolve_threads(threads_requested);
   const auto cells = grid.occupied_cells();
   const int reach = std::max(1, static_cast<int>(std::ceil(radius / grid.cell_size())));
@@ -108,6 +110,8 @@ void NeighborList::build(const UniformGrid& grid, float radius, int threads_requ
     }
   }
   for (std::size_t s = 0; s < n; ++s) offsets_[s + 1] += offsets_[s];
+  // Every entry is written below: a resize that keeps the last build's entries zero-fills only
+  // what it adds (after a clear, ~0.7 MB per build of 8,100 particles' lists, on one thread).
   indices_.resize(offsets_[n]);
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t b = 0; b < static_cast<std::int64_t>(blocks); ++b) {

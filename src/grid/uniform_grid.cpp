@@ -15,7 +15,13 @@ void CellBlocks::finish() {
   sx_ = static_cast<std::size_t>(dims_.x()) + 1;
   sy_ = static_cast<std::size_t>(dims_.y()) + 1;
   const std::size_t sz = static_cast<std::size_t>(dims_.z()) + 1;
-  sums_.assign(sx_ * sy_ * sz, 0);
+  // Every entry off the low faces is written below and those faces stay zero: the table of the
+  // last finish() for the same dims is reused as it is, not zero-filled again.
+  if (sums_dims_ != dims_ || sums_.size() != sx_ * sy_ * sz) {
+    sums_.assign(sx_ * sy_ * sz, 0);
+    sums_dims_ = dims_;
+  }
+  table_ = true;
   // The marks, then prefix sums along x, y and z in turn.
   for (int k = 0; k < dims_.z(); ++k)
     for (int j = 0; j < dims_.y(); ++j) {

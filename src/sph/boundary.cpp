@@ -118,10 +118,19 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
   const float inv_dt = dt > 0.0f ? 1.0f / dt : 0.0f;
   const std::int64_t na = static_cast<std::int64_t>(active_.size());
   still_ = surface.still();
-  if (still_) {  // a still surface
-    for (const std::uint32_t b : active_) bvx_[b] = bvy_[b] = bvz_[b] = 0.0f;
+  if (still_) {
+    // A still surface's velocities are zero, for every binned sample: set once when it comes to
+    // rest, then kept (bind's resizes add zeros). Writing the active samples' zeros every call
+    // cost a store miss each (~14,500 per call on the still liver, twice a step).
+    if (!velocities_zero_) {
+      std::fill(bvx_.begin(), bvx_.end(), 0.0f);
+      std::fill(bvy_.begin(), bvy_.end(), 0.0f);
+      std::fill(bvz_.begin(), bvz_.end(), 0.0f);
+      velocities_zero_ = true;
+    }
     return;
   }
+  velocities_zero_ = false;
 #pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(na) / 2)) schedule(static)
   for (std::int64_t a = 0; a < na; ++a) {  // in sampling order: a triangle's samples together
     const std::uint32_t b = active_by_sample_[a];
@@ -237,11 +246,14 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const double t0 = omp_get_wtime();
   const std::size_t nf = grid.particle_count();
   offsets_.assign(nf + 1, 0);
-  indices_.clear();
+  // Volumes are zero but for the active samples (those some particle lists): the last bind's
+  // are cleared here instead of all binned samples' every bind (a serial fill of ~0.5 MB).
+  for (const std::uint32_t b : active_) bvol_[b] = 0.0f;
   active_.clear();
   stats.samples = tri_.size();
   ++bind_serial_;
   if (nf == 0 || tri_.empty()) {
+    indices_.clear();
     bsrc_.clear();
     steady_ = moving_ = {};
     steady_valid_ = false;
@@ -259,7 +271,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const Vec3f origin = grid.origin();
   const float inv = grid.inverse_cell_size();
 
-  if (!surface_) return Status::error("boundary samples: bind before place");
+  if (!surface_) {
+    indices_.clear();
+    return Status::error("boundary samples: bind before place");
+  }
   const auto verts = at_previous_ ? surface_->previous_vertices() : surface_->vertices();
   const auto tris = surface_->triangles();
   const auto prev = surface_->previous_vertices();
@@ -445,9 +460,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   std::fill(by_.begin() + nb, by_.end(), 1e30f);
   std::fill(bz_.begin() + nb, bz_.end(), 1e30f);
   bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
-  bvol_.assign(nb, 0.0f);
+  bvol_.resize(nb, 0.0f);
   stats.binned = nb;
   if (nb == 0) {
+    indices_.clear();
     stats.ms += 1e3 * (omp_get_wtime() - t0);
     return {};
   }
@@ -459,7 +475,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const float *fx = grid.sorted_x(), *fy = grid.sorted_y(), *fz = grid.sorted_z();
   const auto occupied = grid.occupied_cells();
   const std::int64_t nc = static_cast<std::int64_t>(occupied.size());
-  used_.assign(nb, 0);
+  used_.resize(std::max(used_.size(), nb), 0);  // all zero between binds (reset below)
   local_lists_.resize(threads);
   list_owner_.resize(nf);
   list_start_.resize(nf);
@@ -512,7 +528,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     }
   }
   for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
-  indices_.resize(offsets_[nf]);
+  indices_.resize(offsets_[nf]);  // every entry written below (a resize without a clear fills only growth)
   const std::int64_t nfi = static_cast<std::int64_t>(nf);
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t p = 0; p < nfi; ++p) {
@@ -520,13 +536,25 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     std::copy(src, src + (offsets_[p + 1] - offsets_[p]), indices_.data() + offsets_[p]);
   }
 
-  active_.resize(nb);  // the samples some fluid particle reads, in binned order (branch-free)
-  std::uint32_t na = 0;
-  for (std::uint32_t b = 0; b < nb; ++b) {
-    active_[na] = b;
-    na += used_[b];
+  // The samples some fluid particle reads, in binned order: sixteen flags at a time, their set
+  // lanes appended branch-free, into a buffer that keeps its size (a resize of active_ to nb
+  // zero-filled ~0.4 MB every bind).
+  if (compact_.size() < nb + 16) compact_.resize(nb + 16);
+  std::uint32_t* out = compact_.data();
+  std::uint32_t b = 0;
+  for (; b + 16 <= nb; b += 16) {
+    unsigned m = 0;
+    for (int k = 0; k < 16; ++k) m |= static_cast<unsigned>(used_[b + k] != 0) << k;
+    out = detail::simd::append_lanes(out, b, m & 0xffu);
+    out = detail::simd::append_lanes(out, b + 8, m >> 8);
   }
-  active_.resize(na);
+  for (; b < nb; ++b) {
+    *out = b;
+    out += used_[b];
+  }
+  active_.assign(compact_.data(), out);
+  const std::uint32_t na = static_cast<std::uint32_t>(active_.size());
+  for (const std::uint32_t a : active_) used_[a] = 0;
   // The same samples in sampling order (by triangle), for the passes that read their triangles
   // and per-sample state (set_velocities, the volumes): in binned (cell) order each of those
   // reads was a cache miss of its own. A still surface's velocities are zero and its volumes

@@ -210,14 +210,23 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
 // particles in a large box) and the sparse mode, where it always answers true.
 TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
   Cloud c = random_cloud(1500, 0.03f, 5);
+  // Fewer particles in the same frame (its corners fixed): the same grid object rebuilt on them
+  // reuses its block table, which must not keep the last cloud's blocks.
+  Cloud few = random_cloud(8, 0.03f, 8);
+  few.add(0.0f, 0.0f, 0.0f);
+  few.add(0.0299f, 0.0299f, 0.0299f);
   Cloud sparse_cloud = random_cloud(300, 0.03f, 6);
   sparse_cloud.add(0.4f, 0.4f, 0.4f);  // far away: ~10^6 cells for ~300 particles (radix path)
-  for (const Cloud* cloud : {&c, &sparse_cloud})
+  UniformGrid g;
+  Vec3i last_dims = Vec3i::Zero();
+  bool same_dims_rebuilt = false;
+  for (const Cloud* cloud : {&c, &few, &sparse_cloud})
     for (std::uint64_t max_dense : {std::uint64_t{0}, std::uint64_t{10}}) {
-      UniformGrid g;
       GridSettings s{0.004f, max_dense, 1};
       ASSERT_TRUE(g.build(cloud->x.data(), cloud->y.data(), cloud->z.data(), cloud->size(), s).ok());
       const Vec3i dims = g.dims();
+      same_dims_rebuilt |= cloud == &few && g.dense() && dims == last_dims;
+      if (g.dense()) last_dims = dims;
       auto occupied = [&](const Vec3i& a, const Vec3i& b) {
         for (const OccupiedCell& oc : g.occupied_cells())
           if ((oc.coords.array() >= a.array()).all() && (oc.coords.array() <= b.array()).all()) return true;
@@ -248,10 +257,36 @@ TEST(Grid, BlockSummaryNeverMissesAnOccupiedCellAndIsNoCoarserThanItsBlocks) {
         EXPECT_EQ(any, block_occupied) << "cells " << a.transpose() << " .. " << b.transpose();
         empty_boxes += !block_occupied;
       }
-      if (g.dense() && cloud == &sparse_cloud) {
+      if (g.dense() && cloud != &c) {
         EXPECT_GT(empty_boxes, 50u);  // the test saw empty space
       }
     }
+  EXPECT_TRUE(same_dims_rebuilt) << "the test rebuilt no grid of the same dims";
+}
+
+// One neighbour list rebuilt on clouds of changing sizes (its arrays keep their storage between
+// builds) equals brute force every time.
+TEST(Grid, RebuiltNeighbourListsEqualBruteForce) {
+  UniformGrid g;
+  NeighborList nl;
+  std::uint32_t seed = 20;
+  for (std::size_t n : {3000u, 400u, 2000u, 0u, 1200u}) {
+    const Cloud c = random_cloud(n, 0.04f, ++seed);
+    GridSettings s;
+    s.cell_size = 0.004f;
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), s).ok());
+    nl.build(g, 0.004f, 2);
+    std::vector<std::vector<std::uint32_t>> brute;
+    brute_force_neighbors(c.x.data(), c.y.data(), c.z.data(), c.size(), 0.004f, brute);
+    ASSERT_EQ(nl.offsets().size(), n + 1);
+    ASSERT_EQ(nl.indices().size(), nl.offsets()[n]);
+    for (std::uint32_t s2 = 0; s2 < n; ++s2) {
+      std::vector<std::uint32_t> got;
+      for (std::uint32_t t : nl.of(s2)) got.push_back(g.order()[t]);
+      std::sort(got.begin(), got.end());
+      ASSERT_EQ(got, brute[g.order()[s2]]) << n << " particles, particle " << g.order()[s2];
+    }
+  }
 }
 
 // A lattice origin: a multiple of the cell size at or below the minimum (within one cell), dims

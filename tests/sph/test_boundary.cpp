@@ -521,6 +521,58 @@ TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
   EXPECT_GT(b.stats.samples, 0u);
 }
 
+// What a bind keeps from the last one instead of filling again: an unlisted sample's volume is
+// zero, a listed one's positive; on a still surface every sample's velocity is zero, also after
+// the surface moved and came to rest and the fluid moved elsewhere (other samples listed).
+TEST(Boundary, UnlistedVolumesAndAStillSurfacesVelocitiesStayZeroOverBinds) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  TissueSurface liver;
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_4410.stl", mesh, liver));
+  std::vector<Vec3f> moved = mesh.vertices;
+  for (Vec3f& v : moved) v += Vec3f(0.0003f, 0.0f, -0.0002f);
+  Bound b;
+  BoundarySamples& bs = b.samples;
+  auto check = [&](const char* when, bool still) {
+    SCOPED_TRACE(when);
+    std::vector<std::uint8_t> listed(bs.binned_count(), 0);
+    for (std::uint32_t q : bs.indices()) listed[q] = 1;
+    std::size_t n = 0;
+    for (std::uint32_t q = 0; q < bs.binned_count(); ++q) {
+      if (!listed[q]) {
+        ASSERT_EQ(bs.volume()[q], 0.0f) << "unlisted sample " << q;
+        continue;
+      }
+      ++n;
+      ASSERT_GT(bs.volume()[q], 0.0f) << "listed sample " << q;
+      if (still) {
+        ASSERT_EQ(bs.vx()[q], 0.0f);
+        ASSERT_EQ(bs.vy()[q], 0.0f);
+        ASSERT_EQ(bs.vz()[q], 0.0f);
+      } else {
+        ASSERT_NEAR(bs.vx()[q], 0.3f, 1e-3f);  // 0.3 mm over the 1 ms step
+      }
+    }
+    EXPECT_GT(n, 500u);
+  };
+  // Three fluids in turn (different samples listed), the surface still, moving, at rest again.
+  const std::vector<Vec3f> a = random_points_in_box(mesh.vertices, 3000, 3), c = random_points_in_box(mesh.vertices, 1500, 4);
+  bind_samples(a, liver, d, h, b);
+  check("still, first fluid", true);
+  ASSERT_TRUE(liver.set_positions(moved).ok());
+  bind_samples(c, liver, d, h, b);
+  check("moving, second fluid", false);
+  ASSERT_TRUE(liver.set_positions(moved).ok());  // at rest in the moved shape
+  bind_samples(a, liver, d, h, b);
+  check("at rest again, first fluid", true);
+  bind_samples(c, liver, d, h, b);
+  check("at rest, second fluid", true);
+  bind_samples({}, liver, d, h, b);
+  EXPECT_TRUE(bs.indices().empty());
+  bind_samples(a, liver, d, h, b);
+  check("after an empty fluid", true);
+}
+
 TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
   const float d = 0.002f, h = 2 * d;
   SurfaceMesh mesh;
