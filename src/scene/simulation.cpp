@@ -211,7 +211,7 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
                             : tissue_dt < stable                        ? StepLimit::Tissue
                                                                         : stable_limit_;
     st.fluid.limited_by[static_cast<int>(bound)] += 1;
-    if (moving) {
+    if (max_motion > 0.0f) {  // a target equal to the frame's start moves nothing
       // The tissue moves linearly from its position at t to its position at t + dt.
       const float a = static_cast<float>(std::min(1.0, (t + dt) / frame_dt));
       substep_.resize(target.size());

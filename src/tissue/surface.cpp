@@ -54,6 +54,9 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
     if (!usable_position(current[v]))
       return Status::error("set_positions: vertex " + std::to_string(v) + " is NaN, infinite or absurdly large");
   const bool same = std::equal(current.begin(), current.end(), current_.begin());
+  // Still and given the same positions again (a host that hands over a resting organ's vertices
+  // every step): nothing changes.
+  if (same && still_) return {};
   if (!same) ++geometry_version_;
   still_ = same;  // the previous shape is the one replaced
   previous_.swap(current_);

@@ -301,8 +301,11 @@ TEST(TissueSurface, StillCornersFollowEveryUpdate) {
   ASSERT_TRUE(s.set_positions(moved).ok());  // unchanged: at rest in the moved shape
   ASSERT_TRUE(s.still());
   check("at rest after a move");
+  const std::uint64_t geometry = s.geometry_version();
   ASSERT_TRUE(s.set_positions(moved).ok());
   check("at rest twice");
+  EXPECT_EQ(s.geometry_version(), geometry);
+  EXPECT_TRUE(s.still());
   std::vector<Vec3f> bad = moved;
   bad[7].x() = std::nanf("");
   ASSERT_FALSE(s.set_positions(bad).ok());
