@@ -134,6 +134,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"collision_ms", total.detect_ms / steps},
                      {"response_ms", total.response_ms / steps},
                      {"collision_candidates_per_step", total.detect.candidates / steps},
+                     {"collision_capped", total.detect.capped},
                      {"contacts_per_step", total.detect.contacts / steps},
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
@@ -170,7 +171,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")
       << " scaled by their triangle's area, " << ms("boundary_volumes_kept_per_step")
       << " kept (steady, nothing near them moved); collision per step: " << ms("collision_candidates_per_step")
-      << " candidates, " << ms("contacts_per_step") << " contacts\n"
+      << " candidates, " << ms("contacts_per_step") << " contacts (" << row["collision_capped"]
+      << " in all reported by the continuous test at its evaluation cap)\n"
       << "time step set by: " << describe_step_limits(f.limited_by) << " steps\n";
   return 0;
 }

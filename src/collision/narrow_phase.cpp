@@ -323,6 +323,36 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
       }
     }
   }
+  if (!pt.moving) {
+    // A static triangle: the distance from the straight path to it (a convex set) is convex in
+    // time, so it lies above its tangent at the start. Most particles that get here rest at r
+    // and leave or slide: touching at the start (the continuous test's answer at t = 0, from the
+    // same closest point, one evaluation instead of its two), or clear of r over the whole step
+    // by that tangent. The search cannot prove the second for a particle sliding along the face
+    // just beyond r + tolerance (its Lipschitz bound prunes nothing): it bisected until its
+    // evaluation cap (2,000 closest points) and reported a contact, ~0.7 times a step in the
+    // still-liver pour.
+    const Vec3d P0 = p0.cast<double>();
+    const ClosestPoint s0 =
+        closest_point_on_triangle(P0, V1[f[0]].cast<double>(), V1[f[1]].cast<double>(), V1[f[2]].cast<double>());
+    const double thr = ctx.radius + ctx.tolerance;
+    const Vec3d away = P0 - s0.point;
+    if (s0.distance <= thr) {
+      c.distance = end_clear || end_hit
+                       ? end.distance
+                       : static_cast<float>(closest_point_on_triangle(p1.cast<double>(), V1[f[0]].cast<double>(),
+                                                                      V1[f[1]].cast<double>(), V1[f[2]].cast<double>()).distance);
+      c.time = 0.0f;
+      c.bary = s0.bary.cast<float>();
+      const double n = away.norm();
+      c.direction = n > 0 ? Vec3f(Vec3d(away / n).cast<float>()) : Vec3f::Zero();
+      return true;
+    }
+    // The tangent's lowest point in the step, d0 + min(0, d'(0)), d'(0) = (p0 - q0) . dp / d0;
+    // clear of the threshold by far more than the rounding of these distances.
+    const double slope = away.dot((p1 - p0).cast<double>()) / s0.distance;
+    if (s0.distance + std::min(0.0, slope) > thr + 1e-12 * (ctx.radius + dp.norm())) return false;
+  }
   const MovingContact mc = moving_point_triangle(
       p0.cast<double>(), p1.cast<double>(), V0[f[0]].cast<double>(), V0[f[1]].cast<double>(),
       V0[f[2]].cast<double>(), V1[f[0]].cast<double>(), V1[f[1]].cast<double>(), V1[f[2]].cast<double>(),

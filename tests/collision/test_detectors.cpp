@@ -494,3 +494,55 @@ TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
               << " reported\n";
   }
 }
+
+// Blood sliding along a still face at just beyond r + tolerance never comes closer (the distance
+// from a straight path to a triangle is convex in time): no contact, and no search that gives up
+// at its evaluation cap (it used to report such pairs as contacts, 2,000 closest points each).
+// Sliding within the tolerance: a contact at the start, as the continuous test gives it; coming
+// closer during the step: a contact.
+TEST(Detectors, SlidingAlongAStillFaceJustBeyondRIsClearWithoutTheSearchCap) {
+  const float r = 0.001f, h = 0.004f;
+  const double tol = 1e-4 * r;
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(0.03f, 0, 0), Vec3f(0, 0.03f, 0.006f)};  // tilted
+  m.triangles = {{0, 1, 2}};
+  const TissueSurface s = surface_of(m);
+  const Vec3f a = m.vertices[0], b = m.vertices[1], c = m.vertices[2];
+  const Vec3f n = (b - a).cross(c - a).normalized(), u = (b - a).normalized(), v = n.cross(u);
+  ParticleArrays clear, touching, approaching;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3f q = a + (0.004f + 0.012f * u01(rng)) * u + (0.004f + 0.008f * u01(rng)) * v;
+    const float along = (0.5f + 1.5f * u01(rng)) * r, angle = 6.2831853f * u01(rng);
+    const Vec3f slide = along * (std::cos(angle) * u + std::sin(angle) * v);
+    const Vec3f start = q + float(r * (1.0 + 3e-4)) * n;  // beyond r + tolerance
+    add(clear, start + slide + float(1e-4 * r * u01(rng)) * n, start);  // sliding, drifting away
+    const Vec3f in_tol = q + float(r * (1.0 + 0.3e-4)) * n;
+    add(touching, in_tol + slide + 0.5f * r * n, in_tol);  // leaving from within the tolerance
+    const Vec3f high = q + 1.6f * r * n;
+    add(approaching, high + slide - 1.2f * r * n, high);  // down to 0.4 r
+  }
+  const Result rc = run(DetectorKind::Reused, clear, s, r, h);
+  EXPECT_TRUE(rc.contacts.empty());
+  EXPECT_EQ(rc.stats.capped, 0u);
+  for (const ParticleArrays* p : {&touching, &approaching}) {
+    const Result res = run(DetectorKind::Reused, *p, s, r, h);
+    ASSERT_EQ(res.contacts.size(), p->size());
+    EXPECT_EQ(res.stats.capped, 0u);
+    EXPECT_EQ(run(DetectorKind::Brute, *p, s, r, h).pairs, res.pairs);
+    for (const Contact& ct : res.contacts) {
+      const std::uint32_t i = ct.particle;
+      const MovingContact mc = moving_point_triangle(
+          Vec3d(p->px[i], p->py[i], p->pz[i]), Vec3d(p->x[i], p->y[i], p->z[i]), a.cast<double>(), b.cast<double>(),
+          c.cast<double>(), a.cast<double>(), b.cast<double>(), c.cast<double>(), r, tol);
+      ASSERT_TRUE(mc.hit);
+      if (p == &touching) {  // the continuous test's own answer at t = 0
+        EXPECT_EQ(mc.time, 0.0);
+        EXPECT_EQ(ct.time, 0.0f) << "particle " << i;
+        EXPECT_EQ(ct.direction, Vec3f(mc.direction.cast<float>()));
+        EXPECT_EQ(ct.bary, Vec3f(mc.bary.cast<float>()));
+      }
+    }
+  }
+}
