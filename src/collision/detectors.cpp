@@ -271,8 +271,10 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {
       int i0 = a.x(), i1 = b.x();
-      if (!grid.row_has_particles(i0, i1, j, k)) continue;  // cheap: two loads in dense mode
       if (narrow) {
+        // Empty rows skip the arithmetic below (two loads in dense mode; without narrowing the
+        // run's own lookup makes the same test).
+        if (!grid.row_has_particles(i0, i1, j, k)) continue;
         // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
         const float y0 = o.y() + j * h, z0 = o.z() + k * h;
         const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
