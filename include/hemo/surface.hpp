@@ -104,8 +104,8 @@ class TissueSurface {
   /// they are computed too; `same`: the current shape equals the one flat_ was computed for.
   void classify(bool previous_flat, bool same);
   void sort_spatially();
-  /// corners_ and chunk_boxes_ from the current positions (still_corners()).
-  void gather_corners();
+  /// At rest: corners_ and chunk_boxes_ from the current positions (still_corners()); else none.
+  void set_corners(bool at_rest);
   std::vector<Vec3f> current_, previous_;
   std::vector<Triangle> triangles_;
   std::vector<std::uint8_t> degenerate_;

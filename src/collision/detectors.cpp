@@ -377,11 +377,10 @@ class ReusedDetector final : public DetectorBase {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
       const bool still = surface.still();
-      // A still surface's corners in the triangles' spatial order: read in sequence.
-      const Vec3f* C = still && surface.still_corners().size() == 3 * static_cast<std::size_t>(m)
-                           ? surface.still_corners().data()
-                           : nullptr;
-      const Aabb* chunk_boxes = surface.still_chunk_boxes().data();
+      // A still surface's corners in the triangles' spatial order and its chunks' boxes: read in
+      // sequence.
+      const Vec3f* C = still ? surface.still_corners().data() : nullptr;
+      const Aabb* chunk_boxes = still ? surface.still_chunk_boxes().data() : nullptr;
       // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
       // How far a box grown by the displacement bound shrinks to the slow particles' bound.
@@ -414,12 +413,8 @@ class ReusedDetector final : public DetectorBase {
           // Its corners at the end (e1) and start (e0) of the step.
           Vec3f c1[3], c0[3];
           const Vec3f *e1 = c1, *e0 = c0;
-          if (C) {
-            e1 = e0 = C + 3 * k;
-          } else {
-            const Triangle& f = surface.triangles()[t];
-            for (int q = 0; q < 3; ++q) c1[q] = V1[f[q]], c0[q] = V0[f[q]];
-          }
+          if (C) e1 = e0 = C + 3 * k;
+          else detail::triangle_corners(surface, t, c1, c0);
           detail::prepare_triangle(surface, ctx_, t, e1, e0, p);
           if (!p.active) continue;
           // Cells of the grown box; only triangles whose box holds an occupied block of cells

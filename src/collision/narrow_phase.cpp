@@ -139,10 +139,8 @@ void compute_plane_data(const Vec3f* V1, PreparedTriangle& p) {
 }  // namespace
 
 void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {
-  const Triangle& f = surface.triangles()[t];
-  const auto V1 = surface.vertices();
-  const auto V0 = surface.previous_vertices();
-  const Vec3f c1[3] = {V1[f[0]], V1[f[1]], V1[f[2]]}, c0[3] = {V0[f[0]], V0[f[1]], V0[f[2]]};
+  Vec3f c1[3], c0[3];
+  triangle_corners(surface, t, c1, c0);
   compute_planes(c1, c0, p);
 }
 
@@ -338,10 +336,7 @@ bool exact_test(const TissueSurface& surface, const ParticlePaths& paths, const 
     const double thr = ctx.radius + ctx.tolerance;
     const Vec3d away = P0 - s0.point;
     if (s0.distance <= thr) {
-      c.distance = end_clear || end_hit
-                       ? end.distance
-                       : static_cast<float>(closest_point_on_triangle(p1.cast<double>(), V1[f[0]].cast<double>(),
-                                                                      V1[f[1]].cast<double>(), V1[f[2]].cast<double>()).distance);
+      c.distance = end.distance;  // a still triangle's end was decided above (clear or hit)
       c.time = 0.0f;
       c.bary = s0.bary.cast<float>();
       const double n = away.norm();

@@ -69,6 +69,14 @@ inline void compute_planes(const TissueSurface& surface, CallContext& ctx, std::
   compute_planes(surface, t, ctx.tris[t]);
 }
 
+/// Triangle t's corners at the end (c1) and the start (c0) of the step.
+inline void triangle_corners(const TissueSurface& surface, std::uint32_t t, Vec3f (&c1)[3], Vec3f (&c0)[3]) {
+  const Triangle& f = surface.triangles()[t];
+  const auto V1 = surface.vertices();
+  const auto V0 = surface.previous_vertices();
+  for (int k = 0; k < 3; ++k) c1[k] = V1[f[k]], c0[k] = V0[f[k]];
+}
+
 /// prepare_triangle from the triangle's corners at the end (c1) and start (c0) of the step, as
 /// the surface holds them; c0 is read only if the surface moved.
 inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, const Vec3f* c1,
@@ -112,11 +120,8 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
 }
 
 inline void prepare_triangle(const TissueSurface& surface, const CallContext& ctx, std::uint32_t t, PreparedTriangle& p) {
-  const Triangle& f = surface.triangles()[t];
-  const Vec3f* V1 = surface.vertices().data();
-  const Vec3f* V0 = surface.previous_vertices().data();
-  const Vec3f c1[3] = {V1[f[0]], V1[f[1]], V1[f[2]]};
-  const Vec3f c0[3] = {V0[f[0]], V0[f[1]], V0[f[2]]};
+  Vec3f c1[3], c0[3];
+  triangle_corners(surface, t, c1, c0);
   prepare_triangle(surface, ctx, t, c1, c0, p);
 }
 

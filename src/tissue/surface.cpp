@@ -38,9 +38,7 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
   still_ = previous.empty() || std::equal(previous_.begin(), previous_.end(), current_.begin());
   classify(false, false);
   sort_spatially();
-  corners_.clear();
-  chunk_boxes_.clear();
-  if (still_) gather_corners();
+  set_corners(still_);
   ++topology_version_;
   ++geometry_version_;
   return {};
@@ -62,16 +60,14 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
   previous_.swap(current_);
   current_.assign(current.begin(), current.end());
   classify(true, same);
-  if (!same) {
-    corners_.clear();
-    chunk_boxes_.clear();
-  } else if (corners_.size() != 3 * triangles_.size()) {  // come to rest
-    gather_corners();
-  }
+  set_corners(same);  // same: it comes to rest (a still one returned above)
   return {};
 }
 
-void TissueSurface::gather_corners() {
+void TissueSurface::set_corners(bool at_rest) {
+  corners_.clear();
+  chunk_boxes_.clear();
+  if (!at_rest) return;
   // In triangle order, each triangle's corners stored at its place in the spatial order: the
   // loads stream and the stores scatter (a gather in spatial order waits on every triangle's
   // vertex loads: 2-3x slower, ~0.16 ms for the liver in its tray).
