@@ -165,8 +165,18 @@ TEST(Detectors, EmptyInputs) {
   m.triangles = {{0, 1, 2}};
   const TissueSurface s = surface_of(m);
   ParticleArrays none;
-  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute})
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
     EXPECT_TRUE(run(k, none, s, 0.001f, 0.004f).contacts.empty());
+    // A reused output vector is emptied too.
+    ContactQuery q;
+    ASSERT_TRUE(q.build_grid(none, s, 0.004f, k).ok());
+    DetectSettings ds;
+    ds.radius = 0.001f;
+    std::vector<Contact> c(5);
+    DetectStats st;
+    ASSERT_TRUE(q.detect(k, s, ds, c, st).ok());
+    EXPECT_TRUE(c.empty()) << detector_name(k);
+  }
   ParticleArrays one;
   add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
   const TissueSurface empty;
@@ -268,18 +278,25 @@ TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
 }
 
 // The same sorted records, field for field, for 1, 2 and 3 threads and every conservative
-// detector; `few`: the case must take the few-contacts merge (per-thread radix sorts and a merge
-// of their runs), else the counting sort over particles of all threads' buffers.
+// detector; `few`: the case must take the few-contacts merge (per-thread radix sorts of the keys
+// and a merge of their runs), else the counting sort over particles of all threads' buffers.
+// The output vector is reused, holding more or fewer stale records than the call finds: they are
+// overwritten, not kept.
 static void expect_records_independent_of_threads(const ParticleArrays& p, const TissueSurface& s, bool few) {
   for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
     std::vector<Contact> first;
+    std::vector<Contact> c;
     for (int threads : {1, 2, 3}) {
       ContactQuery q;
       ASSERT_TRUE(q.build_grid(p, s, 0.004f, kind, threads).ok());
       DetectSettings ds;
       ds.radius = 0.001f;
       ds.threads = threads;
-      std::vector<Contact> c;
+      Contact stale;
+      stale.particle = 7;
+      stale.triangle = 5;
+      stale.distance = -1.0f;
+      c.assign(threads == 2 ? 2 * first.size() + 10 : threads == 3 ? 3 : 0, stale);
       DetectStats st;
       ASSERT_TRUE(q.detect(kind, s, ds, c, st).ok());
       if (few) {
