@@ -27,7 +27,6 @@ struct Collector {
     candidates.assign(threads, 0);
     capped.assign(threads, 0);
   }
-  std::vector<std::uint32_t> start;
   /// Per thread: its contacts' keys sorted (then an end mark) with their positions in its buffer.
   struct Sorted {
     std::vector<std::uint64_t> keys, keys2;
@@ -35,10 +34,10 @@ struct Collector {
   };
   std::vector<CacheAligned<Sorted>> sorted;
   std::vector<std::size_t> head;  // merge position in each thread's sorted run
-  /// The merged order: (thread << kSourceShift) | position in the thread's buffer.
-  std::vector<std::uint32_t> source;
-  static constexpr unsigned kSourceShift = 26;  // up to 64 threads of up to 2^26 contacts each
-  static constexpr std::uint32_t kSourceMask = (1u << kSourceShift) - 1u;
+  /// The merged order: (thread << 32) | position in the thread's buffer.
+  std::vector<std::uint64_t> source;
+  /// Above every key: a particle index is below 2^32 - 2 (the grid takes fewer than 2^32 - 1
+  /// particles), so (particle << bits) | triangle never reaches all ones.
   static constexpr std::uint64_t kEndOfRun = ~std::uint64_t{0};
 
   /// source[0, total) from the threads' sorted runs: two by a branch-free pick of the smaller head
@@ -53,7 +52,7 @@ struct Collector {
       std::size_t i = 0, j = 0;
       for (std::size_t o = 0; o < total; ++o) {
         const bool b = kb[j] < ka[i];
-        source[o] = b ? (1u << kSourceShift) | pb[j] : pa[i];
+        source[o] = b ? (std::uint64_t{1} << 32) | pb[j] : pa[i];
         j += b;
         i += !b;
       }
@@ -64,31 +63,30 @@ struct Collector {
       int best = 0;
       for (int t = 1; t < T; ++t)
         if (sorted[t].keys[head[t]] < sorted[best].keys[head[best]]) best = t;
-      source[o] = (static_cast<std::uint32_t>(best) << kSourceShift) | sorted[best].perm[head[best]++];
+      source[o] = (static_cast<std::uint64_t>(best) << 32) | sorted[best].perm[head[best]++];
     }
   }
 
-  /// Merges the thread buffers into `out`, sorted by particle then triangle: for few contacts
-  /// among many particles by per-thread radix sorts of their keys and a merge, else by a counting
-  /// sort over particle indices and an insertion sort of each particle's (short) list.
+  /// Merges the thread buffers into `out`, sorted by particle then triangle. Every thread sorts
+  /// its own contacts' (particle, triangle) keys by radix (in its own cache), the sorted runs are
+  /// merged by key into an order of sources, and the 40-byte contacts are moved once, into place.
+  /// Measured against what it replaced, in a detection driver (medians of alternating runs):
+  /// - threads sorting and merging the contacts themselves, where contacts were few among many
+  ///   particles (1M particles x 30,726 triangles, 15,600 contacts): 0.34 -> 0.28 ms, and 0.25
+  ///   with `contacts` no longer emptied first (see run());
+  /// - one thread's counting sort over all particle indices and an insertion sort of each
+  ///   particle's list, where they were dense: 100k x 30,726 (15,432 contacts) 0.34-0.45 ->
+  ///   0.19-0.20 ms; 8,100 x 13,070 (7,102) 0.09-0.11 -> 0.08-0.10 ms. It read the other thread's
+  ///   buffer across cores and paid for every particle.
   void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles, std::size_t triangles) {
     const double t0 = omp_get_wtime();
     std::size_t total = 0;
     for (auto& v : per_thread) total += v.size();
     out.resize(total);
-    // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
-    const unsigned tri_bits = detail::bits_for(triangles > 0 ? triangles - 1 : 0);
-    const unsigned key_bits = tri_bits + detail::bits_for(particles > 0 ? particles - 1 : 0);
-    bool sources_fit = per_thread.size() <= (std::size_t{1} << (32 - kSourceShift)) && key_bits < 64;
-    for (auto& v : per_thread) sources_fit = sources_fit && v.size() <= kSourceMask;
-    if (total > 0 && total * 8 < particles && sources_fit) {
-      // Few contacts among many particles: a radix sort of the (particle, triangle) keys beats
-      // both a pass over every particle and a comparison sort. Every thread sorts its own
-      // contacts' keys (in its own cache), the sorted runs are merged by key into the order of
-      // their sources, and the 40-byte contacts are moved once, into place, where the threads
-      // sorted and merged the contacts themselves. At 1M particles x 30,726 triangles (15,600
-      // contacts) the sort phase went 0.34 -> 0.28 ms (medians of five alternating runs), and
-      // 0.25 with `contacts` no longer emptied first (see run()).
+    if (total > 0) {
+      // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
+      const unsigned tri_bits = detail::bits_for(triangles > 0 ? triangles - 1 : 0);
+      const unsigned key_bits = tri_bits + detail::bits_for(particles > 0 ? particles - 1 : 0);
       const int T = static_cast<int>(per_thread.size());
       sorted.resize(T);
       source.resize(total);
@@ -105,31 +103,13 @@ struct Collector {
             so.perm[k] = static_cast<std::uint32_t>(k);
           }
           detail::radix_sort(so.keys, so.perm, so.keys2, so.perm2, key_bits);
-          so.keys.push_back(kEndOfRun);  // above every key (key_bits < 64): never taken first
+          so.keys.push_back(kEndOfRun);
         }
 #pragma omp single
         merge_runs(total);
 #pragma omp for schedule(static)
         for (std::int64_t i = 0; i < static_cast<std::int64_t>(total); ++i)
-          out[i] = per_thread[source[i] >> kSourceShift][source[i] & kSourceMask];
-      }
-    } else if (total > 0) {
-      start.assign(particles + 1, 0);
-      for (auto& v : per_thread)
-        for (const Contact& c : v) ++start[c.particle + 1];
-      for (std::size_t i = 0; i < particles; ++i) start[i + 1] += start[i];
-      for (auto& v : per_thread)
-        for (const Contact& c : v) out[start[c.particle]++] = c;
-      // Within a particle (a few contacts): insertion sort by triangle.
-      for (std::size_t i = 1; i < total; ++i) {
-        if (out[i].particle != out[i - 1].particle || out[i].triangle > out[i - 1].triangle) continue;
-        const Contact c = out[i];
-        std::size_t j = i;
-        while (j > 0 && out[j - 1].particle == c.particle && out[j - 1].triangle > c.triangle) {
-          out[j] = out[j - 1];
-          --j;
-        }
-        out[j] = c;
+          out[i] = per_thread[source[i] >> 32][source[i] & 0xffffffffu];
       }
     }
     for (std::size_t c : candidates) st.candidates += c;

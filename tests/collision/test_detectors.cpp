@@ -277,11 +277,10 @@ TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
   EXPECT_EQ(standalone.pairs, brute.pairs);
 }
 
-// The same sorted records, field for field, for 1, 2 and 3 threads and every conservative
-// detector; `few`: the case must take the few-contacts merge (per-thread radix sorts of the keys
-// and a merge of their runs), else the counting sort over particles of all threads' buffers.
-// The output vector is reused, holding more or fewer stale records than the call finds: they are
-// overwritten, not kept.
+// The same sorted records, field for field, for 1, 2 and 3 threads (two runs merged branch-free,
+// three by a scan) and every conservative detector; `few`: few contacts among many particles
+// (most particles have none), else most particles have one or more. The output vector is reused,
+// holding more or fewer stale records than the call finds: they are overwritten, not kept.
 static void expect_records_independent_of_threads(const ParticleArrays& p, const TissueSurface& s, bool few) {
   for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
     std::vector<Contact> first;
@@ -301,9 +300,9 @@ static void expect_records_independent_of_threads(const ParticleArrays& p, const
       ASSERT_TRUE(q.detect(kind, s, ds, c, st).ok());
       if (few) {
         ASSERT_GT(c.size(), 500u);
-        ASSERT_LT(8 * c.size(), p.size()) << "the case must take the few-contacts merge";
+        ASSERT_LT(8 * c.size(), p.size()) << "the case must have few contacts among many particles";
       } else {
-        ASSERT_GE(8 * c.size(), p.size()) << "the case must take the counting sort";
+        ASSERT_GE(2 * c.size(), p.size()) << "the case must have contacts on most particles";
       }
       if (first.empty()) {
         first = c;
@@ -340,9 +339,9 @@ TEST(Detectors, ContactRecordsDoNotDependOnTheThreadCount) {
   expect_records_independent_of_threads(p, surface_of(m), true);
 }
 
-// Most particles in contact (the benchmark's 8,100 x 13,070 film: 7,102 contacts): the counting
-// sort's path, whose thread buffers hold a particle's contacts in an order that depends on which
-// thread visited which triangle.
+// Most particles in contact (the benchmark's 8,100 x 13,070 film: 7,102 contacts): the thread
+// buffers hold a particle's contacts in an order that depends on which thread visited which
+// triangle.
 TEST(Detectors, DenseContactRecordsDoNotDependOnTheThreadCount) {
   SurfaceMesh m;
   ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
