@@ -131,17 +131,27 @@ void BoundarySamples::set_velocities(const TissueSurface& surface, float dt) {
     return;
   }
   velocities_zero_ = false;
-#pragma omp parallel for num_threads(threads_for(threads_, static_cast<std::size_t>(na) / 2)) schedule(static)
-  for (std::int64_t a = 0; a < na; ++a) {  // in sampling order: a triangle's samples together
-    const std::uint32_t b = active_by_sample_[a];
-    const std::uint32_t k = active_samples_[a];
-    const Triangle& f = tris[tri_[k]];
-    const Vec3f& w = bary_[k];
-    const Vec3f v = inv_dt * (w[0] * (cur[f[0]] - prev[f[0]]) + w[1] * (cur[f[1]] - prev[f[1]]) +
-                              w[2] * (cur[f[2]] - prev[f[2]]));
-    bvx_[b] = v.x();
-    bvy_[b] = v.y();
-    bvz_[b] = v.z();
+#pragma omp parallel num_threads(threads_for(threads_, static_cast<std::size_t>(na) / 2))
+  {
+    // In sampling order a triangle's samples come together: its corners' displacements are taken
+    // once for all of them.
+    std::uint32_t of = ~std::uint32_t{0};
+    Vec3f d0 = Vec3f::Zero(), d1 = Vec3f::Zero(), d2 = Vec3f::Zero();
+#pragma omp for schedule(static)
+    for (std::int64_t a = 0; a < na; ++a) {
+      const std::uint32_t b = active_by_sample_[a];
+      const std::uint32_t k = active_samples_[a];
+      if (tri_[k] != of) {
+        of = tri_[k];
+        const Triangle& f = tris[of];
+        d0 = cur[f[0]] - prev[f[0]], d1 = cur[f[1]] - prev[f[1]], d2 = cur[f[2]] - prev[f[2]];
+      }
+      const Vec3f& w = bary_[k];
+      const Vec3f v = inv_dt * (w[0] * d0 + w[1] * d1 + w[2] * d2);
+      bvx_[b] = v.x();
+      bvy_[b] = v.y();
+      bvz_[b] = v.z();
+    }
   }
 }
 
