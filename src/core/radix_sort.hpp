@@ -23,26 +23,19 @@ void radix_sort(std::vector<K>& keys, std::vector<std::uint32_t>& payload, std::
   const K digit_mask = static_cast<K>((K{1} << width) - 1);
   key_scratch.resize(n);
   payload_scratch.resize(n);
-  // Every digit's histogram from one read of the keys (at most six digits of 12 bits: 64 bits).
-  const std::size_t buckets = std::size_t{1} << width;
-  std::uint32_t hist[6][4096];
-  for (unsigned p = 0; p < passes; ++p) std::fill(hist[p], hist[p] + buckets, 0u);
-  for (std::size_t i = 0; i < n; ++i) {
-    const K k = keys[i];
-    for (unsigned p = 0; p < passes; ++p) ++hist[p][(k >> (p * width)) & digit_mask];
-  }
-  for (unsigned p = 0; p < passes; ++p) {
-    const unsigned shift = p * width;
-    std::uint32_t* h = hist[p];
-    if (h[(keys[0] >> shift) & digit_mask] == n) continue;  // one digit value for all keys
+  std::uint32_t hist[4096];
+  for (unsigned shift = 0; shift < key_bits; shift += width) {
+    std::fill(hist, hist + (std::size_t{1} << width), 0u);
+    for (std::size_t i = 0; i < n; ++i) ++hist[(keys[i] >> shift) & digit_mask];
+    if (hist[(keys[0] >> shift) & digit_mask] == n) continue;  // one digit value for all keys
     std::uint32_t sum = 0;
-    for (std::size_t d = 0; d < buckets; ++d) {
-      const std::uint32_t c = h[d];
-      h[d] = sum;
+    for (std::size_t d = 0; d < (std::size_t{1} << width); ++d) {
+      const std::uint32_t c = hist[d];
+      hist[d] = sum;
       sum += c;
     }
     for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t dst = h[(keys[i] >> shift) & digit_mask]++;
+      const std::uint32_t dst = hist[(keys[i] >> shift) & digit_mask]++;
       key_scratch[dst] = keys[i];
       payload_scratch[dst] = payload[i];
     }
