@@ -76,7 +76,8 @@ class CollisionDetector {
   virtual ~CollisionDetector() = default;
   virtual DetectorKind kind() const = 0;
   /// grid: the neighbour-search grid over these particles, built on their start or end
-  /// positions. Contacts come out sorted by particle, then triangle.
+  /// positions. `contacts` is replaced by this call's contacts, sorted by particle, then
+  /// triangle (a reused vector keeps its storage); on an error it is left empty.
   virtual Status detect(const UniformGrid& grid, const ParticlePaths& paths,
                         const TissueSurface& surface, const DetectSettings& settings,
                         std::vector<Contact>& contacts, DetectStats& stats) = 0;

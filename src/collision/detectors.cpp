@@ -326,7 +326,10 @@ class DetectorBase : public CollisionDetector {
   Status run(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
              const DetectSettings& s, bool prepare_triangles, std::vector<Contact>& contacts, DetectStats& st,
              Setup&& setup, Search&& search) {
-    if (Status e = check_inputs(grid, paths, s); !e) return e;
+    if (Status e = check_inputs(grid, paths, s); !e) {
+      contacts.clear();
+      return e;
+    }
     // A call's work per particle is several SPH passes' (the triangles near it are prepared and
     // tested too): both threads from ~256 particles. Demo pour on the moving liver, one call:
     // 609 / 924 / 1,554 particles 0.28 / 0.57 / 0.56 ms on one thread, 0.17 / 0.32 / 0.31 on two.

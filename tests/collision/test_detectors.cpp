@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 #include <filesystem>
 #include <set>
@@ -184,6 +185,50 @@ TEST(Detectors, EmptyInputs) {
     EXPECT_TRUE(run(k, one, empty, 0.001f, 0.004f).contacts.empty());
     // paper: the triangle's vertices all lie outside the one-particle grid, so it is not located.
     EXPECT_EQ(run(k, one, s, 0.001f, 0.004f).contacts.size(), k == DetectorKind::Paper ? 0u : 1u);
+  }
+}
+
+// Rejected inputs: a message that names the problem, and the output vector left empty (not
+// holding the last call's contacts).
+TEST(Detectors, RejectedInputsNameTheProblemAndLeaveNoContacts) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  const TissueSurface s = surface_of(m);
+  ParticleArrays one;
+  add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
+  ParticleArrays two = one;
+  add(two, Vec3f(0.3f, 0.2f, 0.0005f), Vec3f(0.3f, 0.2f, 0.0005f));
+  for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
+    SCOPED_TRACE(detector_name(k));
+    ContactQuery q;
+    ASSERT_TRUE(q.build_grid(two, s, 0.004f, k).ok());
+    auto det = make_detector(k);
+    const std::vector<float> pos = {0.2f, 0.2f, 0.0005f};
+    // One particle's paths against the two-particle grid.
+    const ParticlePaths paths{&pos[0], &pos[1], &pos[2], &pos[0], &pos[1], &pos[2], 1};
+    std::vector<Contact> c(3);
+    DetectStats st;
+    DetectSettings ds;
+    ds.radius = 0.001f;
+    Status e = det->detect(q.grid(), paths, s, ds, c, st);
+    EXPECT_FALSE(e.ok());
+    EXPECT_NE(e.message().find("particle paths"), std::string::npos) << e.message();
+    EXPECT_TRUE(c.empty());
+    ds.radius = std::numeric_limits<float>::quiet_NaN();
+    c.resize(2);
+    ASSERT_TRUE(q.build_grid(one, s, 0.004f, k).ok());
+    e = q.detect(k, s, ds, c, st);
+    EXPECT_FALSE(e.ok());
+    EXPECT_NE(e.message().find("radius"), std::string::npos) << e.message();
+    EXPECT_TRUE(c.empty());
+    ds.radius = 0.001f;
+    ds.max_displacement = std::numeric_limits<float>::infinity();
+    c.resize(2);
+    e = q.detect(k, s, ds, c, st);
+    EXPECT_FALSE(e.ok());
+    EXPECT_NE(e.message().find("max_displacement"), std::string::npos) << e.message();
+    EXPECT_TRUE(c.empty());
   }
 }
 
