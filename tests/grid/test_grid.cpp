@@ -204,6 +204,76 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
   }
 }
 
+// Every cell, row and neighbourhood query of a dense grid over c against particle counts by the
+// definition; `few`: the case must take the build for few particles in a large box (a radix sort
+// of the particles' cells, the cell starts filled run by run), else the counting sort over every
+// cell.
+static void expect_dense_queries_match_the_definition(const Cloud& c, bool few) {
+  UniformGrid g;
+  ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+  ASSERT_TRUE(g.dense());
+  const Vec3i d = g.dims();
+  if (few) ASSERT_GT(static_cast<std::size_t>(d.prod()), 4 * c.size());
+  else ASSERT_LE(static_cast<std::size_t>(d.prod()), 4 * c.size());
+  std::vector<std::uint32_t> count(static_cast<std::size_t>(d.prod()), 0);
+  auto at = [&](int i, int j, int k) { return static_cast<std::size_t>(i + d.x() * (j + d.y() * k)); };
+  for (std::size_t q = 0; q < c.size(); ++q) {
+    const Vec3i cell = g.cell_of(Vec3f(c.x[q], c.y[q], c.z[q]));
+    ++count[at(cell.x(), cell.y(), cell.z())];
+  }
+  std::size_t empty_rows = 0;
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j) {
+      std::uint32_t row_total = 0;
+      for (int i = 0; i < d.x(); ++i) {
+        const ParticleRange r = g.particles_of(Vec3i(i, j, k));
+        ASSERT_EQ(r.size(), count[at(i, j, k)]) << i << " " << j << " " << k;
+        for (std::uint32_t p = r.begin; p < r.end; ++p)
+          ASSERT_EQ(g.cell_of(Vec3f(g.sorted_x()[p], g.sorted_y()[p], g.sorted_z()[p])), Vec3i(i, j, k));
+        row_total += count[at(i, j, k)];
+      }
+      empty_rows += row_total == 0;
+      // Every x-range of the row, ends beyond the grid (clamped) included.
+      for (int i0 = -1; i0 <= d.x(); ++i0)
+        for (int i1 = i0; i1 <= d.x(); ++i1) {
+          std::uint32_t expect = 0;
+          for (int i = std::max(i0, 0); i <= std::min(i1, d.x() - 1); ++i) expect += count[at(i, j, k)];
+          ASSERT_EQ(g.row_has_particles(i0, i1, j, k), expect > 0) << i0 << ".." << i1 << " " << j << " " << k;
+          std::uint32_t got = 0;
+          g.for_each_run_in_row(i0, i1, j, k, [&](ParticleRange r) { got += r.size(); });
+          ASSERT_EQ(got, expect);
+        }
+    }
+  EXPECT_GT(empty_rows, static_cast<std::size_t>(d.y() * d.z()) / 2) << "the case must leave most rows empty";
+  // The neighbour runs of every occupied cell hold exactly its 27-cell neighbourhood's particles.
+  for (const OccupiedCell& oc : g.occupied_cells()) {
+    std::uint32_t got = 0, expect = 0;
+    g.for_each_neighbor_run(oc.coords, 1, [&](ParticleRange r) { got += r.size(); });
+    for (int k = oc.coords.z() - 1; k <= oc.coords.z() + 1; ++k)
+      for (int j = oc.coords.y() - 1; j <= oc.coords.y() + 1; ++j)
+        for (int i = oc.coords.x() - 1; i <= oc.coords.x() + 1; ++i)
+          if (i >= 0 && j >= 0 && k >= 0 && i < d.x() && j < d.y() && k < d.z()) expect += count[at(i, j, k)];
+    ASSERT_EQ(got, expect);
+  }
+}
+
+// Both dense builds (the counting sort over every cell; the radix sort of few particles in a large
+// box, whose run-by-run fill of the cell starts no other grid test checked cell by cell). A pool, a
+// stream above it and a lone particle in a far corner leave most rows empty, also between
+// occupied ones.
+TEST(Grid, BothDenseBuildsAnswerEveryRowAndCellQuery) {
+  for (int pool : {300, 3000}) {
+    SCOPED_TRACE("pool of " + std::to_string(pool));
+    Cloud c;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int k = 0; k < pool; ++k) c.add(0.02f * u(rng), 0.02f * u(rng), 0.004f * u(rng));
+    for (int k = 0; k < 60; ++k) c.add(0.01f + 0.002f * u(rng), 0.01f + 0.002f * u(rng), 0.01f + 0.1f * u(rng));
+    c.add(0.039f, 0.0f, 0.13f);
+    expect_dense_queries_match_the_definition(c, pool == 300);
+  }
+}
+
 // The coarse block summary: for every box of cells, true when one of its cells holds a particle
 // (never a false "empty"), false when no cell of the blocks it overlaps does (it is no coarser
 // than its blocks). Both dense build paths (counting sort over the cells; the radix sort of few
