@@ -72,6 +72,19 @@ TissueSurface surface_of(const SurfaceMesh& m, const std::vector<Vec3f>* prev = 
   return s;
 }
 
+/// One right triangle of unit legs in the z = 0 plane, and one particle resting 0.5 mm above it.
+TissueSurface unit_triangle() {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  return surface_of(m);
+}
+ParticleArrays one_particle_above_it() {
+  ParticleArrays one;
+  add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
+  return one;
+}
+
 }  // namespace
 
 TEST(Detectors, RandomMovingSceneAllConservativeDetectorsAgree) {
@@ -161,10 +174,7 @@ TEST(Detectors, AdversarialCases) {
 }
 
 TEST(Detectors, EmptyInputs) {
-  SurfaceMesh m;
-  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
-  m.triangles = {{0, 1, 2}};
-  const TissueSurface s = surface_of(m);
+  const TissueSurface s = unit_triangle();
   ParticleArrays none;
   for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
     EXPECT_TRUE(run(k, none, s, 0.001f, 0.004f).contacts.empty());
@@ -178,8 +188,7 @@ TEST(Detectors, EmptyInputs) {
     ASSERT_TRUE(q.detect(k, s, ds, c, st).ok());
     EXPECT_TRUE(c.empty()) << detector_name(k);
   }
-  ParticleArrays one;
-  add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
+  const ParticleArrays one = one_particle_above_it();
   const TissueSurface empty;
   for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
     EXPECT_TRUE(run(k, one, empty, 0.001f, 0.004f).contacts.empty());
@@ -191,12 +200,8 @@ TEST(Detectors, EmptyInputs) {
 // Rejected inputs: a message that names the problem, and the output vector left empty (not
 // holding the last call's contacts).
 TEST(Detectors, RejectedInputsNameTheProblemAndLeaveNoContacts) {
-  SurfaceMesh m;
-  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
-  m.triangles = {{0, 1, 2}};
-  const TissueSurface s = surface_of(m);
-  ParticleArrays one;
-  add(one, Vec3f(0.2f, 0.2f, 0.0005f), Vec3f(0.2f, 0.2f, 0.0005f));
+  const TissueSurface s = unit_triangle();
+  const ParticleArrays one = one_particle_above_it();
   ParticleArrays two = one;
   add(two, Vec3f(0.3f, 0.2f, 0.0005f), Vec3f(0.3f, 0.2f, 0.0005f));
   for (DetectorKind k : {DetectorKind::Reused, DetectorKind::Paper, DetectorKind::Standalone, DetectorKind::Brute}) {
