@@ -70,14 +70,10 @@ struct Collector {
   /// Merges the thread buffers into `out`, sorted by particle then triangle. Every thread sorts
   /// its own contacts' (particle, triangle) keys by radix (in its own cache), the sorted runs are
   /// merged by key into an order of sources, and the 40-byte contacts are moved once, into place.
-  /// Measured against what it replaced, in a detection driver (medians of alternating runs):
-  /// - threads sorting and merging the contacts themselves, where contacts were few among many
-  ///   particles (1M particles x 30,726 triangles, 15,600 contacts): 0.34 -> 0.28 ms, and 0.25
-  ///   with `contacts` no longer emptied first (see run());
-  /// - one thread's counting sort over all particle indices and an insertion sort of each
-  ///   particle's list, where they were dense: 100k x 30,726 (15,432 contacts) 0.34-0.45 ->
-  ///   0.19-0.20 ms; 8,100 x 13,070 (7,102) 0.09-0.11 -> 0.08-0.10 ms. It read the other thread's
-  ///   buffer across cores and paid for every particle.
+  /// It replaced threads sorting and merging the contacts themselves, and (where contacts were
+  /// dense) one thread's counting sort over every particle index, which read the other thread's
+  /// buffer across cores: at 1M and 100k particles x 30,726 triangles (~15,500 contacts) the
+  /// merge went 0.34 -> 0.25 and 0.58-0.61 -> 0.25-0.27 ms (docs/MEASUREMENTS.md).
   void finish(std::vector<Contact>& out, DetectStats& st, std::size_t particles, std::size_t triangles) {
     const double t0 = omp_get_wtime();
     std::size_t total = 0;
@@ -326,10 +322,12 @@ class DetectorBase : public CollisionDetector {
   Status run(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
              const DetectSettings& s, bool prepare_triangles, std::vector<Contact>& contacts, DetectStats& st,
              Setup&& setup, Search&& search) {
-    if (Status e = check_inputs(grid, paths, s); !e) {
+    // Every error leaves `contacts` empty (not the last call's).
+    auto fail = [&contacts](Status e) {
       contacts.clear();
       return e;
-    }
+    };
+    if (Status e = check_inputs(grid, paths, s); !e) return fail(e);
     // A call's work per particle is several SPH passes' (the triangles near it are prepared and
     // tested too): both threads from ~256 particles. Demo pour on the moving liver, one call:
     // 609 / 924 / 1,554 particles 0.28 / 0.57 / 0.56 ms on one thread, 0.17 / 0.32 / 0.31 on two.
@@ -346,10 +344,7 @@ class DetectorBase : public CollisionDetector {
     // `contacts` keeps its entries until finish overwrites every one of them: a resize from
     // empty would first construct each 40-byte contact (~0.6 MB at 15,600 contacts).
     if (paths.count > 0 && surface.triangle_count() > 0) {
-      if (Status e = setup(); !e) {
-        contacts.clear();
-        return e;
-      }
+      if (Status e = setup(); !e) return fail(e);
 #pragma omp parallel num_threads(threads)
       {
         const int tid = omp_get_thread_num();
