@@ -203,6 +203,12 @@ class UniformGrid {
   template <class F>
   void for_each_run_in_row(int i0, int i1, int j, int k, F&& f) const;
 
+  /// Dense mode: slice k's row bits, dims().y() / 64 words rounded up: bit j % 64 of word j / 64
+  /// is set when row (·, j, k) holds a particle anywhere along x. A small table that stays in
+  /// cache: a triangle's box crosses several rows of cells for each one that holds blood, and
+  /// the empty ones then cost no load of the cell starts.
+  const std::uint64_t* row_bits(int k) const { return row_bits_.data() + static_cast<std::size_t>(k) * row_words_; }
+
   /// Whether any cell (i0..i1, j, k) holds particles (true in sparse mode: not worth a lookup).
   bool row_has_particles(int i0, int i1, int j, int k) const {
     if (!dense_) return true;
@@ -246,6 +252,8 @@ class UniformGrid {
   std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums
   std::vector<OccupiedCell> occupied_;
   CellBlocks blocks_;                      // dense: the blocks of cells that hold particles
+  std::vector<std::uint64_t> row_bits_;    // dense: bit j of slice k's words = row (j, k) occupied
+  std::size_t row_words_ = 0;              // dense: 64-bit words per slice (dims.y / 64, rounded up)
   std::vector<std::int64_t> hash_keys_;    // sparse: open addressing, -1 = empty
   std::vector<std::uint32_t> hash_slots_;
   std::vector<std::uint32_t> order_;

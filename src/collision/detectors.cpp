@@ -274,30 +274,40 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
     grid.for_each_cell_in_range(a, b, [&](const OccupiedCell& c) { f(c.particles); });
     return;
   }
-  for (int k = a.z(); k <= b.z(); ++k)
-    for (int j = a.y(); j <= b.y(); ++j) {
-      int i0 = a.x(), i1 = b.x();
-      if (narrow) {
-        // Empty rows skip the arithmetic below (two loads in dense mode; without narrowing the
-        // run's own lookup makes the same test).
-        if (!grid.row_has_particles(i0, i1, j, k)) continue;
-        // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
-        const float y0 = o.y() + j * h, z0 = o.z() + k * h;
-        const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
-        const float zlo = std::min(p.nz * z0, p.nz * (z0 + h)), zhi = std::max(p.nz * z0, p.nz * (z0 + h));
-        const float slack = 1e-3f * h;
-        // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
-        const float R = p.reach + binned_slack;
-        const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
-        float xa = lo_v * inv_nx, xb = hi_v * inv_nx;
-        if (xa > xb) std::swap(xa, xb);
-        // Clamped before the conversion: a nearly vertical plane gives huge x-ranges.
-        i0 = std::max(i0, static_cast<int>(std::max(std::floor((xa - o.x()) * inv_h), -2.0f)) - 1);
-        i1 = std::min(i1, static_cast<int>(std::min(std::floor((xb - o.x()) * inv_h), 4.0e6f)) + 1);
-        if (i0 > i1) continue;
+  // Only the rows that hold particles (the grid's row bits; a..b lie inside the grid): in the
+  // still-liver pour a triangle's box crosses ~13 rows of cells for one that holds blood.
+  const int q0 = a.y() >> 6, q1 = b.y() >> 6;
+  const std::uint64_t first = ~std::uint64_t{0} << (a.y() & 63), last = ~std::uint64_t{0} >> (63 - (b.y() & 63));
+  for (int k = a.z(); k <= b.z(); ++k) {
+    const std::uint64_t* w = grid.row_bits(k);
+    for (int q = q0; q <= q1; ++q) {
+      std::uint64_t bits = w[q] & (q == q0 ? first : ~std::uint64_t{0}) & (q == q1 ? last : ~std::uint64_t{0});
+      for (; bits != 0; bits &= bits - 1) {
+        const int j = (q << 6) + __builtin_ctzll(bits);
+        int i0 = a.x(), i1 = b.x();
+        if (narrow) {
+          // Rows empty over the box's x-range skip the arithmetic below (two loads; without
+          // narrowing the run's own lookup makes the same test).
+          if (!grid.row_has_particles(i0, i1, j, k)) continue;
+          // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
+          const float y0 = o.y() + j * h, z0 = o.z() + k * h;
+          const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
+          const float zlo = std::min(p.nz * z0, p.nz * (z0 + h)), zhi = std::max(p.nz * z0, p.nz * (z0 + h));
+          const float slack = 1e-3f * h;
+          // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
+          const float R = p.reach + binned_slack;
+          const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
+          float xa = lo_v * inv_nx, xb = hi_v * inv_nx;
+          if (xa > xb) std::swap(xa, xb);
+          // Clamped before the conversion: a nearly vertical plane gives huge x-ranges.
+          i0 = std::max(i0, static_cast<int>(std::max(std::floor((xa - o.x()) * inv_h), -2.0f)) - 1);
+          i1 = std::min(i1, static_cast<int>(std::min(std::floor((xb - o.x()) * inv_h), 4.0e6f)) + 1);
+          if (i0 > i1) continue;
+        }
+        grid.for_each_run_in_row(i0, i1, j, k, f);
       }
-      grid.for_each_run_in_row(i0, i1, j, k, f);
     }
+  }
 }
 
 Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s) {

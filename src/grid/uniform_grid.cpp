@@ -83,6 +83,8 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
                           const GridSettings& settings) {
   occupied_.clear();
   blocks_.clear();
+  row_bits_.clear();
+  row_words_ = 0;
   order_.clear();
   sx_.clear();
   sy_.clear();
@@ -159,8 +161,12 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   order_.resize(n);
   if (dense_) {
     blocks_.reset(dims_);
+    row_words_ = (static_cast<std::size_t>(dims_.y()) + 63) / 64;
+    row_bits_.assign(row_words_ * dims_.z(), 0);
     build_dense(x, y, z, n, threads);
     blocks_.finish();
+    for (const OccupiedCell& c : occupied_)
+      row_bits_[c.coords.z() * row_words_ + (c.coords.y() >> 6)] |= std::uint64_t{1} << (c.coords.y() & 63);
   } else {
     build_sparse(x, y, z, n);
   }

@@ -233,6 +233,8 @@ static void expect_dense_queries_match_the_definition(const Cloud& c, bool few) 
         row_total += count[at(i, j, k)];
       }
       empty_rows += row_total == 0;
+      // The row's bit (the detector's skip of rows without particles).
+      ASSERT_EQ((g.row_bits(k)[j >> 6] >> (j & 63)) & 1u, row_total > 0 ? 1u : 0u) << "row " << j << " " << k;
       // Every x-range of the row, ends beyond the grid (clamped) included.
       for (int i0 = -1; i0 <= d.x(); ++i0)
         for (int i1 = i0; i1 <= d.x(); ++i1) {
@@ -245,6 +247,12 @@ static void expect_dense_queries_match_the_definition(const Cloud& c, bool few) 
         }
     }
   EXPECT_GT(empty_rows, static_cast<std::size_t>(d.y() * d.z()) / 2) << "the case must leave most rows empty";
+  // No bit beyond the last row of a slice's last word.
+  const int words = (d.y() + 63) / 64;
+  for (int k = 0; k < d.z(); ++k)
+    if (d.y() % 64 != 0) {
+      ASSERT_EQ(g.row_bits(k)[words - 1] >> (d.y() % 64), 0u) << "slice " << k;
+    }
   // The neighbour runs of every occupied cell hold exactly its 27-cell neighbourhood's particles.
   for (const OccupiedCell& oc : g.occupied_cells()) {
     std::uint32_t got = 0, expect = 0;
@@ -260,7 +268,7 @@ static void expect_dense_queries_match_the_definition(const Cloud& c, bool few) 
 // Both dense builds (the counting sort over every cell; the radix sort of few particles in a large
 // box, whose run-by-run fill of the cell starts no other grid test checked cell by cell). A pool, a
 // stream above it and a lone particle in a far corner leave most rows empty, also between
-// occupied ones.
+// occupied ones; pools far apart in y need two words of row bits per slice.
 TEST(Grid, BothDenseBuildsAnswerEveryRowAndCellQuery) {
   for (int pool : {300, 3000}) {
     SCOPED_TRACE("pool of " + std::to_string(pool));
@@ -272,6 +280,12 @@ TEST(Grid, BothDenseBuildsAnswerEveryRowAndCellQuery) {
     c.add(0.039f, 0.0f, 0.13f);
     expect_dense_queries_match_the_definition(c, pool == 300);
   }
+  // More than 64 rows along y (two words of row bits per slice): pools at rows 0-5, 40-45, 70-75.
+  Cloud c;
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int k = 0; k < 3000; ++k) c.add(0.02f * u(rng), 0.14f * (k % 3) + 0.02f * u(rng), 0.02f * u(rng));
+  ASSERT_NO_FATAL_FAILURE(expect_dense_queries_match_the_definition(c, false));
 }
 
 // The coarse block summary: for every box of cells, true when one of its cells holds a particle
