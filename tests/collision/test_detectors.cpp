@@ -113,6 +113,37 @@ TEST(Detectors, RandomMovingSceneAllConservativeDetectorsAgree) {
   }
 }
 
+// The reused detector walks a box's rows through the grid's row bits, 64 rows of cells to a word
+// per z-slice: boxes that start, end or lie inside the second word of a 100-row grid, flat and
+// tilted (the x-range narrowed to the slab), against brute force.
+TEST(Detectors, BoxesAcrossTheRowBitsWordsAgreeWithBruteForce) {
+  const float r = 0.001f, h = 0.004f;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> ux(0.0f, 0.02f), uy(0.0f, 0.4f);
+  ParticleArrays p;
+  for (int i = 0; i < 6000; ++i) {
+    const Vec3f e(ux(rng), uy(rng), ux(rng));
+    add(p, e, e);
+  }
+  SurfaceMesh m;
+  auto tri = [&](Vec3f a, Vec3f b, Vec3f c) {
+    const auto i = static_cast<std::uint32_t>(m.vertices.size());
+    m.vertices.insert(m.vertices.end(), {a, b, c});
+    m.triangles.push_back({i, i + 1, i + 2});
+  };
+  // Rows ~50-88 (both words), ~70-95 (the second only), ~5-60 (the first only).
+  tri(Vec3f(0.0f, 0.2f, 0.01f), Vec3f(0.02f, 0.2f, 0.01f), Vec3f(0.01f, 0.35f, 0.01f));
+  tri(Vec3f(0.0f, 0.2f, 0.005f), Vec3f(0.02f, 0.21f, 0.015f), Vec3f(0.01f, 0.35f, 0.01f));
+  tri(Vec3f(0.0f, 0.28f, 0.004f), Vec3f(0.02f, 0.28f, 0.012f), Vec3f(0.0f, 0.38f, 0.008f));
+  tri(Vec3f(0.0f, 0.02f, 0.006f), Vec3f(0.02f, 0.03f, 0.014f), Vec3f(0.005f, 0.24f, 0.01f));
+  const TissueSurface s = surface_of(m);
+  ContactQuery q;
+  ASSERT_TRUE(q.build_grid(p, s, h, DetectorKind::Reused).ok());
+  ASSERT_TRUE(q.grid().dense());
+  ASSERT_GT(q.grid().dims().y(), 64) << "the case needs two words of row bits per slice";
+  (void)expect_identical(p, s, r, h, 200);
+}
+
 TEST(Detectors, AdversarialCases) {
   const float r = 0.001f, h = 0.004f;
   SurfaceMesh m;
