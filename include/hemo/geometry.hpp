@@ -30,7 +30,8 @@ struct MovingContact {
   Vec3d bary{1, 0, 0};      ///< barycentric coordinates of the triangle point at `time`
   Vec3d direction{0, 0, 0}; ///< unit vector from that triangle point to the particle at `time` (0 if touching)
   int evaluations = 0;      ///< distance evaluations used
-  bool capped = false;      ///< the evaluation cap was reached; reported as a contact
+  bool capped = false;      ///< the evaluation cap was reached; reported as a contact (a moving
+                            ///< triangle only: a still one's convex search decides every case)
 };
 MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3d& a0,
                                     const Vec3d& b0, const Vec3d& c0, const Vec3d& a1,

@@ -7,6 +7,9 @@
 // bisected, left first, down to an interval whose L * width is below the tolerance. This never
 // misses a contact (the interval holding it is never pruned), also for the degenerate cases
 // (coplanar sliding, edge and vertex touching) that trip root finders of the coplanarity cubic.
+// A path that grazes r + tolerance prunes almost nothing, so the search has a cap and then reports
+// a contact; for a still triangle the distance is convex in t, and a golden-section search of its
+// minimum decides those paths instead (still_triangle_search).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -17,6 +20,7 @@ namespace hemo {
 namespace {
 
 constexpr int kMaxEvaluations = 2000;
+constexpr int kStillEvaluations = 64;
 
 struct Motion {
   Vec3d p0, dp, a0, da, b0, db, c0, dc;
@@ -34,6 +38,56 @@ void finish(const Motion& m, MovingContact& c) {
   const Vec3d diff = (m.p0 + c.time * m.dp) - cp.point;
   const double n = diff.norm();
   c.direction = n > 0 ? Vec3d(diff / n) : Vec3d::Zero();
+}
+
+/// A still triangle (da = db = dc = 0, dp != 0, d(0) > thr): the distance from a point on a
+/// straight path to a fixed triangle (a convex set) is convex in t, so a golden-section search
+/// brackets its minimum; the search stops once L times the bracket is below tolerance / 2, where
+/// the smallest value seen, d(m), bounds the minimum from below by d(m) - L * width: above thr it
+/// proves every d(t) > r + tolerance / 2. A contact's earliest time is then bisected on [0, m],
+/// where d falls (convex, above thr at 0, at most thr at m), to a time with d <= thr. ~25
+/// evaluations for a step of a few millimetres, where the Lipschitz search of a path grazing the
+/// threshold (blood sliding down a wall, a hair beyond r) ran to its cap.
+void still_triangle_search(const Motion& m, double L, double thr, double tolerance, MovingContact& c) {
+  constexpr double kInvPhi = 0.6180339887498949;
+  double lo = 0.0, hi = 1.0;
+  double x1 = hi - kInvPhi * (hi - lo), x2 = lo + kInvPhi * (hi - lo);
+  double f1 = m.distance(x1), f2 = m.distance(x2);
+  c.evaluations += 2;
+  int iterations = 0;
+  while ((hi - lo) * L > 0.5 * tolerance && std::min(f1, f2) > thr && ++iterations <= 200) {
+    if (f1 <= f2) {  // a minimizer lies in [lo, x2]
+      hi = x2, x2 = x1, f2 = f1;
+      x1 = hi - kInvPhi * (hi - lo);
+      f1 = m.distance(x1);
+    } else {         // ... in [x1, hi]
+      lo = x1, x1 = x2, f1 = f2;
+      x2 = lo + kInvPhi * (hi - lo);
+      f2 = m.distance(x2);
+    }
+    ++c.evaluations;
+  }
+  const double best = std::min(f1, f2), at = f1 <= f2 ? x1 : x2;
+  c.hit = false;
+  c.capped = false;
+  if (best > thr) {
+    // Decided clear unless the iteration cap came first (L / tolerance beyond ~1e40): then report.
+    if (iterations <= 200) return;
+    c.capped = true;
+    c.hit = true;
+    c.time = lo;
+    finish(m, c);
+    return;
+  }
+  double a = 0.0, b = at;  // d(a) > thr >= d(b)
+  while ((b - a) * L > tolerance && c.evaluations < kMaxEvaluations + kStillEvaluations) {
+    const double mid = 0.5 * (a + b);
+    (m.distance(mid) <= thr ? b : a) = mid;
+    ++c.evaluations;
+  }
+  c.hit = true;
+  c.time = b;
+  finish(m, c);
 }
 
 }  // namespace
@@ -56,6 +110,10 @@ MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3
   c.evaluations = 2;
   const double L = std::max({(m.dp - m.da).norm(), (m.dp - m.db).norm(), (m.dp - m.dc).norm()});
   if (L == 0.0) return c;  // no relative motion: d is constant, and d(0) > thr
+  // A still triangle's bisection that has not decided within kStillEvaluations goes over to the
+  // convex search (below), which decides every case; a moving one's runs to the cap.
+  const bool still = m.da == Vec3d::Zero() && m.db == Vec3d::Zero() && m.dc == Vec3d::Zero();
+  const int cap = still ? kStillEvaluations : kMaxEvaluations;
 
   struct Interval {
     double a, b, da, db;
@@ -69,9 +127,9 @@ MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3
     // then has min(d(a), d(b)) <= r + tolerance / 2 + L * width / 2 <= r + tolerance, so what it
     // reports lies within the promised tolerance (pruning against r + tolerance allowed 1.5x).
     if (0.5 * (iv.da + iv.db - L * (iv.b - iv.a)) > prune) continue;
-    if ((iv.b - iv.a) * L <= tolerance || c.evaluations >= kMaxEvaluations || top >= 126) {
+    if ((iv.b - iv.a) * L <= tolerance || c.evaluations >= cap || top >= 126) {
       // Cannot exclude a contact in this interval: report it (conservative).
-      c.capped = c.evaluations >= kMaxEvaluations || top >= 126;
+      c.capped = c.evaluations >= cap || top >= 126;
       if (!c.hit || iv.a < c.time) c.time = iv.a;
       c.hit = true;
       break;
@@ -89,6 +147,11 @@ MovingContact moving_point_triangle(const Vec3d& p0, const Vec3d& p1, const Vec3
     }
     stack[top++] = {mid, iv.b, dm, iv.db};
     stack[top++] = {iv.a, mid, iv.da, dm};
+  }
+  if (c.capped && still) {
+    // A still triangle: its convexity decides what the bisection could not.
+    still_triangle_search(m, L, thr, tolerance, c);
+    return c;
   }
   if (c.hit) finish(m, c);
   return c;

@@ -81,6 +81,71 @@ TEST(MovingPointTriangle, ExactlyAtRadiusIsAContact) {
   EXPECT_FALSE(moving_point_triangle(p, p, a, b, c, a, b, c, 0.4999, 0.0).hit);
 }
 
+// Blood sliding down a still wall a hair beyond r: the path crosses from beyond an edge onto the
+// face while drifting away from it, so its closest approach lies within a few tolerances of
+// r + tolerance. The Lipschitz bisection cannot prune near such a minimum and ran to its cap,
+// reporting a contact; the still triangle's convex search decides them. Checked against dense
+// sampling of the path: a contact has d(time) <= r + tolerance and nothing within r before it;
+// no contact means no sample within r.
+TEST(MovingPointTriangle, GrazingAStillTriangleIsDecidedWithoutTheCap) {
+  // Recorded in the still-liver pour of `bench realtime`: the tray's walls.
+  struct Case {
+    Vec3d p0, p1, a, b, c;
+  };
+  std::vector<Case> cases = {
+      {{0.0273411032, 0.20541881, 0.176192477}, {0.0273670088, 0.205418319, 0.174688682},
+       {0.0101648131, 0.206418723, 0.155845851}, {0.0299757011, 0.206418723, 0.175309956},
+       {0.0101648131, 0.206418723, 0.175309956}},
+      {{0.0884084031, 0.13975054, 0.0884073526}, {0.0884072781, 0.139763221, 0.085936442},
+       {0.0894083753, 0.130232215, 0.0779894292}, {0.0894083753, 0.149278849, 0.0974535346},
+       {0.0894083753, 0.149278849, 0.0779894292}},
+      {{0.0884083733, 0.166336909, 0.097980924}, {0.08840812, 0.166480407, 0.0967615619},
+       {0.0894083753, 0.149278834, 0.0779894292}, {0.0894083753, 0.149278834, 0.0974535346},
+       {0.0894083753, 0.168325469, 0.0974535346}}};
+  const double r = 0.001, tol = 1e-4 * r;
+  // Synthetic ones: a 2 cm triangle in z = 0, the path from 0.6 mm beyond its long edge to 1.5 mm
+  // inside, rising by ~1 micrometre; at the crossing its height lies within +-0.6 tol of r + tol.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const Vec3d A(0, 0, 0), B(0.02, 0, 0), C(0, 0.02, 0);
+  const Vec3d in = Vec3d(-1, -1, 0).normalized(), along = Vec3d(1, -1, 0).normalized();
+  for (int k = 0; k < 40; ++k) {
+    const Vec3d edge_point = B + (0.2 + 0.6 * u(rng)) * (C - B);
+    const double rise = (0.5 + u(rng)) * 1e-6, t_cross = 0.6 / 2.1;
+    const double z_cross = r + tol * (1.0 + 0.6 * (2.0 * u(rng) - 1.0));
+    const Vec3d slide = (0.3e-3 * (2.0 * u(rng) - 1.0)) * along;
+    const Vec3d p0 = edge_point - 0.6e-3 * in + Vec3d(0, 0, z_cross - t_cross * rise);
+    const Vec3d p1 = edge_point + 1.5e-3 * in + slide + Vec3d(0, 0, z_cross + (1.0 - t_cross) * rise);
+    cases.push_back({p0, p1, A, B, C});
+  }
+  int hits = 0, clears = 0;
+  for (const Case& q : cases) {
+    const MovingContact m = moving_point_triangle(q.p0, q.p1, q.a, q.b, q.c, q.a, q.b, q.c, r, tol);
+    EXPECT_FALSE(m.capped);
+    EXPECT_LT(m.evaluations, 200);
+    const int n = 20000;
+    double first_within_r = 2.0;
+    for (int i = 0; i <= n && first_within_r > 1.0; ++i) {
+      const double t = double(i) / n;
+      if (closest_point_on_triangle(q.p0 + t * (q.p1 - q.p0), q.a, q.b, q.c).distance <= r) first_within_r = t;
+    }
+    if (m.hit) {
+      ++hits;
+      const Vec3d at = q.p0 + m.time * (q.p1 - q.p0);
+      EXPECT_LE(closest_point_on_triangle(at, q.a, q.b, q.c).distance, r + tol);
+      // No sample within r earlier than the reported time (by more than a sample's spacing).
+      if (first_within_r <= 1.0) {
+        EXPECT_GE(first_within_r, m.time - 1.0 / n);
+      }
+    } else {
+      ++clears;
+      EXPECT_GT(first_within_r, 1.0) << "a sample within r, and no contact reported";
+    }
+  }
+  EXPECT_GT(hits, 5);
+  EXPECT_GT(clears, 5);
+}
+
 // ---- external ground truth: Wang et al. 2021 CCD benchmark, vertex-face sample queries ----
 
 namespace {
