@@ -66,6 +66,13 @@ void add(ParticleArrays& p, const Vec3f& end, const Vec3f& start) {
   p.px.push_back(start.x()); p.py.push_back(start.y()); p.pz.push_back(start.z());
 }
 
+/// Appends triangle (a, b, c) with vertices of its own.
+void add_triangle(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+  const auto i = static_cast<std::uint32_t>(m.vertices.size());
+  m.vertices.insert(m.vertices.end(), {a, b, c});
+  m.triangles.push_back({i, i + 1, i + 2});
+}
+
 TissueSurface surface_of(const SurfaceMesh& m, const std::vector<Vec3f>* prev = nullptr) {
   TissueSurface s;
   EXPECT_TRUE(s.set_mesh(m, prev ? std::span<const Vec3f>(*prev) : std::span<const Vec3f>()).ok());
@@ -126,11 +133,7 @@ TEST(Detectors, BoxesAcrossTheRowBitsWordsAgreeWithBruteForce) {
     add(p, e, e);
   }
   SurfaceMesh m;
-  auto tri = [&](Vec3f a, Vec3f b, Vec3f c) {
-    const auto i = static_cast<std::uint32_t>(m.vertices.size());
-    m.vertices.insert(m.vertices.end(), {a, b, c});
-    m.triangles.push_back({i, i + 1, i + 2});
-  };
+  auto tri = [&m](Vec3f a, Vec3f b, Vec3f c) { add_triangle(m, a, b, c); };
   // Rows ~50-88 (both words), ~70-95 (the second only), ~5-60 (the first only).
   tri(Vec3f(0.0f, 0.2f, 0.01f), Vec3f(0.02f, 0.2f, 0.01f), Vec3f(0.01f, 0.35f, 0.01f));
   tri(Vec3f(0.0f, 0.2f, 0.005f), Vec3f(0.02f, 0.21f, 0.015f), Vec3f(0.01f, 0.35f, 0.01f));
@@ -147,11 +150,7 @@ TEST(Detectors, BoxesAcrossTheRowBitsWordsAgreeWithBruteForce) {
 TEST(Detectors, AdversarialCases) {
   const float r = 0.001f, h = 0.004f;
   SurfaceMesh m;
-  auto tri = [&](Vec3f a, Vec3f b, Vec3f c) {
-    const auto i = static_cast<std::uint32_t>(m.vertices.size());
-    m.vertices.insert(m.vertices.end(), {a, b, c});
-    m.triangles.push_back({i, i + 1, i + 2});
-  };
+  auto tri = [&m](Vec3f a, Vec3f b, Vec3f c) { add_triangle(m, a, b, c); };
   // 0: a huge triangle spanning hundreds of cells, with every vertex far outside the fluid.
   tri(Vec3f(-1, -1, 0.01f), Vec3f(2, -1, 0.01f), Vec3f(-1, 2, 0.01f));
   // 1: a sliver 20 cm long and 1 micrometre wide.
