@@ -3,7 +3,10 @@
 // (60 Hz frames): real-time factor, time step and ms per step per phase.
 #include <omp.h>
 
+#include <algorithm>
 #include <ostream>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -14,7 +17,11 @@
 
 namespace hemo::apps {
 
-int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostream& err) {
+namespace {
+
+/// One run: pour, then measure o.seconds of simulated time. The row as `hemo bench realtime
+/// --json` prints it; `limits` the time step's limits in words. 0 on success, else the exit code.
+int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& limits, std::ostream& err) {
   LiverPour scene;
   if (Status s = make_liver_pour("liver_openhelp_13070.stl", 0.001f, 0.008f, o.particles, scene); !s) {
     err << "hemo bench realtime: " << s.message() << "\n";
@@ -104,7 +111,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   }
   const double steps = std::max(1, total.steps);
   const StepStats& f = total.fluid;
-  nlohmann::json row{{"solver", o.solver},
+  row = nlohmann::json{{"solver", o.solver},
                      {"tissue_boundary", o.boundary},
                      {"boundary_model", o.boundary_model},
                      {"density_solver", o.density_solver},
@@ -151,6 +158,56 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                      {"lost", emitted - sim.particles().size()},
                      {"measured_from_s", start_time}};
   row["steps_limited_by"] = step_limits_json(f.limited_by);
+  limits = describe_step_limits(f.limited_by);
+  return 0;
+}
+
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostream& err) {
+  if (o.repeat < 1) {
+    err << "hemo bench realtime: --repeat must be at least 1, got " << o.repeat << "\n";
+    return 2;
+  }
+  // Each run starts from a fresh scene, so the runs simulate the same flow (their counters agree)
+  // and differ only in how fast the machine ran them: the row gives each timing's median, and
+  // the real-time factor of every run beside it.
+  std::vector<nlohmann::json> rows;
+  std::string limits;
+  for (int r = 0; r < o.repeat; ++r) {
+    nlohmann::json one;
+    if (const int rc = run_once(o, one, limits, err); rc != 0) return rc;
+    rows.push_back(std::move(one));
+  }
+  nlohmann::json row = rows.front();
+  nlohmann::json factors = nlohmann::json::array();
+  for (const nlohmann::json& r : rows) factors.push_back(r["realtime_factor"]);
+  for (const char* key : {"wall_s", "ms_per_step", "grid_ms", "neighbor_ms", "boundary_ms", "density_ms", "force_ms",
+                          "pressure_ms", "integrate_ms", "collision_ms", "response_ms"}) {
+    std::vector<double> v;
+    for (const nlohmann::json& r : rows) v.push_back(r[key].get<double>());
+    row[key] = median_of(v);
+  }
+  row["realtime_factor"] = row["simulated_s"].get<double>() / row["wall_s"].get<double>();
+  row["runs"] = o.repeat;
+  row["realtime_factor_runs"] = factors;
+  // The flow's counters of every run against the first's (a difference would mean that the
+  // result depends on the threads' timing); a particle inside or lost in any run shows.
+  bool agree = true;
+  for (const nlohmann::json& r : rows) {
+    for (const char* key : {"steps", "pressure_iterations", "density_error_max", "contacts_per_step",
+                            "collision_candidates_per_step", "max_speed"})
+      agree = agree && r[key] == rows.front()[key];
+    for (const char* key : {"inside_at_end", "lost"})
+      row[key] = std::max(row[key].get<std::size_t>(), r[key].get<std::size_t>());
+  }
+  row["runs_agree"] = agree;
   if (o.json) {
     out << nlohmann::json::array({row}).dump(2) << "\n";
     return 0;
@@ -160,11 +217,11 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
          "pressure it. | inside | lost |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   auto ms = [&](const char* k) { return row[k].get<double>(); };
   out.precision(3);
-  out << "| " << o.solver << " | " << ms("cfl") << " | " << row["particles"] << " | " << row["triangles"] << " | " << simulated << " | "
-      << wall << " | " << ms("realtime_factor") << " | " << ms("mean_dt_ms") << " | " << ms("ms_per_step") << " | "
+  out << "| " << o.solver << " | " << ms("cfl") << " | " << row["particles"] << " | " << row["triangles"] << " | " << ms("simulated_s") << " | "
+      << ms("wall_s") << " | " << ms("realtime_factor") << " | " << ms("mean_dt_ms") << " | " << ms("ms_per_step") << " | "
       << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
-      << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << inside << " | " << row["lost"] << " |\n"
+      << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << row["inside_at_end"] << " | " << row["lost"] << " |\n"
       << "\nmax speed " << ms("max_speed") << " m/s, boundary model " << o.boundary_model << ", samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
       << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
       << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
@@ -173,7 +230,13 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << " kept (steady, nothing near them moved); collision per step: " << ms("collision_candidates_per_step")
       << " candidates, " << ms("contacts_per_step") << " contacts (" << row["collision_capped"]
       << " in all reported by the continuous test at its evaluation cap)\n"
-      << "time step set by: " << describe_step_limits(f.limited_by) << " steps\n";
+      << "time step set by: " << limits << " steps\n";
+  if (o.repeat > 1) {
+    out << o.repeat << " runs, medians above; real-time factor of each run:";
+    for (const nlohmann::json& x : factors) out << " " << x.get<double>();
+    out << (agree ? "; every run's counters equal the first's\n"
+                  : "; THE RUNS' COUNTERS DIFFER (the flow depends on the threads' timing)\n");
+  }
   return 0;
 }
 

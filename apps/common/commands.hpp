@@ -68,6 +68,7 @@ struct RealtimeBenchOptions {
   int iterations = 0;    ///< > 0: FluidSettings::max_iterations
   float tolerance = 0.0f;  ///< > 0: FluidSettings::density_tolerance
   float max_tissue_motion = 0.0f;  ///< > 0: SimulationSettings::max_tissue_motion
+  int repeat = 1;  ///< runs from a fresh scene; the timings' medians are reported
   bool json = false;
   int threads = 0;
 };

@@ -71,6 +71,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   rt_cmd->add_option("--cfl", rt.cfl, "CFL number: dt <= cfl d / v_max (pbf: 4; else the solver's default 0.4; DFSPH stays stable well above 1)")
       ->check(CLI::Range(0.01, 4.0));
+  rt_cmd->add_option("--repeat", rt.repeat, "Runs, each from a fresh scene: the timings' medians, every run's real-time factor")
+      ->check(CLI::Range(1, 100))->capture_default_str();
   rt_cmd->add_flag("--json", rt.json, "Print a JSON array instead of a markdown table");
   rt_cmd->add_option("--threads", rt.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 

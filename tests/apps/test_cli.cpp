@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -252,6 +253,41 @@ TEST(BenchCli, RealtimeRunsBothImplicitSolversAndReportsTheirSettings) {
   std::ostringstream out, err;
   EXPECT_EQ(apps::bench_realtime(bad, out, err), 2);
   EXPECT_NE(err.str().find("cfl"), std::string::npos) << err.str();
+}
+
+// --repeat: every run from a fresh scene simulates the same flow (the counters agree), the
+// timings are the runs' medians and every run's factor is listed; 0 runs is refused.
+TEST(BenchCli, RealtimeRepeatsReportMediansOfRunsThatAgree) {
+  apps::RealtimeBenchOptions o;
+  o.particles = 600;
+  o.seconds = 0.05;
+  o.repeat = 3;
+  o.json = true;
+  std::ostringstream out, err;
+  ASSERT_EQ(apps::bench_realtime(o, out, err), 0) << err.str();
+  const nlohmann::json r = nlohmann::json::parse(out.str()).at(0);
+  EXPECT_EQ(r["runs"], 3);
+  ASSERT_EQ(r["realtime_factor_runs"].size(), 3u);
+  EXPECT_TRUE(r["runs_agree"].get<bool>());
+  std::vector<double> f;
+  for (const auto& x : r["realtime_factor_runs"]) f.push_back(x.get<double>());
+  std::sort(f.begin(), f.end());
+  // The median wall time is the median factor's run's.
+  EXPECT_NEAR(r["realtime_factor"].get<double>(), f[1], 1e-9 * f[1]);
+  EXPECT_NEAR(r["realtime_factor"].get<double>(), r["simulated_s"].get<double>() / r["wall_s"].get<double>(), 1e-12);
+  EXPECT_EQ(r["inside_at_end"], 0);
+  EXPECT_EQ(r["lost"], 0);
+
+  o.json = false;
+  std::ostringstream md, md_err;
+  ASSERT_EQ(apps::bench_realtime(o, md, md_err), 0) << md_err.str();
+  EXPECT_NE(md.str().find("3 runs, medians above"), std::string::npos) << md.str();
+  EXPECT_NE(md.str().find("every run's counters equal the first's"), std::string::npos) << md.str();
+
+  o.repeat = 0;
+  std::ostringstream bad_out, bad_err;
+  EXPECT_EQ(apps::bench_realtime(o, bad_out, bad_err), 2);
+  EXPECT_NE(bad_err.str().find("--repeat"), std::string::npos) << bad_err.str();
 }
 
 TEST(DemoCli, LiverDemoPoursWithTheImplicitSolverAndWritesTheLiverAlone) {
