@@ -196,6 +196,7 @@ class BoundarySamples {
   std::vector<std::uint8_t> used_;
   std::vector<std::uint32_t> active_;  // binned samples with fluid neighbours
   std::vector<std::uint32_t> compact_; // bind's scratch for active_
+  std::vector<std::size_t> compact_count_;  // and where each thread's share of it starts there
   bool velocities_zero_ = false;       // every entry of bvx_, bvy_, bvz_ is zero
   // The same (their samples and binned indices), in sampling order unless the surface is still.
   std::vector<std::uint32_t> active_samples_, active_by_sample_, sort_keys_, sort_payload_;

@@ -548,32 +548,53 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
 
   // The samples some fluid particle reads, in binned order: sixteen flags at a time, their set
   // lanes appended branch-free, into a buffer that keeps its size (a resize of active_ to nb
-  // zero-filled ~0.4 MB every bind).
+  // zero-filled ~0.4 MB every bind). Each thread compacts a contiguous share of the flags (whole
+  // groups of sixteen) to its share's place in the buffer (it yields at most one entry per flag),
+  // then the shares are joined in order: the same list for any thread count. On one thread this
+  // serial part cost ~0.1 ms of the still liver's ~0.8 ms bind while the other thread waited.
   if (compact_.size() < nb + 16) compact_.resize(nb + 16);
-  std::uint32_t* out = compact_.data();
-  std::uint32_t b = 0;
-  for (; b + 16 <= nb; b += 16) {
-    unsigned m = 0;
-    for (int k = 0; k < 16; ++k) m |= static_cast<unsigned>(used_[b + k] != 0) << k;
-    out = detail::simd::append_lanes(out, b, m & 0xffu);
-    out = detail::simd::append_lanes(out, b + 8, m >> 8);
-  }
-  for (; b < nb; ++b) {
-    *out = b;
-    out += used_[b];
-  }
-  active_.assign(compact_.data(), out);
-  const std::uint32_t na = static_cast<std::uint32_t>(active_.size());
-  for (const std::uint32_t a : active_) used_[a] = 0;
-  // The same samples in sampling order (by triangle), for the passes that read their triangles
-  // and per-sample state (set_velocities, the volumes): in binned (cell) order each of those
-  // reads was a cache miss of its own. A still surface's velocities are zero and its volumes
-  // cached: there the sort costs more than it saves (still liver: boundary +0.05-0.1 ms).
-  active_samples_.resize(na);
-  active_by_sample_.resize(na);
-  for (std::uint32_t a = 0; a < na; ++a) {
-    active_samples_[a] = bsrc_[active_[a]];
-    active_by_sample_[a] = active_[a];
+  const int ct = threads_for(threads_req, nb / 16);
+  compact_count_.assign(static_cast<std::size_t>(ct) + 1, 0);
+  const std::size_t groups = nb / 16;
+#pragma omp parallel num_threads(ct)
+  {
+    const int t = omp_get_thread_num();
+    const std::uint32_t b0 = static_cast<std::uint32_t>(16 * (groups * t / ct));
+    const std::uint32_t b1 = t + 1 == ct ? static_cast<std::uint32_t>(nb) : static_cast<std::uint32_t>(16 * (groups * (t + 1) / ct));
+    std::uint32_t* const first = compact_.data() + b0;
+    std::uint32_t* out = first;
+    std::uint32_t b = b0;
+    for (; b + 16 <= b1; b += 16) {
+      unsigned m = 0;
+      for (int k = 0; k < 16; ++k) m |= static_cast<unsigned>(used_[b + k] != 0) << k;
+      out = detail::simd::append_lanes(out, b, m & 0xffu);
+      out = detail::simd::append_lanes(out, b + 8, m >> 8);
+    }
+    for (; b < b1; ++b) {
+      *out = b;
+      out += used_[b];
+    }
+    compact_count_[t + 1] = static_cast<std::size_t>(out - first);
+#pragma omp barrier
+#pragma omp single
+    {
+      for (int u = 0; u < ct; ++u) compact_count_[u + 1] += compact_count_[u];
+      active_.resize(compact_count_[ct]);  // every entry written below
+      active_samples_.resize(compact_count_[ct]);
+      active_by_sample_.resize(compact_count_[ct]);
+    }
+    // The same samples in sampling order (by triangle), for the passes that read their
+    // triangles and per-sample state (set_velocities, the volumes): in binned (cell) order each
+    // of those reads was a cache miss of its own. A still surface's velocities are zero and its
+    // volumes cached: there the sort below costs more than it saves (still liver: boundary
+    // +0.05-0.1 ms).
+    for (std::size_t q = 0, a = compact_count_[t]; a < compact_count_[t + 1]; ++q, ++a) {
+      const std::uint32_t sb = first[q];
+      active_[a] = sb;
+      active_samples_[a] = bsrc_[sb];
+      active_by_sample_[a] = sb;
+      used_[sb] = 0;
+    }
   }
   if (!surface_->still())
     detail::radix_sort(active_samples_, active_by_sample_, sort_keys_, sort_payload_,

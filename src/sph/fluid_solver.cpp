@@ -222,18 +222,23 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
   // Position and mass as one record per particle (pair_lanes.hpp: no gathers).
   records_.resize(4 * static_cast<std::size_t>(n));
   float* rec = records_.data();
-  for (std::int64_t i = 0; i < n; ++i) rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
   records_fresh_ = true;  // for compute_non_pressure's viscosity lanes (same positions)
   const float* brec = bd ? bd->records() : nullptr;
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
-    float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg));
-    if (bd) {  // the samples' records: position and volume
-      const std::uint32_t* bo = bd->offsets().data();
-      density += rho0 * strength * hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg));
+#pragma omp parallel num_threads(threads)
+  {
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i)
+      rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
+      float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg));
+      if (bd) {  // the samples' records: position and volume
+        const std::uint32_t* bo = bd->offsets().data();
+        density += rho0 * strength * hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg));
+      }
+      rho[i] = density;
     }
-    rho[i] = density;
   }
   if (store_gradients) have_pair_gradients_ = true;
 }

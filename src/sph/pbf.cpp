@@ -225,17 +225,25 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
 void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const double t0 = omp_get_wtime();
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
-  apply_accelerations(ps, dt);
+  const int threads = threads_for(settings_.threads, ps.size());
   const float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float *ax = ps.data(Field::AX), *ay = ps.data(Field::AY), *az = ps.data(Field::AZ);
   const float* m = ps.data(Field::Mass);
   const float inv_rho0 = 1.0f / settings_.rest_density;
   predicted_.resize(4 * n);
+  float* pred = predicted_.data();
+  // The accelerations' velocity (apply_accelerations' update) and the predicted position, in one
+  // pass on every thread (the prediction alone was a serial loop).
+#pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    predicted_[4 * i] = x[i] + dt * vx[i];
-    predicted_[4 * i + 1] = y[i] + dt * vy[i];
-    predicted_[4 * i + 2] = z[i] + dt * vz[i];
-    predicted_[4 * i + 3] = m[i] * inv_rho0;
+    vx[i] += dt * ax[i];
+    vy[i] += dt * ay[i];
+    vz[i] += dt * az[i];
+    pred[4 * i] = x[i] + dt * vx[i];
+    pred[4 * i + 1] = y[i] + dt * vy[i];
+    pred[4 * i + 2] = z[i] + dt * vz[i];
+    pred[4 * i + 3] = m[i] * inv_rho0;
   }
   // Each particle's pair gradients start at a multiple of eight.
   gradient_offsets_.resize(n + 1);
@@ -245,7 +253,7 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     gradient_offsets_[i + 1] = gradient_offsets_[i] + ((off[i + 1] - off[i] + 7u) & ~7u);
   const std::size_t slots = gradient_offsets_[n];
   pair_factor_.resize(slots);
-  boundary_gradient_.assign(boundary_ ? 3 * n : 0, 0.0f);
+  boundary_gradient_.resize(boundary_ ? 3 * n : 0);  // written for every particle by the first constraint pass
   lambda_.resize(n);
   compression_.resize(n);
   moved_.resize(n);
@@ -265,10 +273,11 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const float inv_dt = 1.0f / dt;
   float* p = ps.data(Field::Pressure);
   const float scale = -settings_.rest_density * inv_dt * inv_dt;
+#pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    vx[i] = (predicted_[4 * i] - x[i]) * inv_dt;
-    vy[i] = (predicted_[4 * i + 1] - y[i]) * inv_dt;
-    vz[i] = (predicted_[4 * i + 2] - z[i]) * inv_dt;
+    vx[i] = (pred[4 * i] - x[i]) * inv_dt;
+    vy[i] = (pred[4 * i + 1] - y[i]) * inv_dt;
+    vz[i] = (pred[4 * i + 2] - z[i]) * inv_dt;
     p[i] = scale * lambda_sum_[i];
   }
   const double t1 = omp_get_wtime();
