@@ -63,13 +63,8 @@ struct SplineLanes {
   }
 };
 
-/// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
-/// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
-/// where four gathers cost several times more on the machines measured (AMD EPYC).
-inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
-                         f8& z, f8& w) {
-  const float* p[8];
-  for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
+/// The records at p[0..7] (four floats each) in eight lanes.
+inline void load_record_lanes(const float* const (&p)[8], f8& x, f8& y, f8& z, f8& w) {
 #if defined(__AVX__)
   const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[0])), _mm_loadu_ps(p[4]), 1);
   const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p[1])), _mm_loadu_ps(p[5]), 1);
@@ -84,6 +79,16 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
 #else
   for (int l = 0; l < 8; ++l) x[l] = p[l][0], y[l] = p[l][1], z[l] = p[l][2], w[l] = p[l][3];
 #endif
+}
+
+/// x, y, z and w of the len (1..8) records rec[idx[l]] (four floats each) in eight lanes; lanes
+/// from len on read the all-zero record `zero`. One 16-byte load per record and a transpose,
+/// where four gathers cost several times more on the machines measured (AMD EPYC).
+inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32_t len, const float* zero, f8& x, f8& y,
+                         f8& z, f8& w) {
+  const float* p[8];
+  for (std::uint32_t l = 0; l < 8; ++l) p[l] = l < len ? rec + 4 * static_cast<std::size_t>(idx[l]) : zero;
+  load_record_lanes(p, x, y, z, w);
 }
 
 /// The first len (1..8) values at `in` in lanes 0..len-1, zeros beyond (nothing past

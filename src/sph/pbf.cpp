@@ -31,6 +31,7 @@ using detail::simd::splat;
 using detail::sph_lanes::hsum8;
 using detail::sph_lanes::kLanes;
 using detail::sph_lanes::kZeroRecord;
+using detail::sph_lanes::load_record_lanes;
 using detail::sph_lanes::load_records;
 using detail::sph_lanes::SplineLanes;
 using detail::sph_lanes::store_lanes;
@@ -76,7 +77,12 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
   const float strength = boundary_strength_;
   const float h = kernel_.support();
   const BoundarySamples* bd = boundary_;
+  const std::uint32_t* bo = bd ? bd->offsets().data() : nullptr;
   const float* brec = boundary_records_.data();
+  const f8 s = splat(strength);
+  // One kernel for the fluid and the boundary (akinci): a block may hold both kinds of pair.
+  const bool shared = bd && boundary_kernel_.support() == kernel_.support();
+  const f8 lane{0, 1, 2, 3, 4, 5, 6, 7};
   float* lam = lambda_.data();
   float* compression = compression_.data();
   float* factors = pair_factor_.data();
@@ -97,42 +103,67 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
     const float* ri = rec + 4 * i;
     const f8 xi = splat(ri[0]), yi = splat(ri[1]), zi = splat(ri[2]);
     f8 sx{}, sy{}, sz{}, sq{}, dens{};
+    f8 gbx{}, gby{}, gbz{};  // the boundary's gradient sum, kept apart for the projection
     // The pairs' gradient factors in blocks of eight from a start at a multiple of eight
     // (gradient_offsets_): whole stores, where a masked store of the last, partial block cost
     // several times more.
     float* ci = factors + goff[i];
-    for (std::uint32_t k = off[i]; k < off[i + 1]; k += 8, ci += 8) {
-      const std::uint32_t len = std::min<std::uint32_t>(8, off[i + 1] - k);
-      // Lanes from len on read a zero volume: they add nothing, and store zero gradients.
+    const std::uint32_t fe = off[i + 1];
+    std::uint32_t k = off[i];
+    for (; k + 8 <= fe; k += 8, ci += 8) {  // whole blocks of fluid neighbours
       f8 xj, yj, zj, Vj;
-      load_records(rec, nb + k, len, kZeroRecord, xj, yj, zj, Vj);
+      load_records(rec, nb + k, 8, kZeroRecord, xj, yj, zj, Vj);
       const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
       const f8 r2 = dx * dx + dy * dy + dz * dz;
       f8 w, g;
       W.eval(vsqrt(r2), w, g);
       dens += Vj * w;
       const f8 c = Vj * g;
-      const f8 cx = c * dx, cy = c * dy, cz = c * dz;
       std::memcpy(ci, &c, sizeof c);
-      sx += cx, sy += cy, sz += cz;
+      sx += c * dx, sy += c * dy, sz += c * dz;
       sq += c * c * r2;
     }
-    f8 gbx{}, gby{}, gbz{};  // the boundary's gradient sum, kept apart for the projection
-    if (bd) {
-      const std::uint32_t* bo = bd->offsets().data();
-      const f8 s = splat(strength);
-      for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
-        const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
-        f8 bxj, byj, bzj, V;  // V zero beyond len
-        load_records(brec + 4 * static_cast<std::size_t>(k), kLanes, len, kZeroRecord, bxj, byj, bzj, V);
-        const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
-        f8 w, g;
-        Wb.eval(vsqrt(dx * dx + dy * dy + dz * dz), w, g);
-        const f8 sV = s * V;
-        dens += sV * w;
-        const f8 c = sV * g;
-        gbx += c * dx, gby += c * dy, gbz += c * dz;
-      }
+    std::uint32_t bk = bd ? bo[i] : 0;
+    const std::uint32_t be = bd ? bo[i + 1] : 0;
+    if (const std::uint32_t rest = fe - k; rest > 0) {
+      // The fluid's last, partial block; with one kernel for both (akinci), its free lanes take
+      // the particle's first boundary samples (~14% fewer blocks in all). Lanes past both read a
+      // zero volume: they add nothing, and store zero gradients (the fluid's lanes' factors are
+      // stored; the others land in the padding of the particle's slots).
+      const std::uint32_t m = shared ? std::min<std::uint32_t>(8 - rest, be - bk) : 0;
+      const float* pj[8];
+      for (std::uint32_t l = 0; l < 8; ++l)
+        pj[l] = l < rest       ? rec + 4 * static_cast<std::size_t>(nb[k + l])
+                : l < rest + m ? brec + 4 * static_cast<std::size_t>(bk + l - rest)
+                               : kZeroRecord;
+      f8 xj, yj, zj, Vj;
+      load_record_lanes(pj, xj, yj, zj, Vj);
+      const auto fluid = lane < static_cast<float>(rest);
+      const f8 V = fluid ? Vj : s * Vj;
+      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
+      const f8 r2 = dx * dx + dy * dy + dz * dz;
+      f8 w, g;
+      W.eval(vsqrt(r2), w, g);
+      dens += V * w;
+      const f8 c = V * g;
+      std::memcpy(ci, &c, sizeof c);
+      const f8 cf = fluid ? c : f8{}, cb = fluid ? f8{} : c;
+      sx += cf * dx, sy += cf * dy, sz += cf * dz;
+      sq += cf * cf * r2;
+      gbx += cb * dx, gby += cb * dy, gbz += cb * dz;
+      bk += m;
+    }
+    for (; bk < be; bk += 8) {  // the boundary's samples at their end-of-step positions
+      const std::uint32_t len = std::min<std::uint32_t>(8, be - bk);
+      f8 bxj, byj, bzj, V;  // V zero beyond len
+      load_records(brec + 4 * static_cast<std::size_t>(bk), kLanes, len, kZeroRecord, bxj, byj, bzj, V);
+      const f8 dx = xi - bxj, dy = yi - byj, dz = zi - bzj;
+      f8 w, g;
+      Wb.eval(vsqrt(dx * dx + dy * dy + dz * dz), w, g);
+      const f8 sV = s * V;
+      dens += sV * w;
+      const f8 c = sV * g;
+      gbx += c * dx, gby += c * dy, gbz += c * dz;
     }
     // All eight sums in one reduction: density, the fluid's gradient sum, its squares, the
     // boundary's gradient sum.

@@ -215,6 +215,114 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
   }
 }
 
+// integrate's projection against the same Jacobi iterations summed directly in double: a
+// compressed block in an open box that slides and sinks over the step, both boundary models
+// (akinci: one kernel for both kinds of pair, so a block of eight lanes may hold fluid and
+// boundary pairs; short: a kernel of its own). The pairs are those within the support at the
+// step's start, evaluated at the moving positions; the samples stand at their end-of-step places.
+TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
+  for (BoundaryModel model : {BoundaryModel::Akinci, BoundaryModel::Short}) {
+    FluidSettings s = weightless_pbf();
+    s.boundary_model = model;
+    s.max_iterations = 2;
+    s.density_tolerance = 1e-6f;  // both projections run
+    const float d = s.spacing(), L = 6 * d;
+    TissueSurface box;
+    ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
+    std::vector<Vec3f> moved(box.vertices().begin(), box.vertices().end());
+    const float dt = 0.002f;
+    for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
+    ASSERT_TRUE(box.set_positions(moved).ok());
+    ParticleSet ps;
+    add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const Vec3f centre(0.5f * L, 0.5f * L, 0.25f * d);
+    for (std::size_t i = 0; i < ps.size(); ++i) {  // squeezed towards the floor's centre
+      ps.set_position(i, centre + 0.93f * (ps.position(i) - centre) + 0.05f * d * Vec3f(u(rng), u(rng), u(rng)));
+      ps.set_velocity(i, 0.02f * Vec3f(u(rng), u(rng), u(rng)));
+    }
+    BoundarySamples bd;
+    bd.place(box, s.effective_boundary_spacing(), dt);
+    PbfSolver solver(s);
+    StepStats st;
+    ASSERT_TRUE(solver.compute_forces(ps, st, &bd).ok());
+    // The step's start (in the solver's order, after compute_forces), and its prediction.
+    const std::size_t n = ps.size();
+    std::vector<Vec3d> x(n), p(n);
+    std::vector<double> V(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      x[i] = ps.position(i).cast<double>();
+      const Vec3d a(ps.get(Field::AX, i), ps.get(Field::AY, i), ps.get(Field::AZ, i));
+      p[i] = x[i] + dt * (ps.velocity(i).cast<double>() + dt * a);
+      V[i] = ps.get(Field::Mass, i) / s.rest_density;
+    }
+    const CubicSplineKernel W(s.support()), Wb = solver.boundary_kernel();
+    const double h = s.support(), hb = Wb.support(), strength = solver.boundary_strength();
+    std::vector<std::vector<std::size_t>> nbr(n), bnb(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = 0; j < n; ++j)
+        if (j != i && (x[i] - x[j]).squaredNorm() < h * h) nbr[i].push_back(j);
+      for (std::size_t b = 0; b < bd.binned_count(); ++b)
+        if ((x[i] - Vec3d(bd.x()[b], bd.y()[b], bd.z()[b])).squaredNorm() < hb * hb) bnb[i].push_back(b);
+    }
+    auto sample_end = [&](std::size_t b) {
+      return Vec3d(bd.x()[b] + dt * bd.vx()[b], bd.y()[b] + dt * bd.vy()[b], bd.z()[b] + dt * bd.vz()[b]);
+    };
+    std::size_t with_boundary = 0;
+    const std::vector<Vec3d> predicted = p;
+    for (int it = 0; it < 2; ++it) {
+      std::vector<double> lambda(n);
+      std::vector<Vec3d> gb(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        double rho = V[i] * W.value(0.0f), sq = 0.0;
+        Vec3d gf = Vec3d::Zero();
+        gb[i] = Vec3d::Zero();
+        for (std::size_t j : nbr[i]) {
+          const Vec3d xij = p[i] - p[j];
+          const float r = static_cast<float>(xij.norm());
+          rho += V[j] * W.value(r);
+          const Vec3d g = V[j] * W.gradient_factor(r) * xij;
+          gf += g;
+          sq += g.squaredNorm();
+        }
+        for (std::size_t b : bnb[i]) {
+          const Vec3d xib = p[i] - sample_end(b);
+          const float r = static_cast<float>(xib.norm());
+          const double sV = strength * bd.volume()[b];
+          rho += sV * Wb.value(r);
+          gb[i] += sV * Wb.gradient_factor(r) * xib;
+        }
+        const double C = std::max(rho - 1.0, 0.0);
+        lambda[i] = -C / std::max((gf + gb[i]).squaredNorm() + sq, 1.0 / (h * h));
+      }
+      std::vector<Vec3d> dp(n, Vec3d::Zero());
+      for (std::size_t i = 0; i < n; ++i) {
+        for (std::size_t j : nbr[i]) {
+          const Vec3d xij = p[i] - p[j];
+          dp[i] += (lambda[i] + lambda[j]) * V[j] * W.gradient_factor(static_cast<float>(xij.norm())) * xij;
+        }
+        dp[i] += lambda[i] * gb[i];
+      }
+      for (std::size_t i = 0; i < n; ++i) p[i] += dp[i];
+    }
+    for (std::size_t i = 0; i < n; ++i) with_boundary += !bnb[i].empty() && nbr[i].size() % 8 != 0;
+    solver.integrate(ps, dt, st);
+    ASSERT_EQ(st.pressure_iterations, 2);
+    // The projection's displacements as the scale: the largest, and the error against it.
+    double worst = 0.0, scale = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      worst = std::max(worst, (ps.position(i).cast<double>() - p[i]).norm());
+      scale = std::max(scale, (p[i] - predicted[i]).norm());
+    }
+    const char* name = model == BoundaryModel::Akinci ? "akinci" : "short";
+    ASSERT_GT(with_boundary, 20u) << name << ": particles with boundary pairs beside a partial block of fluid pairs";
+    EXPECT_LT(worst, 1e-4 * scale) << name << ": largest difference " << worst << " m of a displacement of " << scale;
+    std::cout << "[ pbf projection ] " << name << ": largest difference " << worst << " m of " << scale << " m, "
+              << with_boundary << " particles with boundary pairs beside a partial fluid block\n";
+  }
+}
+
 // The small tank at rest of the DFSPH tests (8 x 8 x 12 spacings, short boundary, 0.8 s) with
 // PBF: the same bars as DFSPH's there (bottom within 5%, layer RMS 4%; the goals' 2% / 3% are for
 // `hemo validate`'s size), and no particle pushed out or lost.
