@@ -34,7 +34,6 @@ using detail::sph_lanes::kZeroRecord;
 using detail::sph_lanes::load_record_lanes;
 using detail::sph_lanes::load_records;
 using detail::sph_lanes::SplineLanes;
-using detail::sph_lanes::store_lanes;
 
 namespace {
 
