@@ -107,18 +107,24 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
     // (gradient_offsets_): whole stores, where a masked store of the last, partial block cost
     // several times more.
     float* ci = factors + goff[i];
+    // A block of neighbours with volumes V: its offsets, their squared lengths and the gradient
+    // factors V g (stored at ci) of the fluid's kernel; the density's sum.
+    f8 dx, dy, dz, r2, c;
+    auto block = [&](f8 xj, f8 yj, f8 zj, f8 V) {
+      dx = xi - xj, dy = yi - yj, dz = zi - zj;
+      r2 = dx * dx + dy * dy + dz * dz;
+      f8 w, g;
+      W.eval(vsqrt(r2), w, g);
+      dens += V * w;
+      c = V * g;
+      std::memcpy(ci, &c, sizeof c);
+    };
     const std::uint32_t fe = off[i + 1];
     std::uint32_t k = off[i];
     for (; k + 8 <= fe; k += 8, ci += 8) {  // whole blocks of fluid neighbours
       f8 xj, yj, zj, Vj;
       load_records(rec, nb + k, 8, kZeroRecord, xj, yj, zj, Vj);
-      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
-      const f8 r2 = dx * dx + dy * dy + dz * dz;
-      f8 w, g;
-      W.eval(vsqrt(r2), w, g);
-      dens += Vj * w;
-      const f8 c = Vj * g;
-      std::memcpy(ci, &c, sizeof c);
+      block(xj, yj, zj, Vj);
       sx += c * dx, sy += c * dy, sz += c * dz;
       sq += c * c * r2;
     }
@@ -138,14 +144,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
       f8 xj, yj, zj, Vj;
       load_record_lanes(pj, xj, yj, zj, Vj);
       const auto fluid = lane < static_cast<float>(rest);
-      const f8 V = fluid ? Vj : s * Vj;
-      const f8 dx = xi - xj, dy = yi - yj, dz = zi - zj;
-      const f8 r2 = dx * dx + dy * dy + dz * dz;
-      f8 w, g;
-      W.eval(vsqrt(r2), w, g);
-      dens += V * w;
-      const f8 c = V * g;
-      std::memcpy(ci, &c, sizeof c);
+      block(xj, yj, zj, fluid ? Vj : s * Vj);
       const f8 cf = fluid ? c : f8{}, cb = fluid ? f8{} : c;
       sx += cf * dx, sy += cf * dy, sz += cf * dz;
       sq += cf * cf * r2;

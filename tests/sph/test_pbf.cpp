@@ -28,6 +28,15 @@ FluidSettings weightless_pbf() {
   return s;
 }
 
+/// An open box around a block of side L (its floor at z = 0, a spacing d wider on every side,
+/// tiled by 2 d), sliding along x and sinking a little over a step of dt.
+void sliding_box(TissueSurface& box, float d, float L, float dt) {
+  ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
+  std::vector<Vec3f> moved(box.vertices().begin(), box.vertices().end());
+  for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
+  ASSERT_TRUE(box.set_positions(moved).ok());
+}
+
 }  // namespace
 
 TEST(Pbf, IsNamedCreatedAndTakesTheImplicitSolversCflRange) {
@@ -147,14 +156,12 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
     s.adhesion = 5.0f;
     s.boundary_model = model;
     const float d = s.spacing(), L = 8 * d;
-    // An open box around it (floor 10 x 10 spacings, tiled), sliding along x and sinking a little
-    // over the step.
-    TissueSurface floor;
-    ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
-    std::vector<Vec3f> moved(floor.vertices().begin(), floor.vertices().end());
+    // An open box around it (floor 10 x 10 spacings), sliding along x and sinking a little over
+    // the step.
     const float dt = 0.002f;
-    for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
-    ASSERT_TRUE(floor.set_positions(moved).ok());
+    TissueSurface floor;
+    sliding_box(floor, d, L, dt);
+    if (HasFatalFailure()) return;
     ParticleSet ps;
     add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
     std::mt19937 rng(5);
@@ -227,12 +234,10 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
     s.max_iterations = 2;
     s.density_tolerance = 1e-6f;  // both projections run
     const float d = s.spacing(), L = 6 * d;
-    TissueSurface box;
-    ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
-    std::vector<Vec3f> moved(box.vertices().begin(), box.vertices().end());
     const float dt = 0.002f;
-    for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
-    ASSERT_TRUE(box.set_positions(moved).ok());
+    TissueSurface box;
+    sliding_box(box, d, L, dt);
+    if (HasFatalFailure()) return;
     ParticleSet ps;
     add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
     std::mt19937 rng(11);
