@@ -28,13 +28,15 @@ FluidSettings weightless_pbf() {
   return s;
 }
 
-/// An open box around a block of side L (its floor at z = 0, a spacing d wider on every side,
-/// tiled by 2 d), sliding along x and sinking a little over a step of dt.
-void sliding_box(TissueSurface& box, float d, float L, float dt) {
+/// A lattice block of side L a quarter spacing above the floor of an open box (a spacing d wider
+/// on every side, tiled by 2 d) that slides along x and sinks a little over a step of dt.
+void block_in_sliding_box(const FluidSettings& s, float L, float dt, TissueSurface& box, ParticleSet& ps) {
+  const float d = s.spacing();
   ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(-d, -d, 0.0f), Vec3f(L + d, L + d, L), 2 * d)).ok());
   std::vector<Vec3f> moved(box.vertices().begin(), box.vertices().end());
   for (Vec3f& v : moved) v += dt * Vec3f(0.05f, 0.0f, -0.01f);
   ASSERT_TRUE(box.set_positions(moved).ok());
+  add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
 }
 
 }  // namespace
@@ -160,10 +162,9 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
     // the step.
     const float dt = 0.002f;
     TissueSurface floor;
-    sliding_box(floor, d, L, dt);
-    if (HasFatalFailure()) return;
     ParticleSet ps;
-    add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
+    block_in_sliding_box(s, L, dt, floor, ps);
+    if (HasFatalFailure()) return;
     std::mt19937 rng(5);
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
     for (std::size_t i = 0; i < ps.size(); ++i) {
@@ -236,10 +237,9 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
     const float d = s.spacing(), L = 6 * d;
     const float dt = 0.002f;
     TissueSurface box;
-    sliding_box(box, d, L, dt);
-    if (HasFatalFailure()) return;
     ParticleSet ps;
-    add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
+    block_in_sliding_box(s, L, dt, box, ps);
+    if (HasFatalFailure()) return;
     std::mt19937 rng(11);
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
     const Vec3f centre(0.5f * L, 0.5f * L, 0.25f * d);
