@@ -162,12 +162,6 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
   return 0;
 }
 
-double median_of(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 }  // namespace
 
 int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostream& err) {
@@ -192,7 +186,7 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
                           "pressure_ms", "integrate_ms", "collision_ms", "response_ms"}) {
     std::vector<double> v;
     for (const nlohmann::json& r : rows) v.push_back(r[key].get<double>());
-    row[key] = median_of(v);
+    row[key] = median(v);
   }
   row["realtime_factor"] = row["simulated_s"].get<double>() / row["wall_s"].get<double>();
   row["runs"] = o.repeat;

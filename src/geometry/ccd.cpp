@@ -21,6 +21,9 @@ namespace {
 
 constexpr int kMaxEvaluations = 2000;
 constexpr int kStillEvaluations = 64;
+// Golden-section steps of still_triangle_search (each shrinks the bracket by 0.618: 200 reach a
+// bracket of 1e-42 of the step, beyond any L / tolerance met).
+constexpr int kGoldenSteps = 200;
 
 struct Motion {
   Vec3d p0, dp, a0, da, b0, db, c0, dc;
@@ -55,7 +58,7 @@ void still_triangle_search(const Motion& m, double L, double thr, double toleran
   double f1 = m.distance(x1), f2 = m.distance(x2);
   c.evaluations += 2;
   int iterations = 0;
-  while ((hi - lo) * L > 0.5 * tolerance && std::min(f1, f2) > thr && ++iterations <= 200) {
+  while ((hi - lo) * L > 0.5 * tolerance && std::min(f1, f2) > thr && ++iterations <= kGoldenSteps) {
     if (f1 <= f2) {  // a minimizer lies in [lo, x2]
       hi = x2, x2 = x1, f2 = f1;
       x1 = hi - kInvPhi * (hi - lo);
@@ -72,7 +75,7 @@ void still_triangle_search(const Motion& m, double L, double thr, double toleran
   c.capped = false;
   if (best > thr) {
     // Decided clear unless the iteration cap came first (L / tolerance beyond ~1e40): then report.
-    if (iterations <= 200) return;
+    if (iterations <= kGoldenSteps) return;
     c.capped = true;
     c.hit = true;
     c.time = lo;
