@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstring>
 #include <limits>
 
@@ -405,8 +406,6 @@ class ReusedDetector final : public DetectorBase {
       const Aabb* chunk_boxes = still ? surface.still_chunk_boxes().data() : nullptr;
       // The step-wide margin: at least every triangle's own.
       const float grow = static_cast<float>(ctx_.radius) + ctx_.max_disp + ctx_.margin;
-      // How far a box grown by the displacement bound shrinks to the slow particles' bound.
-      const Vec3f shrink = Vec3f::Constant(split ? ctx_.max_disp - fast_.slow : 0.0f);
 #pragma omp for schedule(dynamic, 8)
       for (std::int64_t ch = 0; ch < chunks; ++ch) {
         const std::int64_t e = std::min(m, (ch + 1) * kChunk);
@@ -425,10 +424,18 @@ class ReusedDetector final : public DetectorBase {
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;
         if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
-        // No fast particle ends in reach of the chunk: the slow ones' bound suffices for all of
-        // its triangles (the test each of them makes below, made once for the chunk's box).
-        if (split && !fast_.blocks.any(a, b) && !grid.box_may_hold_particles(lo + shrink, hi - shrink, a, b))
-          continue;
+        // The displacement bound of the particles binned near the chunk: every particle that can
+        // reach one of its triangles is binned in a block within the full bound of the chunk's
+        // box, so the largest displacement of those blocks' particles bounds them all (the slow
+        // ones' bound where none of them is fast).
+        float chunk_disp = ctx_.max_disp;
+        if (split) {
+          chunk_disp = fast_.bound(a, b);
+          if (chunk_disp < ctx_.max_disp) {
+            const Vec3f cut = Vec3f::Constant(ctx_.max_disp - chunk_disp);
+            if (!grid.box_may_hold_particles(lo + cut, hi - cut, a, b)) continue;
+          }
+        }
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -443,12 +450,16 @@ class ReusedDetector final : public DetectorBase {
           // (the grid's coarse summary) matter.
           if (!grid.box_may_hold_particles(p.lo, p.hi, a, b)) continue;
           float slack = ctx_.max_disp;
-          if (split && !fast_.blocks.any(a, b)) {
-            // No fast particle ends in reach: the slow ones' displacement bound suffices.
-            if (!grid.box_may_hold_particles(p.lo + shrink, p.hi - shrink, a, b)) continue;
-            slack = fast_.slow;
-            // A moving triangle's reject reach holds the particles' displacement bound too.
-            if (p.moving) p.reach -= ctx_.max_disp - fast_.slow;
+          if (split) {
+            // The bound of the blocks in reach of this triangle (the slow particles' bound where
+            // none of the chunk's is fast).
+            slack = chunk_disp > fast_.slow ? fast_.bound(a, b) : fast_.slow;
+            if (slack < ctx_.max_disp) {
+              const Vec3f cut = Vec3f::Constant(ctx_.max_disp - slack);
+              if (!grid.box_may_hold_particles(p.lo + cut, p.hi - cut, a, b)) continue;
+              // A moving triangle's reject reach holds the particles' displacement bound too.
+              if (p.moving) p.reach -= ctx_.max_disp - slack;
+            }
           }
           detail::compute_planes(e1, e0, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
@@ -463,20 +474,42 @@ class ReusedDetector final : public DetectorBase {
   }
 
  private:
-  /// Blocks of grid cells (the grid's coarse blocks) where a "fast" particle ends: one that moved
-  /// more than `slow` (the particle radius) in the step. A few fast particles (a falling stream)
-  /// set the step's displacement bound, by which every triangle's box must grow to catch every
-  /// particle that may have crossed it: ~6 mm for blood falling at 3 m/s, where the resting blood
-  /// moves well under a radius. A triangle whose grown box holds no fast block only needs the slow
-  /// particles' bound (measured in the pouring benchmark: ~13 rows of cells per triangle, 3 of
-  /// them holding particles, at the full bound).
+  /// Per block of grid cells (2 x 2 x 2, the grid's coarse blocks): the largest displacement of
+  /// the particles binned in it where one of them is "fast", i.e. moved more than `slow` (the
+  /// particle radius) in the step. A few fast particles (a falling stream) set the step's
+  /// displacement bound, by which every triangle's box would have to grow to catch every particle
+  /// that may have crossed it: ~8 mm for blood falling at 2-3 m/s, where most blood moves under a
+  /// radius (still-liver pour: 18% of the particles' steps over r, 6% over 4 r). A triangle's box
+  /// grows only by the bound of the blocks within its full reach (the slow particles' where none is
+  /// fast): every particle that can reach the triangle is binned in one of them. In the pour that
+  /// cut the rows of cells the triangles' boxes visit by 48% and their blocks of lanes by 42%
+  /// against a bound that was either the slow or the full one.
   struct FastBlocks {
     bool active = false;
     float slow = 0.0f;
-    CellBlocks blocks;
+    std::vector<float> block_disp;  // x fastest; 0 where no particle is fast
+    Vec3i dims = Vec3i::Zero();     // blocks per axis
+    std::size_t block_of(const Vec3i& cell) const {
+      constexpr int s = CellBlocks::kShift;
+      return static_cast<std::size_t>(cell.x() >> s) +
+             static_cast<std::size_t>(dims.x()) *
+                 (static_cast<std::size_t>(cell.y() >> s) + static_cast<std::size_t>(dims.y()) * (cell.z() >> s));
+    }
+    /// The displacement bound of the particles binned in cells a..b (clamped to the grid): the
+    /// largest over their blocks, at least the slow particles' bound.
+    float bound(const Vec3i& a, const Vec3i& b) const {
+      constexpr int s = CellBlocks::kShift;
+      float m = slow;
+      for (int k = a.z() >> s; k <= b.z() >> s; ++k)
+        for (int j = a.y() >> s; j <= b.y() >> s; ++j) {
+          const float* row = block_disp.data() + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
+          for (int i = a.x() >> s; i <= b.x() >> s; ++i) m = std::max(m, row[i]);
+        }
+      return m;
+    }
   };
   /// When the caller leaves the displacement bound to the detector (s.max_displacement < 0): one
-  /// pass over the paths finds it (as prepare_call would, into s2) and marks the fast blocks.
+  /// pass over the paths finds it (as prepare_call would, into s2) and the blocks' bounds.
   void mark_fast_particles(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s,
                            DetectSettings& s2) {
     fast_.active = false;
@@ -486,7 +519,8 @@ class ReusedDetector final : public DetectorBase {
     const auto cells = grid.occupied_cells();
     const std::int64_t nc = static_cast<std::int64_t>(cells.size());
     fast_.slow = s.radius;
-    fast_.blocks.reset(grid.dims());
+    fast_.dims = (grid.dims().array() + (CellBlocks::kCells - 1)) / CellBlocks::kCells;
+    fast_.block_disp.assign(static_cast<std::size_t>(fast_.dims.prod()), 0.0f);
     const float slow2 = fast_.slow * fast_.slow;
     float m = 0.0f;
     const int threads = threads_for(s.threads, paths.count);
@@ -497,13 +531,17 @@ class ReusedDetector final : public DetectorBase {
         const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
         cm = std::max(cm, dx * dx + dy * dy + dz * dz);
       }
-      if (cm > slow2) fast_.blocks.mark(cells[q].coords);
+      if (cm > slow2) {
+        // Threads may raise the same block at once: a compare-exchange maximum (cm > 0).
+        std::atomic_ref<float> d(fast_.block_disp[fast_.block_of(cells[q].coords)]);
+        const float v = std::sqrt(cm);
+        for (float cur = d.load(std::memory_order_relaxed); cur < v && !d.compare_exchange_weak(cur, v);) {
+        }
+      }
       m = std::max(m, cm);
     }
     s2.max_displacement = std::sqrt(m);
     fast_.active = m > slow2;
-    // The table for the triangles' (large) boxes; a pass over all blocks, so only when asked.
-    if (fast_.active) fast_.blocks.finish();
   }
 
   FastBlocks fast_;

@@ -498,6 +498,37 @@ TEST(Detectors, FastDropsAmongRestingBloodAreFoundWhereverTheyEnd) {
   expect_identical(p, rising, r, h, 500);
 }
 
+// Blood whose speed grows across the liver: a third of the particles moved up to 8 radii in the
+// step, the more the farther along x they end, in random directions; the rest just under a radius
+// (the slow particles' bound). The reused detector grows each triangle's box by the largest displacement among the particles binned near
+// it (a bound per block of cells), so neighbouring blocks have different bounds here, and the
+// contact set must still be brute force's, on the still liver and on the liver rising into the film.
+TEST(Detectors, BloodFasterAcrossTheLiverFindsTheSamePairsAsBruteForce) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
+  const float r = 0.001f, h = 0.004f;
+  const ParticleArrays film = apps::blood_on_organ(m, 4000, r);
+  float x0 = film.x[0], x1 = film.x[0];
+  for (float x : film.x) x0 = std::min(x0, x), x1 = std::max(x1, x);
+  std::mt19937 rng(21);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  ParticleArrays p;
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < film.size(); ++i) {
+    const Vec3f end(film.x[i], film.y[i], film.z[i]);
+    const float u = (film.x[i] - x0) / (x1 - x0);
+    const float d = i % 3 == 0 ? r * (0.2f + 7.8f * u * u) : 0.95f * r;
+    const Vec3f dir = Vec3f(g(rng), g(rng), g(rng)).normalized();
+    add(p, end, end - d * dir);
+    moved += d > r;
+  }
+  ASSERT_GT(moved, 500u);
+  expect_identical(p, surface_of(m), r, h, 500);
+  std::vector<Vec3f> below = m.vertices;
+  for (Vec3f& v : below) v.z() -= 0.8f * r;
+  expect_identical(p, surface_of(m, &below), r, h, 500);
+}
+
 TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
   // The detectors share one narrow phase (single-precision rejects and distances, then the
   // double-precision continuous test), so agreeing with each other does not prove it right.
