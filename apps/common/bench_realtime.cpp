@@ -135,6 +135,9 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
                      {"pressure_ms", f.pressure_ms / steps},
                      {"integrate_ms", f.integrate_ms / steps},
                      {"collision_ms", total.detect_ms / steps},
+                     {"collision_prepare_ms", total.detect.prepare_ms / steps},
+                     {"collision_search_ms", total.detect.search_ms / steps},
+                     {"collision_sort_ms", total.detect.sort_ms / steps},
                      {"response_ms", total.response_ms / steps},
                      {"collision_candidates_per_step", total.detect.candidates / steps},
                      {"collision_capped", total.detect.capped},
@@ -179,7 +182,8 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
   nlohmann::json factors = nlohmann::json::array();
   for (const nlohmann::json& r : rows) factors.push_back(r["realtime_factor"]);
   for (const char* key : {"wall_s", "ms_per_step", "grid_ms", "neighbor_ms", "boundary_ms", "density_ms", "force_ms",
-                          "pressure_ms", "integrate_ms", "collision_ms", "response_ms"}) {
+                          "pressure_ms", "integrate_ms", "collision_ms", "collision_prepare_ms", "collision_search_ms",
+                          "collision_sort_ms", "response_ms"}) {
     std::vector<double> v;
     for (const nlohmann::json& r : rows) v.push_back(r[key].get<double>());
     row[key] = median(v);
