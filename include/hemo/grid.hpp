@@ -181,13 +181,17 @@ class UniformGrid {
   /// empty space reads a few bytes (CellBlocks::any) instead of the cell array. Always true in
   /// sparse mode.
   bool blocks_hold_particles(const Vec3i& a, const Vec3i& b) const { return !dense_ || blocks_.any(a, b); }
-  /// The cells a..b of the box [lo, hi] clamped to the grid; false if the box misses the grid or
-  /// no block overlapping it holds a particle (blocks_hold_particles).
-  bool box_may_hold_particles(const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
+  /// The cells a..b of the box [lo, hi] clamped to the grid; false if the box misses the grid
+  /// (or the grid is empty).
+  bool box_cells(const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
     if (occupied_.empty()) return false;
     a = cell_of(lo).cwiseMax(Vec3i::Zero());
     b = cell_of(hi).cwiseMin(dims_ - Vec3i::Ones());
-    return (a.array() <= b.array()).all() && blocks_hold_particles(a, b);
+    return (a.array() <= b.array()).all();
+  }
+  /// box_cells, and false too if no block overlapping them holds a particle (blocks_hold_particles).
+  bool box_may_hold_particles(const Vec3f& lo, const Vec3f& hi, Vec3i& a, Vec3i& b) const {
+    return box_cells(lo, hi, a, b) && blocks_hold_particles(a, b);
   }
 
   /// Calls f(const OccupiedCell&) for every occupied cell overlapped by the box [lo, hi].

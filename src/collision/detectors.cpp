@@ -423,19 +423,17 @@ class ReusedDetector final : public DetectorBase {
         const Aabb& pb = ctx_.reach_bounds;
         if ((lo.array() > pb.hi.array()).any() || (hi.array() < pb.lo.array()).any()) continue;
         Vec3i a, b;
-        if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
         // The displacement bound of the particles binned near the chunk: every particle that can
         // reach one of its triangles is binned in a block within the full bound of the chunk's
         // box, so the largest displacement of those blocks' particles bounds them all (the slow
-        // ones' bound where none of them is fast).
+        // ones' bound where none of them is fast). The box it gives is the one tested for blood.
         float chunk_disp = ctx_.max_disp;
         if (split) {
+          if (!grid.box_cells(lo, hi, a, b)) continue;
           chunk_disp = fast_.bound(a, b);
-          if (chunk_disp < ctx_.max_disp) {
-            const Vec3f cut = Vec3f::Constant(ctx_.max_disp - chunk_disp);
-            if (!grid.box_may_hold_particles(lo + cut, hi - cut, a, b)) continue;
-          }
         }
+        const Vec3f chunk_cut = Vec3f::Constant(ctx_.max_disp - chunk_disp);
+        if (!grid.box_may_hold_particles(lo + chunk_cut, hi - chunk_cut, a, b)) continue;
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -446,21 +444,15 @@ class ReusedDetector final : public DetectorBase {
           else detail::triangle_corners(surface, t, c1, c0);
           detail::prepare_triangle(surface, ctx_, t, e1, e0, p);
           if (!p.active) continue;
-          // Cells of the grown box; only triangles whose box holds an occupied block of cells
-          // (the grid's coarse summary) matter.
-          if (!grid.box_may_hold_particles(p.lo, p.hi, a, b)) continue;
-          float slack = ctx_.max_disp;
-          if (split) {
-            // The bound of the blocks in reach of this triangle (the slow particles' bound where
-            // none of the chunk's is fast).
-            slack = chunk_disp > fast_.slow ? fast_.bound(a, b) : fast_.slow;
-            if (slack < ctx_.max_disp) {
-              const Vec3f cut = Vec3f::Constant(ctx_.max_disp - slack);
-              if (!grid.box_may_hold_particles(p.lo + cut, p.hi - cut, a, b)) continue;
-              // A moving triangle's reject reach holds the particles' displacement bound too.
-              if (p.moving) p.reach -= ctx_.max_disp - slack;
-            }
-          }
+          // Cells of the box grown by the chunk's displacement bound; only triangles whose box
+          // holds an occupied block of cells (the grid's coarse summary) matter. (A bound of the
+          // blocks in reach of each triangle cut the rows visited by another 12% in the pour but
+          // cost more in its block loop than it saved: bench realtime's collision 0.85-0.88 ms
+          // per step against 0.81-0.83 with the chunk's bound.)
+          const float slack = chunk_disp;
+          if (!grid.box_may_hold_particles(p.lo + chunk_cut, p.hi - chunk_cut, a, b)) continue;
+          // A moving triangle's reject reach holds the particles' displacement bound too.
+          if (p.moving) p.reach -= ctx_.max_disp - slack;
           detail::compute_planes(e1, e0, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
           // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
@@ -479,11 +471,11 @@ class ReusedDetector final : public DetectorBase {
   /// particle radius) in the step. A few fast particles (a falling stream) set the step's
   /// displacement bound, by which every triangle's box would have to grow to catch every particle
   /// that may have crossed it: ~8 mm for blood falling at 2-3 m/s, where most blood moves under a
-  /// radius (still-liver pour: 18% of the particles' steps over r, 6% over 4 r). A triangle's box
-  /// grows only by the bound of the blocks within its full reach (the slow particles' where none is
-  /// fast): every particle that can reach the triangle is binned in one of them. In the pour that
-  /// cut the rows of cells the triangles' boxes visit by 48% and their blocks of lanes by 42%
-  /// against a bound that was either the slow or the full one.
+  /// radius (still-liver pour: 18% of the particles' steps over r, 6% over 4 r). The triangles of
+  /// a chunk grow their boxes only by the bound of the blocks within the chunk's full reach (the
+  /// slow particles' where none is fast): every particle that can reach them is binned in one of
+  /// those blocks. In the pour that cut the rows of cells the triangles' boxes visit by 40% and
+  /// their blocks of lanes by 35% against a bound that was either the slow or the full one.
   struct FastBlocks {
     bool active = false;
     float slow = 0.0f;

@@ -529,6 +529,54 @@ TEST(Detectors, BloodFasterAcrossTheLiverFindsTheSamePairsAsBruteForce) {
   expect_identical(p, surface_of(m, &below), r, h, 500);
 }
 
+// One fast particle among resting blood, leaving a small patch (one chunk of triangles) to each
+// side: it starts within r of the patch's edge and is binned where it ends, 6.5 r away, so only
+// the displacement bound of its own block (at the far end of the chunk's reach) grows the boxes
+// enough to find it. A resting particle far off sets the grid's origin, moved millimetre by
+// millimetre so that the particle's block lies at every place in the blocks' alignment.
+TEST(Detectors, ALoneFastParticleAtTheEdgeOfAChunksReachIsFound) {
+  const float r = 0.001f, h = 0.004f, d = 6.0f * r, q = 0.004f;
+  SurfaceMesh m;  // 2 x 2 squares of 4 mm in z = 0, eight triangles
+  for (int j = 0; j <= 2; ++j)
+    for (int i = 0; i <= 2; ++i) m.vertices.push_back(Vec3f(i * q, j * q, 0.0f));
+  for (std::uint32_t j = 0; j < 2; ++j)
+    for (std::uint32_t i = 0; i < 2; ++i) {
+      const std::uint32_t v = 3 * j + i;
+      m.triangles.push_back({v, v + 1, v + 4});
+      m.triangles.push_back({v, v + 4, v + 3});
+    }
+  const TissueSurface s = surface_of(m);
+  const Vec3f centre(q, q, 0.0f);
+  for (int axis = 0; axis < 3; ++axis)
+    for (float sign : {1.0f, -1.0f}) {
+      Vec3f dir = Vec3f::Zero();
+      dir[axis] = sign;
+      // The patch's point farthest along dir (its centre for the normal), and beyond it.
+      Vec3f edge = centre;
+      if (axis < 2) edge[axis] += sign * q;
+      const Vec3f start = edge + 0.5f * r * dir, end = start + d * dir;
+      for (int shift = 0; shift < 8; ++shift) {
+        ParticleArrays p;
+        for (int j = 0; j <= 4; ++j)
+          for (int i = 0; i <= 4; ++i) {
+            const Vec3f at(i * 0.002f, j * 0.002f, 0.6f * r);
+            add(p, at, at + Vec3f(0.0f, 0.0f, 0.3f * r));
+          }
+        const Vec3f far = Vec3f::Constant(-0.03f - 0.001f * static_cast<float>(shift));
+        add(p, far, far);
+        const std::uint32_t fast = static_cast<std::uint32_t>(p.size());
+        add(p, end, start);
+        SCOPED_TRACE("axis " + std::to_string(axis) + " sign " + std::to_string(sign) + " shift " +
+                     std::to_string(shift));
+        expect_identical(p, s, r, h, 25);
+        const Result reused = run(DetectorKind::Reused, p, s, r, h);
+        bool found = false;
+        for (const Contact& c : reused.contacts) found = found || c.particle == fast;
+        EXPECT_TRUE(found) << "the fast particle starts within r of the patch";
+      }
+    }
+}
+
 TEST(Detectors, ContactSetMatchesAnIndependentDoublePrecisionOracle) {
   // The detectors share one narrow phase (single-precision rejects and distances, then the
   // double-precision continuous test), so agreeing with each other does not prove it right.
