@@ -466,7 +466,7 @@ class ReusedDetector final : public DetectorBase {
   }
 
  private:
-  /// Per block of grid cells (2 x 2 x 2, the grid's coarse blocks): the largest displacement of
+  /// Per block of 4 x 4 x 4 grid cells: the largest displacement of
   /// the particles binned in it where one of them is "fast", i.e. moved more than `slow` (the
   /// particle radius) in the step. A few fast particles (a falling stream) set the step's
   /// displacement bound, by which every triangle's box would have to grow to catch every particle
@@ -475,14 +475,20 @@ class ReusedDetector final : public DetectorBase {
   /// a chunk grow their boxes only by the bound of the blocks within the chunk's full reach (the
   /// slow particles' where none is fast): every particle that can reach them is binned in one of
   /// those blocks. In the pour that cut the rows of cells the triangles' boxes visit by 40% and
-  /// their blocks of lanes by 35% against a bound that was either the slow or the full one.
+  /// their blocks of lanes by 35% against a bound that was either the slow or the full one (with
+  /// blocks of 2 x 2 x 2 cells). Blocks of 4 x 4 x 4 cells bound a little less tightly (squashed
+  /// liver: 15,361 candidates per step against 14,372) but the chunk's query reads ~8x fewer
+  /// of them: bench realtime's collision 0.69 / 0.70 ms per step against 0.78 / 0.72 on the still
+  /// liver, 1.53 / 1.37 against 1.76 / 1.42 on the squashed one (8 x 8 x 8 cells: 0.82 / 0.83 and
+  /// 1.53 / 1.55).
   struct FastBlocks {
+    static constexpr int kShift = 2;  // blocks of 4 x 4 x 4 cells
     bool active = false;
     float slow = 0.0f;
     std::vector<float> block_disp;  // x fastest; 0 where no particle is fast
     Vec3i dims = Vec3i::Zero();     // blocks per axis
     std::size_t block_of(const Vec3i& cell) const {
-      constexpr int s = CellBlocks::kShift;
+      constexpr int s = kShift;
       return static_cast<std::size_t>(cell.x() >> s) +
              static_cast<std::size_t>(dims.x()) *
                  (static_cast<std::size_t>(cell.y() >> s) + static_cast<std::size_t>(dims.y()) * (cell.z() >> s));
@@ -490,7 +496,7 @@ class ReusedDetector final : public DetectorBase {
     /// The displacement bound of the particles binned in cells a..b (clamped to the grid): the
     /// largest over their blocks, at least the slow particles' bound.
     float bound(const Vec3i& a, const Vec3i& b) const {
-      constexpr int s = CellBlocks::kShift;
+      constexpr int s = kShift;
       float m = slow;
       for (int k = a.z() >> s; k <= b.z() >> s; ++k)
         for (int j = a.y() >> s; j <= b.y() >> s; ++j) {
@@ -511,7 +517,7 @@ class ReusedDetector final : public DetectorBase {
     const auto cells = grid.occupied_cells();
     const std::int64_t nc = static_cast<std::int64_t>(cells.size());
     fast_.slow = s.radius;
-    fast_.dims = (grid.dims().array() + (CellBlocks::kCells - 1)) / CellBlocks::kCells;
+    fast_.dims = (grid.dims().array() + ((1 << FastBlocks::kShift) - 1)) / (1 << FastBlocks::kShift);
     fast_.block_disp.assign(static_cast<std::size_t>(fast_.dims.prod()), 0.0f);
     const float slow2 = fast_.slow * fast_.slow;
     float m = 0.0f;

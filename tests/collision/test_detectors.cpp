@@ -555,14 +555,14 @@ TEST(Detectors, ALoneFastParticleAtTheEdgeOfAChunksReachIsFound) {
       Vec3f edge = centre;
       if (axis < 2) edge[axis] += sign * q;
       const Vec3f start = edge + 0.5f * r * dir, end = start + d * dir;
-      for (int shift = 0; shift < 8; ++shift) {
+      for (int shift = 0; shift < 16; ++shift) {
         ParticleArrays p;
         for (int j = 0; j <= 4; ++j)
           for (int i = 0; i <= 4; ++i) {
             const Vec3f at(i * 0.002f, j * 0.002f, 0.6f * r);
             add(p, at, at + Vec3f(0.0f, 0.0f, 0.3f * r));
           }
-        const Vec3f far = Vec3f::Constant(-0.03f - 0.001f * static_cast<float>(shift));
+        const Vec3f far = Vec3f::Constant(-0.04f - 0.001f * static_cast<float>(shift));
         add(p, far, far);
         const std::uint32_t fast = static_cast<std::uint32_t>(p.size());
         add(p, end, start);
