@@ -149,10 +149,14 @@ void compute_planes(const Vec3f* c1, const Vec3f* c0, PreparedTriangle& p) {
   p.planes_ready = true;
   compute_plane_data(c1, p);
   if (!p.moving) return;
+  float vmax = 0.0f;
   for (int k = 0; k < 3; ++k) {
     const Vec3f d = c1[k] - c0[k];
     p.dvx[k] = d.x(), p.dvy[k] = d.y(), p.dvz[k] = d.z();
+    vmax = std::max(vmax, d.norm());
   }
+  // Rounded up a little: the reject compares float distances against it.
+  p.reach_base += vmax * (1.0f + 1e-6f);
 }
 
 namespace {

@@ -25,6 +25,7 @@ struct PreparedTriangle {
   float inv_len2[3];                 ///< 1 / squared length of edge k
   float dvx[3], dvy[3], dvz[3];      ///< moving: each vertex's displacement over the step
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
+  float reach_base;                  ///< moving: r + the largest vertex displacement + margin
   Vec3f lo, hi;                      ///< swept box grown by r + particle displacement bound + margin
   float margin;                      ///< float rounding margin of its reject tests (m)
   float delta;                       ///< its single-precision decisions are trusted this far (m) from r
@@ -114,6 +115,7 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
   p.moving = tri_disp > 0.0f;
   // sqrt(3) * the largest per-axis motion bounds every vertex's displacement.
   p.reach = p.moving ? r + ctx.max_disp + 1.7320509f * tri_disp + p.margin : r + p.margin;
+  p.reach_base = r + p.margin;  // compute_planes adds the largest vertex displacement
   const Aabb& pb = ctx.reach_bounds;
   p.active = p.lo.x() <= pb.hi.x() && p.lo.y() <= pb.hi.y() && p.lo.z() <= pb.hi.z() && p.hi.x() >= pb.lo.x() &&
              p.hi.y() >= pb.lo.y() && p.hi.z() >= pb.lo.z();
@@ -128,12 +130,12 @@ inline void prepare_triangle(const TissueSurface& surface, const CallContext& ct
 /// Plane coefficients copied out of a PreparedTriangle: the rejects below broadcast them once per
 /// triangle and keep them in registers over its particle runs.
 struct Planes {
-  float nx, ny, nz, nd, ex0, ey0, ez0, ed0, ex1, ey1, ez1, ed1, ex2, ey2, ez2, ed2, R;
+  float nx, ny, nz, nd, ex0, ey0, ez0, ed0, ex1, ey1, ez1, ed1, ex2, ey2, ez2, ed2, R, R0;
   bool always;
   explicit Planes(const PreparedTriangle& t)
       : nx(t.nx), ny(t.ny), nz(t.nz), nd(t.nd), ex0(t.ex[0]), ey0(t.ey[0]), ez0(t.ez[0]), ed0(t.ed[0]),
         ex1(t.ex[1]), ey1(t.ey[1]), ez1(t.ez[1]), ed1(t.ed[1]), ex2(t.ex[2]), ey2(t.ey[2]), ez2(t.ez[2]),
-        ed2(t.ed[2]), R(t.reach), always(t.always_test) {}
+        ed2(t.ed[2]), R(t.reach), R0(t.moving ? t.reach_base : t.reach), always(t.always_test) {}
 };
 
 /// Eight particles' start and end positions, one lane each.
@@ -170,15 +172,20 @@ inline unsigned may_touch_static8(const Planes& t, const Lanes& p, PlaneDistance
   const f8 beyond = vmax(vmax(above, below), vmax(out_a, vmax(out_b, out_c)));
   return ~mask(beyond > 0.0f) & 0xffu;
 }
-/// Moving triangle: the end position must lie within R of the end-state slab and edge planes.
-/// Fills the end's plane distances pd.sd1, pd.e1 (unless the triangle is always tested).
+/// Moving triangle: the end position must lie within R of the end-state slab and edge planes,
+/// R = r + the particle's own displacement + the largest vertex displacement (+ margin), at most
+/// the triangle's reach for the step's displacement bound. (Within r of the triangle at time t,
+/// the point is within r + (1 - t) (|p1 - p0| + max_k |v_k1 - v_k0|) of it at the end: every
+/// point of the triangle moves by a convex combination of its vertices' displacements.) Fills
+/// the end's plane distances pd.sd1, pd.e1 (unless the triangle is always tested).
 inline unsigned may_touch_moving8(const Planes& t, const Lanes& p, PlaneDistances& pd) {
   using namespace simd;
   if (t.always) {
     pd = PlaneDistances{};
     return 0xffu;
   }
-  const f8 R = splat(t.R), mR = -R;
+  const f8 dx = p.x1 - p.x0, dy = p.y1 - p.y0, dz = p.z1 - p.z0;
+  const f8 R = vmin(splat(t.R), t.R0 + vsqrt(dx * dx + dy * dy + dz * dz)), mR = -R;
   const f8 d = t.nx * p.x1 + t.ny * p.y1 + t.nz * p.z1 - t.nd;
   const f8 a = t.ex0 * p.x1 + t.ey0 * p.y1 + t.ez0 * p.z1 - t.ed0;
   const f8 b = t.ex1 * p.x1 + t.ey1 * p.y1 + t.ez1 * p.z1 - t.ed1;
