@@ -649,6 +649,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       }
     return any != 0;
   };
+  const bool still = surface_->still();
 #pragma omp parallel num_threads(threads) reduction(+ : computed, scaled, kept)
   {
     // A triangle's samples come one after the other: its edges and normal are taken once.
@@ -661,7 +662,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       const std::uint32_t src = active_samples_[a];
       if (volume_stamp_[src] == geometry_) {
         bvol_[b] = cached_volume_[src];
-        last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
+        // The carry below is for the binds of a moving surface: a still one does not keep its
+        // samples' last volumes (two scattered stores each). When it starts to move, a triangle
+        // that did not move gets the same volume from the kept or the scaled branch (its cached
+        // one, times an area ratio of exactly 1).
+        if (!still) last_volume_[src] = bvol_[b], last_volume_bind_[src] = bind_serial_;
         continue;
       }
       // A triangle where it was at the last bind gets the volume the carry below gave it then
