@@ -195,6 +195,11 @@ class BoundarySamples {
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;
   std::vector<std::uint8_t> used_;
   std::vector<std::uint32_t> active_;  // binned samples with fluid neighbours
+  // A still surface binned the same way as at the last bind: the last bind's active samples,
+  // whose volumes and records still hold, and the samples active now that were not then.
+  std::vector<std::uint32_t> last_active_, fresh_b_, fresh_src_;
+  std::size_t last_binned_ = 0;
+  bool last_incremental_ok_ = false;  // the last bind set every active sample's volume and record
   std::vector<std::uint32_t> compact_; // bind's scratch for active_
   std::vector<std::size_t> compact_count_;  // and where each thread's share of it starts there
   bool velocities_zero_ = false;       // every entry of bvx_, bvy_, bvz_ is zero

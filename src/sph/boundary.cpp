@@ -258,12 +258,15 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const std::size_t nf = grid.particle_count();
   offsets_.assign(nf + 1, 0);
   // Volumes are zero but for the active samples (those some particle lists): the last bind's
-  // are cleared here instead of all binned samples' every bind (a serial fill of ~0.5 MB).
-  for (const std::uint32_t b : active_) bvol_[b] = 0.0f;
+  // are cleared below (before the binned arrays' resize) instead of all binned samples' every
+  // bind (a serial fill of ~0.5 MB), unless the binning and the shape are the same.
+  last_active_.swap(active_);
   active_.clear();
   stats.samples = tri_.size();
   ++bind_serial_;
   if (nf == 0 || tri_.empty()) {
+    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
+    last_active_.clear();
     indices_.clear();
     bsrc_.clear();
     steady_ = moving_ = {};
@@ -283,6 +286,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const float inv = grid.inverse_cell_size();
 
   if (!surface_) {
+    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
+    last_active_.clear();
     indices_.clear();
     return Status::error("boundary samples: bind before place");
   }
@@ -298,7 +303,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const BinFrame frame{origin, dims, grid.cell_size(), pad_};
   bool set_holds = steady_valid_;  // no triangle of the steady set moved
   std::size_t newly_steady = 0;    // samples of steady triangles outside the steady set
-  if (have_last_vertices_ && geometry_ == last_bind_geometry_) {  // the same shape: nothing moved
+  const bool same_shape = have_last_vertices_ && geometry_ == last_bind_geometry_;
+  if (same_shape) {  // the same shape: nothing moved
     std::fill(steady_tri_.begin(), steady_tri_.end(), std::uint8_t{1});
     newly_steady = moving_set_samples_;
   } else {
@@ -466,6 +472,15 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   moving_.begin = steady_.end;
   sort_bins(moving_, part_tris_, nf, threads);
   const std::size_t nb = bsrc_.size();
+  // A still surface in the same shape and binning as at the last bind, with no moving part: the
+  // last bind's volumes and records of the samples active then and now still hold (a sample's
+  // volume depends on the shape alone), and only the samples that change state are written.
+  const bool incremental = surface_->still() && same_shape && steady_holds && moving_.begin == moving_.end &&
+                           last_incremental_ok_ && nb == last_binned_;
+  if (!incremental) {
+    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
+    last_active_.clear();
+  }
   bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
   std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
   std::fill(by_.begin() + nb, by_.end(), 1e30f);
@@ -473,6 +488,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
   bvol_.resize(nb, 0.0f);
   stats.binned = nb;
+  last_binned_ = nb;
+  last_incremental_ok_ = false;  // until this bind has set every active sample's volume and record
   if (nb == 0) {
     indices_.clear();
     stats.ms += 1e3 * (omp_get_wtime() - t0);
@@ -623,7 +640,32 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // neighbours at the same places); scaled by the area ratio while the triangle has changed little
   // (see the header); else summed.
   std::size_t computed = 0, scaled = 0, kept = 0;
-  const std::int64_t nai = static_cast<std::int64_t>(active_.size());
+  // Which samples get a volume and a record: every active one, or (incremental) those active now
+  // and not at the last bind, the last bind's that are no longer active losing their volume.
+  const std::uint32_t* sel_b = active_by_sample_.data();
+  const std::uint32_t* sel_src = active_samples_.data();
+  std::int64_t nai = static_cast<std::int64_t>(active_.size());
+  if (incremental) {
+    fresh_b_.clear();
+    fresh_src_.clear();
+    std::size_t i = 0, j = 0;  // both ascending in binned order (a still surface's are not re-sorted)
+    const std::size_t nl = last_active_.size(), nn = active_.size();
+    while (i < nl || j < nn) {
+      if (j == nn || (i < nl && last_active_[i] < active_[j])) {
+        bvol_[last_active_[i++]] = 0.0f;
+      } else if (i == nl || active_[j] < last_active_[i]) {
+        fresh_b_.push_back(active_[j]);
+        fresh_src_.push_back(bsrc_[active_[j]]);
+        ++j;
+      } else {
+        ++i, ++j;
+      }
+    }
+    sel_b = fresh_b_.data();
+    sel_src = fresh_src_.data();
+    nai = static_cast<std::int64_t>(fresh_b_.size());
+  }
+  last_active_.clear();
   const float inv_h = kernel.inverse_support();
   const detail::simd::f8 h2v = detail::simd::splat(h2);
   const detail::simd::i8 lane_index{0, 1, 2, 3, 4, 5, 6, 7};
@@ -658,8 +700,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     float area2 = 0.0f;  // |normal|
 #pragma omp for schedule(dynamic, 256)
     for (std::int64_t a = 0; a < nai; ++a) {
-      const std::uint32_t b = active_by_sample_[a];
-      const std::uint32_t src = active_samples_[a];
+      const std::uint32_t b = sel_b[a];
+      const std::uint32_t src = sel_src[a];
       if (volume_stamp_[src] == geometry_) {
         bvol_[b] = cached_volume_[src];
         // The carry below is for the binds of a moving surface: a still one does not keep its
@@ -744,10 +786,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   records_.resize(4 * bsrc_.size());
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::int64_t a = 0; a < nai; ++a) {
-    const std::uint32_t b = active_[a];
+    const std::uint32_t b = sel_b[a];
     float* r = records_.data() + 4 * static_cast<std::size_t>(b);
     r[0] = bx_[b], r[1] = by_[b], r[2] = bz_[b], r[3] = bvol_[b];
   }
+  last_incremental_ok_ = true;
   stats.active = active_.size();
   stats.volumes_computed = computed;
   stats.volumes_scaled = scaled;

@@ -310,9 +310,19 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
         ASSERT_EQ(s.volume()[q], fresh.volume()[q]);
       else
         ASSERT_NEAR(s.volume()[q], fresh.volume()[q], 1e-5f * fresh.volume()[q]);
+      // The record the pair sums read: the same position and volume.
+      const float want[4] = {s.x()[q], s.y()[q], s.z()[q], s.volume()[q]};
+      for (int f = 0; f < 4; ++f) ASSERT_EQ(s.records()[4 * q + f], want[f]) << "record of sample " << q;
       ++active;
     }
     EXPECT_GT(active, 1000u);
+    // A sample no particle lists has no volume (a bind that reuses the last one's volumes must
+    // clear those of the samples that are no longer listed).
+    std::vector<std::uint8_t> listed(s.binned_count(), 0);
+    for (std::uint32_t q : s.indices()) listed[q] = 1;
+    for (std::uint32_t q = 0; q < s.binned_count(); ++q) {
+      if (!listed[q]) ASSERT_EQ(s.volume()[q], 0.0f) << "unlisted sample " << q;
+    }
   };
   UniformGrid g;
   build(g, pts);
