@@ -321,7 +321,9 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
     std::vector<std::uint8_t> listed(s.binned_count(), 0);
     for (std::uint32_t q : s.indices()) listed[q] = 1;
     for (std::uint32_t q = 0; q < s.binned_count(); ++q) {
-      if (!listed[q]) ASSERT_EQ(s.volume()[q], 0.0f) << "unlisted sample " << q;
+      if (!listed[q]) {
+        ASSERT_EQ(s.volume()[q], 0.0f) << "unlisted sample " << q;
+      }
     }
   };
   UniformGrid g;
