@@ -98,6 +98,10 @@ class TissueSurface {
   std::span<Vec3f> vertex_impulses() { return impulses_; }
   void clear_impulses();
 
+  /// OpenMP threads for set_mesh / set_positions' per-triangle passes (0: the default, see
+  /// hemo/parallel.hpp); a Simulation gives its tissue the fluid's setting.
+  void set_threads(int threads) { threads_ = threads; }
+
  private:
   /// Degenerate flags from the flatness of each triangle in both shapes. `previous_flat`: the
   /// previous shape's flags are flat_ (the shape set_positions moved out of current_), else
@@ -110,6 +114,7 @@ class TissueSurface {
   std::vector<Triangle> triangles_;
   std::vector<std::uint8_t> degenerate_;
   std::vector<std::uint8_t> flat_;  // per triangle: zero area in the current shape
+  std::vector<std::uint8_t> flat_previous_;  // classify's: the same for the previous shape
   std::vector<std::uint32_t> spatial_order_, spatial_rank_;  // rank: triangle t's place in the order
   std::vector<std::uint32_t> chunk_vertex_start_, chunk_vertices_;
   std::vector<Vec3f> corners_;
@@ -119,6 +124,7 @@ class TissueSurface {
   std::uint64_t topology_version_ = 0;
   std::uint64_t geometry_version_ = 0;
   bool still_ = true;
+  int threads_ = 0;
 };
 
 }  // namespace hemo

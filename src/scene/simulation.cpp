@@ -38,7 +38,9 @@ Status SimulationSettings::validate() const {
 
 Simulation::Simulation(const SimulationSettings& settings)
     : settings_(settings), solver_(FluidSolver::create(settings.fluid)), detector_(make_detector(settings.detector)),
-      emit_clock_(settings.emitters.size(), 0.0) {}
+      emit_clock_(settings.emitters.size(), 0.0) {
+  tissue_.set_threads(settings.fluid.threads);
+}
 
 void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.dt = o.fluid.dt;

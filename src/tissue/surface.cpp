@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <string>
 
+#include "hemo/parallel.hpp"
 #include "hemo/surface.hpp"
 
 namespace hemo {
@@ -142,36 +143,25 @@ void TissueSurface::classify(bool previous_flat, bool same) {
     const double scale = std::max({ab.squaredNorm(), ac.squaredNorm(), (ac - ab).squaredNorm()});
     return !(ab.cross(ac).squaredNorm() > 1e-24 * scale * scale);
   };
-  const std::size_t m = triangles_.size();
-  std::vector<std::uint8_t> flat_previous;
-  if (previous_flat) {
-    flat_previous.swap(flat_);  // the previous shape is the one flat_ describes
-  } else {
-    flat_previous.resize(m);
-    for (std::size_t t = 0; t < m; ++t) {
-      const Triangle& f = triangles_[t];
-      flat_previous[t] = flat(previous_[f[0]], previous_[f[1]], previous_[f[2]]);
-    }
-  }
-  if (same) {
-    flat_ = flat_previous;
-  } else {
-    flat_.resize(m);
-    for (std::size_t t = 0; t < m; ++t) {
-      const Triangle& f = triangles_[t];
-      flat_[t] = flat(current_[f[0]], current_[f[1]], current_[f[2]]);
-    }
-  }
-  degenerate_.assign(m, 0);
-  degenerate_count_ = 0;
-  for (std::size_t t = 0; t < m; ++t) {
+  const std::int64_t m = static_cast<std::int64_t>(triangles_.size());
+  flat_previous_.swap(flat_);  // previous_flat: the previous shape is the one flat_ describes
+  flat_previous_.resize(m);
+  flat_.resize(m);
+  degenerate_.resize(m);
+  std::size_t count = 0;
+  // One pass per triangle (a moving organ's every step: ~0.2 ms serial for the 14,838 triangles
+  // of the liver in its tray).
+  const int threads = threads_for(threads_, static_cast<std::size_t>(m) / 4);
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : count) if (threads > 1)
+  for (std::int64_t t = 0; t < m; ++t) {
     const Triangle& f = triangles_[t];
+    if (!previous_flat) flat_previous_[t] = flat(previous_[f[0]], previous_[f[1]], previous_[f[2]]);
+    flat_[t] = same ? flat_previous_[t] : flat(current_[f[0]], current_[f[1]], current_[f[2]]);
     const bool repeated = f[0] == f[1] || f[1] == f[2] || f[0] == f[2];
-    if (repeated || (flat_[t] && flat_previous[t])) {
-      degenerate_[t] = 1;
-      ++degenerate_count_;
-    }
+    degenerate_[t] = repeated || (flat_[t] && flat_previous_[t]);
+    count += degenerate_[t];
   }
+  degenerate_count_ = count;
 }
 
 }  // namespace hemo

@@ -352,6 +352,51 @@ TEST(TissueSurface, DegenerateOnlyWhileFlatAtBothEndsOfTheStep) {
   EXPECT_FALSE(s.degenerate(0));
 }
 
+// The flatness pass runs on the surface's threads for large meshes: one thread and two give the
+// same flags and count over a sequence of shapes, and the count is that of the flags.
+TEST(TissueSurface, DegenerateFlagsDoNotDependOnTheThreadCount) {
+  SurfaceMesh m;
+  const int n = 12000;
+  for (int k = 0; k < n; ++k) {
+    const float x = static_cast<float>(k);
+    const std::uint32_t v = static_cast<std::uint32_t>(m.vertices.size());
+    // Every third triangle collinear (flat), the others open.
+    m.vertices.insert(m.vertices.end(), {Vec3f(x, 0, 0), Vec3f(x + 1, 0, 0), Vec3f(x + 2, k % 3 == 0 ? 0.0f : 0.5f, 0)});
+    m.triangles.push_back({v, v + 1, v + 2});
+  }
+  TissueSurface one, two;
+  one.set_threads(1);
+  two.set_threads(2);
+  ASSERT_TRUE(one.set_mesh(m).ok());
+  ASSERT_TRUE(two.set_mesh(m).ok());
+  std::vector<Vec3f> shape = m.vertices;
+  auto expect_same = [&](const char* when, std::size_t expected) {
+    SCOPED_TRACE(when);
+    std::size_t flagged = 0;
+    for (int k = 0; k < n; ++k) {
+      ASSERT_EQ(one.degenerate(k), two.degenerate(k)) << "triangle " << k;
+      flagged += two.degenerate(k);
+    }
+    EXPECT_EQ(two.degenerate_count(), flagged);
+    EXPECT_EQ(one.degenerate_count(), flagged);
+    EXPECT_EQ(flagged, expected);
+  };
+  expect_same("set_mesh", n / 3);
+  ASSERT_TRUE(one.set_positions(shape).ok());
+  ASSERT_TRUE(two.set_positions(shape).ok());
+  expect_same("unchanged", n / 3);
+  // The flat ones open, every fifth open one flattens: none flat at both ends of the step.
+  for (int k = 0; k < n; ++k) shape[3 * k + 2].y() = k % 3 == 0 ? 0.5f : (k % 5 == 0 ? 0.0f : 0.5f);
+  ASSERT_TRUE(one.set_positions(shape).ok());
+  ASSERT_TRUE(two.set_positions(shape).ok());
+  expect_same("moved", 0);
+  std::size_t flat_now = 0;
+  for (int k = 0; k < n; ++k) flat_now += k % 3 != 0 && k % 5 == 0;
+  ASSERT_TRUE(one.set_positions(shape).ok());
+  ASSERT_TRUE(two.set_positions(shape).ok());
+  expect_same("at rest", flat_now);
+}
+
 TEST(TissueSurface, FlatMeansAreaBelowAMillionthOfAMillionthOfTheSquaredLongestEdge) {
   // A triangle (0,0,0) (1,0,0) (2,d,0): |ab x ac|^2 = d^2 against 1e-24 (longest edge^2)^2 = 1.6e-23,
   // so it is flat up to d = 4e-12. Near that threshold the decision is the double-precision
