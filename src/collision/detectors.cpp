@@ -476,9 +476,9 @@ class ReusedDetector final : public DetectorBase {
   /// slow particles' where none is fast): every particle that can reach them is binned in one of
   /// those blocks. In the pour that cut the rows of cells the triangles' boxes visit by 40% and
   /// their blocks of lanes by 35% against a bound that was either the slow or the full one (with
-  /// blocks of 2 x 2 x 2 cells). Blocks of 4 x 4 x 4 cells bound a little less tightly (squashed
-  /// liver: 15,361 candidates per step against 14,372) but the chunk's query reads ~8x fewer
-  /// of them: bench realtime's collision 0.69 / 0.70 ms per step against 0.78 / 0.72 on the still
+  /// blocks of 2 x 2 x 2 cells). Blocks of 4 x 4 x 4 cells bound a little less tightly (rows
+  /// -32%, blocks of lanes -26%; squashed liver: 15,361 candidates per step against 14,372) but
+  /// the chunk's query reads ~8x fewer of them: bench realtime's collision 0.69 / 0.70 ms per step against 0.78 / 0.72 on the still
   /// liver, 1.53 / 1.37 against 1.76 / 1.42 on the squashed one (8 x 8 x 8 cells: 0.82 / 0.83 and
   /// 1.53 / 1.55).
   struct FastBlocks {
