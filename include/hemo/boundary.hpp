@@ -168,6 +168,8 @@ class BoundarySamples {
   /// cell (stable: sampling order within a cell) into bsrc_ from bins.begin on, their positions
   /// (pos_) into bx_, by_, bz_.
   void sort_bins(Bins& bins, const std::vector<std::uint32_t>& tris, std::size_t fluid, int threads);
+  /// The volumes of the last bind's active samples back to zero (the invariant of volume()).
+  void clear_last_volumes();
   /// Binned indices of padded cells (i0..i1, j, k) in `bins`.
   void row(const Bins& bins, int i0, int i1, int j, int k, std::uint32_t& s, std::uint32_t& e) const;
   // Per vertex: where the samples' shape had it at the last bind, and whether it moved since.
@@ -199,7 +201,6 @@ class BoundarySamples {
   // whose volumes and records still hold, and the samples active now that were not then.
   std::vector<std::uint32_t> last_active_, fresh_b_, fresh_src_;
   std::size_t last_binned_ = 0;
-  bool last_incremental_ok_ = false;  // the last bind set every active sample's volume and record
   std::vector<std::uint32_t> compact_; // bind's scratch for active_
   std::vector<std::size_t> compact_count_;  // and where each thread's share of it starts there
   bool velocities_zero_ = false;       // every entry of bvx_, bvy_, bvz_ is zero

@@ -452,7 +452,7 @@ class ReusedDetector final : public DetectorBase {
           const float slack = chunk_disp;
           if (!grid.box_may_hold_particles(p.lo + chunk_cut, p.hi - chunk_cut, a, b)) continue;
           // A moving triangle's reject reach holds the particles' displacement bound too.
-          if (p.moving) p.reach -= ctx_.max_disp - slack;
+          if (p.moving) p.reach -= chunk_cut.x();
           detail::compute_planes(e1, e0, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
           // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
@@ -478,20 +478,22 @@ class ReusedDetector final : public DetectorBase {
   /// their blocks of lanes by 35% against a bound that was either the slow or the full one (with
   /// blocks of 2 x 2 x 2 cells). Blocks of 4 x 4 x 4 cells bound a little less tightly (rows
   /// -32%, blocks of lanes -26%; squashed liver: 15,361 candidates per step against 14,372) but
-  /// the chunk's query reads ~8x fewer of them: bench realtime's collision 0.69 / 0.70 ms per step against 0.78 / 0.72 on the still
-  /// liver, 1.53 / 1.37 against 1.76 / 1.42 on the squashed one (8 x 8 x 8 cells: 0.82 / 0.83 and
-  /// 1.53 / 1.55).
+  /// the chunk's query reads ~8x fewer of them: bench realtime's collision 0.69 / 0.70 ms per
+  /// step against 0.78 / 0.72 on the still liver, 1.53 / 1.37 against 1.76 / 1.42 on the
+  /// squashed one (8 x 8 x 8 cells: 0.82 / 0.83 and 1.53 / 1.55).
   struct FastBlocks {
     static constexpr int kShift = 2;  // blocks of 4 x 4 x 4 cells
     bool active = false;
     float slow = 0.0f;
     std::vector<float> block_disp;  // x fastest; 0 where no particle is fast
     Vec3i dims = Vec3i::Zero();     // blocks per axis
+    /// Index of block (i, j, k) in block_disp.
+    std::size_t index(int i, int j, int k) const {
+      return static_cast<std::size_t>(i) +
+             static_cast<std::size_t>(dims.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims.y()) * k);
+    }
     std::size_t block_of(const Vec3i& cell) const {
-      constexpr int s = kShift;
-      return static_cast<std::size_t>(cell.x() >> s) +
-             static_cast<std::size_t>(dims.x()) *
-                 (static_cast<std::size_t>(cell.y() >> s) + static_cast<std::size_t>(dims.y()) * (cell.z() >> s));
+      return index(cell.x() >> kShift, cell.y() >> kShift, cell.z() >> kShift);
     }
     /// The displacement bound of the particles binned in cells a..b (clamped to the grid): the
     /// largest over their blocks, at least the slow particles' bound.
@@ -500,7 +502,7 @@ class ReusedDetector final : public DetectorBase {
       float m = slow;
       for (int k = a.z() >> s; k <= b.z() >> s; ++k)
         for (int j = a.y() >> s; j <= b.y() >> s; ++j) {
-          const float* row = block_disp.data() + static_cast<std::size_t>(dims.x()) * (j + static_cast<std::size_t>(dims.y()) * k);
+          const float* row = block_disp.data() + index(0, j, k);
           for (int i = a.x() >> s; i <= b.x() >> s; ++i) m = std::max(m, row[i]);
         }
       return m;

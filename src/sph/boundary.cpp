@@ -252,6 +252,11 @@ void BoundarySamples::sort_bins(Bins& bins, const std::vector<std::uint32_t>& tr
   bins.end = static_cast<std::uint32_t>(bsrc_.size());
 }
 
+void BoundarySamples::clear_last_volumes() {
+  for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
+  last_active_.clear();
+}
+
 Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads_req,
                              BoundaryStats& stats) {
   const double t0 = omp_get_wtime();
@@ -265,8 +270,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   stats.samples = tri_.size();
   ++bind_serial_;
   if (nf == 0 || tri_.empty()) {
-    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
-    last_active_.clear();
+    clear_last_volumes();
     indices_.clear();
     bsrc_.clear();
     steady_ = moving_ = {};
@@ -286,8 +290,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const float inv = grid.inverse_cell_size();
 
   if (!surface_) {
-    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
-    last_active_.clear();
+    clear_last_volumes();
     indices_.clear();
     return Status::error("boundary samples: bind before place");
   }
@@ -475,11 +478,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   // A still surface in the same shape and binning as at the last bind, with no moving part: the
   // last bind's volumes and records of the samples active then and now still hold (a sample's
   // volume depends on the shape alone), and only the samples that change state are written.
-  const bool incremental = surface_->still() && same_shape && steady_holds && moving_.begin == moving_.end &&
-                           last_incremental_ok_ && nb == last_binned_;
+  const bool incremental =
+      surface_->still() && same_shape && steady_holds && moving_.begin == moving_.end && nb == last_binned_;
   if (!incremental) {
-    for (const std::uint32_t b : last_active_) bvol_[b] = 0.0f;
-    last_active_.clear();
+    clear_last_volumes();
   }
   bx_.resize(nb + kScanPad), by_.resize(nb + kScanPad), bz_.resize(nb + kScanPad);
   std::fill(bx_.begin() + nb, bx_.end(), 1e30f);  // squared distances overflow to inf: never near
@@ -488,8 +490,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   bvx_.resize(nb), bvy_.resize(nb), bvz_.resize(nb);
   bvol_.resize(nb, 0.0f);
   stats.binned = nb;
-  last_binned_ = nb;
-  last_incremental_ok_ = false;  // until this bind has set every active sample's volume and record
+  last_binned_ = nb;  // (a bind that returns below binned none: the next one is not incremental)
   if (nb == 0) {
     indices_.clear();
     stats.ms += 1e3 * (omp_get_wtime() - t0);
@@ -790,7 +791,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     float* r = records_.data() + 4 * static_cast<std::size_t>(b);
     r[0] = bx_[b], r[1] = by_[b], r[2] = bz_[b], r[3] = bvol_[b];
   }
-  last_incremental_ok_ = true;
   stats.active = active_.size();
   stats.volumes_computed = computed;
   stats.volumes_scaled = scaled;

@@ -149,8 +149,8 @@ void TissueSurface::classify(bool previous_flat, bool same) {
   flat_.resize(m);
   degenerate_.resize(m);
   std::size_t count = 0;
-  // One pass per triangle (a moving organ's every step: ~0.2 ms serial for the 14,838 triangles
-  // of the liver in its tray).
+  // One pass per triangle, on the surface's threads: a moving organ pays it every step (the
+  // 14,838 triangles of the liver in its tray: ~0.08 ms on one thread, 57% of set_positions).
   const int threads = threads_for(threads_, static_cast<std::size_t>(m) / 4);
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : count) if (threads > 1)
   for (std::int64_t t = 0; t < m; ++t) {
