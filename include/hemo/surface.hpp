@@ -58,10 +58,13 @@ class TissueSurface {
   bool still() const { return still_; }
   std::size_t triangle_count() const { return triangles_.size(); }
 
-  /// Incremented by every set_mesh: what was derived from the triangle list is stale.
+  /// Changed by every set_mesh: what was derived from the triangle list is stale. Versions are
+  /// unique in the process (no two surfaces, and no two states of one, share one; a copy shares
+  /// its original's until either changes), so a cache keyed by one cannot be stale.
   std::uint64_t topology_version() const { return topology_version_; }
-  /// Incremented whenever the current positions change (set_mesh, or set_positions with moved
-  /// vertices): what was derived from the shape (e.g. boundary volumes) is stale.
+  /// Changed whenever the current positions change (set_mesh, or set_positions with moved
+  /// vertices): what was derived from the shape (e.g. boundary volumes, plane data) is stale.
+  /// Unique in the process, like topology_version().
   std::uint64_t geometry_version() const { return geometry_version_; }
 
   /// The triangles in a spatially coherent order: by the Morton code of their centroids as they

@@ -395,6 +395,7 @@ class ReusedDetector final : public DetectorBase {
     const auto chunk_verts = surface.chunk_vertices();
     DetectSettings s2 = s;
     mark_fast_particles(grid, paths, s, s2);
+    if (surface.still()) keep_planes_of(surface);
     const bool split = fast_.active;
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
       const Vec3f* V1 = surface.vertices().data();
@@ -453,7 +454,8 @@ class ReusedDetector final : public DetectorBase {
           if (!grid.box_may_hold_particles(p.lo + chunk_cut, p.hi - chunk_cut, a, b)) continue;
           // A moving triangle's reject reach holds the particles' displacement bound too.
           if (p.moving) p.reach -= chunk_cut.x();
-          detail::compute_planes(e1, e0, p);
+          if (C) still_planes(k, e1, p);
+          else detail::compute_planes(e1, e0, p);
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
           // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
           TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap,
@@ -545,6 +547,41 @@ class ReusedDetector final : public DetectorBase {
   }
 
   FastBlocks fast_;
+
+  /// A still surface's plane data in its triangles' spatial order, made when a call first needs
+  /// them and kept while its shape does (the geometry version, which no other shape or surface
+  /// shares): a triangle's planes cost as much as its whole reject (8,100 x 13,070 on one
+  /// thread: 0.27 of 1.35 ms per call).
+  struct StillPlanes {
+    std::uint64_t geometry = 0;            // the shape they belong to (0: none yet)
+    std::vector<detail::PlaneData> data;
+    std::vector<float> scale;              // float_plane_data's scale; negative: double precision
+    std::vector<std::uint8_t> ready;
+  } planes_;
+  void keep_planes_of(const TissueSurface& surface) {
+    if (planes_.geometry == surface.geometry_version() && planes_.ready.size() == surface.triangle_count()) return;
+    planes_.geometry = surface.geometry_version();
+    planes_.data.resize(surface.triangle_count());
+    planes_.scale.resize(surface.triangle_count());
+    planes_.ready.assign(surface.triangle_count(), 0);
+  }
+  /// compute_planes for the triangle at place k of the spatial order of a still surface (corners
+  /// e1): its kept planes, the same compute_planes would make. (Each place belongs to one chunk,
+  /// which one thread visits.)
+  void still_planes(std::int64_t k, const Vec3f* e1, PreparedTriangle& p) {
+    detail::PlaneData& d = planes_.data[k];
+    float& scale = planes_.scale[k];
+    if (!planes_.ready[k]) {
+      if (!detail::float_plane_data(e1, d, scale)) {
+        detail::double_plane_data(e1, d);
+        scale = -1.0f;
+      }
+      planes_.ready[k] = 1;
+    }
+    if (scale < 0.0f || detail::float_planes_ok(scale, p.margin)) static_cast<detail::PlaneData&>(p) = d;
+    else detail::double_plane_data(e1, p);  // a margin too small for the float planes
+    p.planes_ready = true;
+  }
 };
 
 // ---------------------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ void prepare(const TissueSurface& surface, const ParticlePaths& paths, const Aab
 namespace {
 /// Per-edge data of the double-precision branch: vertices, inverse squared edge lengths, and
 /// from the edge planes the inverse altitudes (the vertex opposite edge k lies at its altitude).
-void set_edge_data(const Vec3f* V, PreparedTriangle& p) {
+void set_edge_data(const Vec3f* V, PlaneData& p) {
   for (int k = 0; k < 3; ++k) {
     const Vec3f& a = V[k];
     p.vx[k] = a.x();
@@ -66,48 +66,42 @@ void set_edge_data(const Vec3f* V, PreparedTriangle& p) {
 }
 }  // namespace
 
-namespace {
-
-/// The end-state planes of compute_planes.
-void compute_plane_data(const Vec3f* V1, PreparedTriangle& p) {
-  // Well-shaped triangles (smallest angle above ~0.6 degrees) in single precision: the plane's
-  // error is then ~1e-5 of the triangle's size, far inside the reject margin. Thin ones in
-  // double: a float cross product of nearly parallel edges loses the normal's direction.
-  {
-    const Vec3f* v = V1;
-    const Vec3f E[3] = {v[1] - v[0], v[2] - v[1], v[0] - v[2]};  // edge k runs from vertex k to k + 1
-    const float len2[3] = {E[0].squaredNorm(), E[1].squaredNorm(), E[2].squaredNorm()};
-    const Vec3f n = E[0].cross(-E[2]);
-    const float nlen2 = n.squaredNorm();
-    const float scale = std::max({len2[0], len2[1], len2[2]});
-    // Plane error ~ 1.2e-5 of the longest edge (2e-5 sqrt(scale)): must stay well inside the margin.
-    if (nlen2 > 1e-4f * scale * scale && 4e-10f * scale < 0.0625f * p.margin * p.margin) {
-      const float inv_nlen = 1.0f / std::sqrt(nlen2);
-      const Vec3f u = n * inv_nlen;
-      p.always_test = false;
-      p.nx = u.x();
-      p.ny = u.y();
-      p.nz = u.z();
-      p.nd = u.dot(v[0]);
-      for (int k = 0; k < 3; ++k) {
-        // u is normal to E_k, so |u x E_k| = |E_k|: the inward normal of edge k and, since the
-        // opposite vertex lies at the altitude |n| / |E_k| from it, the inverse altitude.
-        const float inv_len = 1.0f / std::sqrt(len2[k]);
-        const Vec3f in = u.cross(E[k]) * inv_len;  // points into the triangle
-        p.ex[k] = in.x();
-        p.ey[k] = in.y();
-        p.ez[k] = in.z();
-        p.ed[k] = in.dot(v[k]);
-        p.vx[k] = v[k].x();
-        p.vy[k] = v[k].y();
-        p.vz[k] = v[k].z();
-        p.inv_len2[k] = inv_len * inv_len;
-        p.inv_alt[k] = len2[k] * inv_len * inv_nlen;
-      }
-      return;
-    }
+// Well-shaped triangles (smallest angle above ~0.6 degrees) in single precision: the plane's
+// error is then ~1e-5 of the triangle's size, far inside the reject margin. Thin ones in double:
+// a float cross product of nearly parallel edges loses the normal's direction.
+bool float_plane_data(const Vec3f* v, PlaneData& p, float& scale) {
+  const Vec3f E[3] = {v[1] - v[0], v[2] - v[1], v[0] - v[2]};  // edge k runs from vertex k to k + 1
+  const float len2[3] = {E[0].squaredNorm(), E[1].squaredNorm(), E[2].squaredNorm()};
+  const Vec3f n = E[0].cross(-E[2]);
+  const float nlen2 = n.squaredNorm();
+  scale = std::max({len2[0], len2[1], len2[2]});
+  if (!(nlen2 > 1e-4f * scale * scale)) return false;
+  const float inv_nlen = 1.0f / std::sqrt(nlen2);
+  const Vec3f u = n * inv_nlen;
+  p.always_test = false;
+  p.nx = u.x();
+  p.ny = u.y();
+  p.nz = u.z();
+  p.nd = u.dot(v[0]);
+  for (int k = 0; k < 3; ++k) {
+    // u is normal to E_k, so |u x E_k| = |E_k|: the inward normal of edge k and, since the
+    // opposite vertex lies at the altitude |n| / |E_k| from it, the inverse altitude.
+    const float inv_len = 1.0f / std::sqrt(len2[k]);
+    const Vec3f in = u.cross(E[k]) * inv_len;  // points into the triangle
+    p.ex[k] = in.x();
+    p.ey[k] = in.y();
+    p.ez[k] = in.z();
+    p.ed[k] = in.dot(v[k]);
+    p.vx[k] = v[k].x();
+    p.vy[k] = v[k].y();
+    p.vz[k] = v[k].z();
+    p.inv_len2[k] = inv_len * inv_len;
+    p.inv_alt[k] = len2[k] * inv_len * inv_nlen;
   }
-  // Double precision: for thin triangles a float cross product loses the normal's direction.
+  return true;
+}
+
+void double_plane_data(const Vec3f* V1, PlaneData& p) {
   const Vec3d a = V1[0].cast<double>(), b = V1[1].cast<double>(), c = V1[2].cast<double>();
   Vec3d n = (b - a).cross(c - a);
   const double len = n.norm();
@@ -136,6 +130,14 @@ void compute_plane_data(const Vec3f* V1, PreparedTriangle& p) {
   set_edge_data(V1, p);
 }
 
+namespace {
+/// The end-state planes of compute_planes: in single precision where its error stays well inside
+/// the triangle's reject margin, else in double.
+void compute_plane_data(const Vec3f* V1, PreparedTriangle& p) {
+  float scale;
+  if (float_plane_data(V1, p, scale) && float_planes_ok(scale, p.margin)) return;
+  double_plane_data(V1, p);
+}
 }  // namespace
 
 void compute_planes(const TissueSurface& surface, std::uint32_t t, PreparedTriangle& p) {

@@ -17,12 +17,28 @@ namespace hemo::detail {
 ///  - moving triangle: the end position must lie within r + particle displacement + triangle
 ///    displacement of the end-state triangle's slab and edge planes.
 /// Planes are computed lazily (compute_planes) only for triangles that have particles nearby.
-struct PreparedTriangle {
+/// The end-state planes and edges of a triangle: what compute_planes derives from its corners at
+/// the end of the step alone (so a still surface's can be kept across calls).
+struct PlaneData {
   float nx, ny, nz, nd;              ///< unit normal and offset of the end-state plane
   float ex[3], ey[3], ez[3], ed[3];  ///< inward edge-plane normals and offsets
   float inv_alt[3];                  ///< 1 / the distance of the vertex opposite edge k from edge k
   float vx[3], vy[3], vz[3];         ///< end-state vertices (edge k runs from vertex k to k + 1)
   float inv_len2[3];                 ///< 1 / squared length of edge k
+  bool always_test;                  ///< end state (near-)degenerate: no cheap reject
+};
+
+/// compute_planes' plane data in single precision, if the triangle is well shaped enough
+/// (smallest angle above ~0.6 degrees); `scale` = its longest squared edge, for float_planes_ok.
+/// False (d untouched) otherwise.
+bool float_plane_data(const Vec3f* V1, PlaneData& d, float& scale);
+/// Whether float_plane_data's planes (error ~1.2e-5 of the longest edge) lie well inside a
+/// triangle's reject margin.
+inline bool float_planes_ok(float scale, float margin) { return 4e-10f * scale < 0.0625f * margin * margin; }
+/// The same in double precision: any shape (always_test set where the normal is lost).
+void double_plane_data(const Vec3f* V1, PlaneData& d);
+
+struct PreparedTriangle : PlaneData {
   float dvx[3], dvy[3], dvz[3];      ///< moving: each vertex's displacement over the step
   float reach;                       ///< moving: r + displacements + margin; static: r + margin
   float reach_base;                  ///< moving: r + the largest vertex displacement + margin
@@ -32,7 +48,6 @@ struct PreparedTriangle {
   bool active;                       ///< false: degenerate, or cannot reach any particle this call
   bool moving;                       ///< some vertex moved during the step
   bool planes_ready;
-  bool always_test;                  ///< end state (near-)degenerate: no cheap reject
 };
 
 struct CallContext {

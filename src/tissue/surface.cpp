@@ -1,10 +1,20 @@
 #include <algorithm>
+#include <atomic>
 #include <string>
 
 #include "hemo/parallel.hpp"
 #include "hemo/surface.hpp"
 
 namespace hemo {
+namespace {
+/// Versions are drawn from one counter for every surface of the process, so that a version names
+/// one shape (or triangle list) of one surface: a cache keyed by it cannot mistake another
+/// surface, or a surface made later at the same address, for the one it was made from.
+std::uint64_t next_version() {
+  static std::atomic<std::uint64_t> counter{0};
+  return counter.fetch_add(1, std::memory_order_relaxed) + 1;
+}
+}  // namespace
 
 Status validate_mesh(const SurfaceMesh& mesh) {
   if (mesh.vertices.size() >= std::numeric_limits<std::uint32_t>::max())
@@ -40,8 +50,8 @@ Status TissueSurface::set_mesh(SurfaceMesh mesh, std::span<const Vec3f> previous
   classify(false, false);
   sort_spatially();
   set_corners(still_);
-  ++topology_version_;
-  ++geometry_version_;
+  topology_version_ = next_version();
+  geometry_version_ = next_version();
   return {};
 }
 
@@ -56,7 +66,7 @@ Status TissueSurface::set_positions(std::span<const Vec3f> current) {
   // Still and given the same positions again (a host that hands over a resting organ's vertices
   // every step): nothing changes.
   if (same && still_) return {};
-  if (!same) ++geometry_version_;
+  if (!same) geometry_version_ = next_version();
   still_ = same;  // the previous shape is the one replaced
   previous_.swap(current_);
   current_.assign(current.begin(), current.end());

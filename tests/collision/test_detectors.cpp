@@ -324,6 +324,57 @@ TEST(Detectors, RepeatedCallsOnAMovingSurfaceAgreeWithBruteForce) {
   }
 }
 
+TEST(Detectors, KeptPlanesOfAStillSurfaceFollowTheShapeTheyWereMadeFor) {
+  // The reused detector keeps a still surface's planes across calls. Two still surfaces of the
+  // same triangle list (one shifted by less than a radius: the same triangles stay near blood),
+  // then the first one moved and at rest in its new shape: one detector object sees them in turn
+  // and must give brute force's records on each.
+  SurfaceMesh liver;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
+  const float r = 0.002f;
+  const ParticleArrays p = apps::blood_on_organ(liver, 3000, r);
+  SurfaceMesh shifted = liver;
+  for (Vec3f& v : shifted.vertices) v += Vec3f(0.0007f, -0.0003f, -0.0004f);
+  TissueSurface a = surface_of(liver), b = surface_of(shifted);
+  ContactQuery q;
+  ASSERT_TRUE(q.build_grid(p, a, 4 * r, DetectorKind::Reused).ok());
+  ParticlePaths paths;
+  std::vector<float> buf(6 * p.size());
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const std::uint32_t i = q.grid().order()[k];
+    const float v[6] = {p.px[i], p.py[i], p.pz[i], p.x[i], p.y[i], p.z[i]};
+    for (int f = 0; f < 6; ++f) buf[f * p.size() + k] = v[f];
+  }
+  const std::size_t n = p.size();
+  paths = {buf.data(), buf.data() + n, buf.data() + 2 * n, buf.data() + 3 * n, buf.data() + 4 * n, buf.data() + 5 * n, n};
+  auto reused = make_detector(DetectorKind::Reused);
+  auto brute = make_detector(DetectorKind::Brute);
+  DetectSettings ds;
+  ds.radius = r;
+  auto check = [&](const TissueSurface& s, const char* what) {
+    ASSERT_TRUE(s.still()) << what;
+    std::vector<Contact> cr, cb;
+    DetectStats sr, sb;
+    ASSERT_TRUE(reused->detect(q.grid(), paths, s, ds, cr, sr).ok()) << what;
+    ASSERT_TRUE(brute->detect(q.grid(), paths, s, ds, cb, sb).ok()) << what;
+    ASSERT_GT(cb.size(), 500u) << what;
+    ASSERT_EQ(cr.size(), cb.size()) << what;
+    for (std::size_t k = 0; k < cb.size(); ++k) {
+      ASSERT_EQ(cr[k].particle, cb[k].particle) << what;
+      ASSERT_EQ(cr[k].triangle, cb[k].triangle) << what;
+      ASSERT_EQ(cr[k].distance, cb[k].distance) << what;
+    }
+  };
+  check(a, "first surface");
+  check(b, "second surface, same triangles shifted");
+  check(a, "first surface again");
+  std::vector<Vec3f> raised = liver.vertices;
+  for (Vec3f& v : raised) v.z() += 0.6f * r;
+  ASSERT_TRUE(a.set_positions(raised).ok());
+  ASSERT_TRUE(a.set_positions(raised).ok());  // at rest in the raised shape
+  check(a, "first surface at rest after a move");
+}
+
 TEST(Detectors, FarOutlierParticleSparseGridSameContacts) {
   SurfaceMesh liver;
   ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
