@@ -23,6 +23,8 @@ class ContactQuery {
   Status detect(DetectorKind kind, const TissueSurface& surface, const DetectSettings& s,
                 std::vector<Contact>& contacts, DetectStats& stats);
   const UniformGrid& grid() const { return grid_; }
+  /// The particle paths of the last build_grid, in the grid's order (what detectors take).
+  const ParticlePaths& paths() const { return paths_; }
   double grid_ms() const { return grid_ms_; }
 
  private:

@@ -285,15 +285,7 @@ TEST(Detectors, RepeatedCallsOnAMovingSurfaceAgreeWithBruteForce) {
   auto brute = make_detector(DetectorKind::Brute);
   ContactQuery q;
   ASSERT_TRUE(q.build_grid(p, s, 0.008f, DetectorKind::Reused).ok());
-  ParticlePaths paths;
-  std::vector<float> buf(6 * p.size());
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    const std::uint32_t i = q.grid().order()[k];
-    const float v[6] = {p.px[i], p.py[i], p.pz[i], p.x[i], p.y[i], p.z[i]};
-    for (int f = 0; f < 6; ++f) buf[f * p.size() + k] = v[f];
-  }
-  const std::size_t n = p.size();
-  paths = {buf.data(), buf.data() + n, buf.data() + 2 * n, buf.data() + 3 * n, buf.data() + 4 * n, buf.data() + 5 * n, n};
+  const ParticlePaths& paths = q.paths();
   DetectSettings ds;
   ds.radius = 0.002f;
   std::vector<Vec3f> pos = liver.vertices;
@@ -338,15 +330,7 @@ TEST(Detectors, KeptPlanesOfAStillSurfaceFollowTheShapeTheyWereMadeFor) {
   TissueSurface a = surface_of(liver), b = surface_of(shifted);
   ContactQuery q;
   ASSERT_TRUE(q.build_grid(p, a, 4 * r, DetectorKind::Reused).ok());
-  ParticlePaths paths;
-  std::vector<float> buf(6 * p.size());
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    const std::uint32_t i = q.grid().order()[k];
-    const float v[6] = {p.px[i], p.py[i], p.pz[i], p.x[i], p.y[i], p.z[i]};
-    for (int f = 0; f < 6; ++f) buf[f * p.size() + k] = v[f];
-  }
-  const std::size_t n = p.size();
-  paths = {buf.data(), buf.data() + n, buf.data() + 2 * n, buf.data() + 3 * n, buf.data() + 4 * n, buf.data() + 5 * n, n};
+  const ParticlePaths& paths = q.paths();
   auto reused = make_detector(DetectorKind::Reused);
   auto brute = make_detector(DetectorKind::Brute);
   DetectSettings ds;
