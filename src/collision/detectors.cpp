@@ -550,8 +550,8 @@ class ReusedDetector final : public DetectorBase {
 
   /// A still surface's plane data in its triangles' spatial order, made when a call first needs
   /// them and kept while its shape does (the geometry version, which no other shape or surface
-  /// shares): a triangle's planes cost as much as its whole reject (8,100 x 13,070 on one
-  /// thread: 0.27 of 1.35 ms per call).
+  /// shares). Each call made them again for every triangle near blood: 8,100 x 13,070, one
+  /// thread, ~0.09 of 1.35 ms per call; in alternating runs on 2 threads 3-19% per call.
   struct StillPlanes {
     std::uint64_t geometry = 0;            // the shape they belong to (0: none yet)
     std::vector<detail::PlaneData> data;
