@@ -470,6 +470,50 @@ TEST(Boundary, SteadyTrayUnderAMovingLiverBindsLikeAFreshBinding) {
   EXPECT_GT(pairs, 20000u);
 }
 
+TEST(Boundary, OneSetOfSamplesGivenTwoSurfacesInTurnFollowsTheOneItIsGiven) {
+  // Two still surfaces of the same triangle list, each set once (their versions were both 1 while
+  // each surface counted its own), the second stretched by 3% about a vertex (other volumes, not
+  // just other positions): one set of samples placed on each in turn must bind what a fresh set
+  // binds for that surface.
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  TissueSurface a, b;
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_2052.stl", mesh, a));
+  SurfaceMesh shifted = mesh;
+  for (Vec3f& v : shifted.vertices) v = mesh.vertices[0] + 1.03f * (v - mesh.vertices[0]);
+  ASSERT_TRUE(b.set_mesh(shifted).ok());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<Vec3f> pts;
+  for (std::size_t v = 0; v < mesh.vertices.size(); v += 5)
+    pts.push_back(mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  GridSettings gs;
+  gs.cell_size = h;
+  gs.lattice_origin = true;
+  UniformGrid g;
+  ASSERT_NO_FATAL_FAILURE(build_grid(g, pts, gs));
+  const CubicSplineKernel W(h);
+  BoundarySamples shared;
+  for (const TissueSurface* s : {&a, &b, &a}) {
+    SCOPED_TRACE(s == &a ? "first surface" : "second surface");
+    BoundaryStats st, fresh_st;
+    shared.place(*s, d, 0.001f);
+    ASSERT_TRUE(shared.bind(g, W, 0, st).ok());
+    BoundarySamples fresh;
+    fresh.place(*s, d, 0.001f);
+    ASSERT_TRUE(fresh.bind(g, W, 0, fresh_st).ok());
+    ASSERT_EQ(shared.binned_count(), fresh.binned_count());
+    ASSERT_TRUE(std::equal(shared.indices().begin(), shared.indices().end(), fresh.indices().begin(), fresh.indices().end()));
+    ASSERT_GT(shared.indices().size(), 1000u);
+    for (std::uint32_t q : shared.indices()) {
+      ASSERT_EQ(shared.x()[q], fresh.x()[q]);
+      ASSERT_EQ(shared.y()[q], fresh.y()[q]);
+      ASSERT_EQ(shared.z()[q], fresh.z()[q]);
+      ASSERT_EQ(shared.volume()[q], fresh.volume()[q]);
+    }
+  }
+}
+
 TEST(Boundary, VolumesAreCachedOnAStillSurfaceAndRecomputedWhenItMovesOrIsCut) {
   const float d = 0.002f, h = 2 * d;
   TissueSurface floor;
