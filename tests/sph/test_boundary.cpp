@@ -61,6 +61,16 @@ std::vector<Vec3f> random_points_in_box(std::span<const Vec3f> vertices, int cou
   return pts;
 }
 
+// Points near a surface: every stride-th vertex pushed off by up to `spread` along each axis.
+std::vector<Vec3f> points_near_vertices(std::span<const Vec3f> vertices, std::size_t stride, float spread,
+                                        unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::vector<Vec3f> pts;
+  for (std::size_t v = 0; v < vertices.size(); v += stride) pts.push_back(vertices[v] + spread * Vec3f(u(rng), u(rng), u(rng)));
+  return pts;
+}
+
 // Sorted particle s's boundary neighbours as (position, volume), sorted.
 std::vector<std::array<float, 4>> listed_samples(const BoundarySamples& b, std::uint32_t s) {
   std::vector<std::array<float, 4>> out;
@@ -249,11 +259,7 @@ TEST(Boundary, SkippingFarTrianglesLosesNoNeighbourAndNoVolume) {
   for (Vec3f& v : moved) v.z() += 1e-5f;
   ASSERT_TRUE(liver.set_positions(moved).ok());
   // Particles near the surface: vertices pushed off by up to h along a random direction.
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<float> u(-1, 1);
-  std::vector<Vec3f> few;
-  for (std::size_t v = 0; v < mesh.vertices.size(); v += 97)
-    few.push_back(mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  const std::vector<Vec3f> few = points_near_vertices(mesh.vertices, 97, 0.6f * h, 11);
   std::vector<Vec3f> all = few;
   for (const Vec3f& p : random_points_in_box(mesh.vertices, 40000, 3)) all.push_back(p);
   Bound sparse, dense;
@@ -280,11 +286,7 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
   SurfaceMesh mesh;
   TissueSurface liver;
   ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_2052.stl", mesh, liver));
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 1);
-  std::vector<Vec3f> pts;
-  for (std::size_t v = 0; v < mesh.vertices.size(); v += 7)
-    pts.push_back(mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  std::vector<Vec3f> pts = points_near_vertices(mesh.vertices, 7, 0.6f * h, 5);
   const CubicSplineKernel W(h);
   GridSettings gs;
   gs.cell_size = h;
@@ -482,11 +484,7 @@ TEST(Boundary, OneSetOfSamplesGivenTwoSurfacesInTurnFollowsTheOneItIsGiven) {
   SurfaceMesh shifted = mesh;
   for (Vec3f& v : shifted.vertices) v = mesh.vertices[0] + 1.03f * (v - mesh.vertices[0]);
   ASSERT_TRUE(b.set_mesh(shifted).ok());
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<float> u(-1, 1);
-  std::vector<Vec3f> pts;
-  for (std::size_t v = 0; v < mesh.vertices.size(); v += 5)
-    pts.push_back(mesh.vertices[v] + 0.6f * h * Vec3f(u(rng), u(rng), u(rng)));
+  const std::vector<Vec3f> pts = points_near_vertices(mesh.vertices, 5, 0.6f * h, 11);
   GridSettings gs;
   gs.cell_size = h;
   gs.lattice_origin = true;
