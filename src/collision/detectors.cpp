@@ -450,7 +450,6 @@ class ReusedDetector final : public DetectorBase {
           // blocks in reach of each triangle cut the rows visited by another 12% in the pour but
           // cost more in its block loop than it saved: bench realtime's collision 0.85-0.88 ms
           // per step against 0.81-0.83 with the chunk's bound.)
-          const float slack = chunk_disp;
           if (!grid.box_may_hold_particles(p.lo + chunk_cut, p.hi - chunk_cut, a, b)) continue;
           // A moving triangle's reject reach holds the particles' displacement bound too.
           if (p.moving) p.reach -= chunk_cut.x();
@@ -459,8 +458,8 @@ class ReusedDetector final : public DetectorBase {
           // Batched where the box is tight (survivors dense among its runs); a box grown by a
           // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
           TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap,
-                                /*buffered=*/slack <= static_cast<float>(ctx_.radius));
-          visit_triangle(grid, p, a, b, slack, tester);
+                                /*buffered=*/chunk_disp <= static_cast<float>(ctx_.radius));
+          visit_triangle(grid, p, a, b, chunk_disp, tester);
         }
       }
     };
@@ -559,7 +558,8 @@ class ReusedDetector final : public DetectorBase {
     std::vector<std::uint8_t> ready;
   } planes_;
   void keep_planes_of(const TissueSurface& surface) {
-    if (planes_.geometry == surface.geometry_version() && planes_.ready.size() == surface.triangle_count()) return;
+    // The same version is the same shape of the same triangle list (set_mesh changes it too).
+    if (planes_.geometry == surface.geometry_version()) return;
     planes_.geometry = surface.geometry_version();
     planes_.data.resize(surface.triangle_count());
     planes_.scale.resize(surface.triangle_count());

@@ -10,13 +10,6 @@
 
 namespace hemo::detail {
 
-/// Per-triangle data for one call. The cheap reject is conservative:
-///  - static triangle: the particle's path segment cannot come within r of the triangle if both
-///    of its ends lie beyond the same one of the five planes bounding the r-neighbourhood of the
-///    triangle (its two slab faces, its three edge planes), each pushed out by r;
-///  - moving triangle: the end position must lie within r + particle displacement + triangle
-///    displacement of the end-state triangle's slab and edge planes.
-/// Planes are computed lazily (compute_planes) only for triangles that have particles nearby.
 /// The end-state planes and edges of a triangle: what compute_planes derives from its corners at
 /// the end of the step alone (so a still surface's can be kept across calls).
 struct PlaneData {
@@ -38,6 +31,13 @@ inline bool float_planes_ok(float scale, float margin) { return 4e-10f * scale <
 /// The same in double precision: any shape (always_test set where the normal is lost).
 void double_plane_data(const Vec3f* V1, PlaneData& d);
 
+/// Per-triangle data for one call. The cheap reject is conservative:
+///  - static triangle: the particle's path segment cannot come within r of the triangle if both
+///    of its ends lie beyond the same one of the five planes bounding the r-neighbourhood of the
+///    triangle (its two slab faces, its three edge planes), each pushed out by r;
+///  - moving triangle: the end position must lie within r + particle displacement + triangle
+///    displacement of the end-state triangle's slab and edge planes.
+/// Planes are computed lazily (compute_planes) only for triangles that have particles nearby.
 struct PreparedTriangle : PlaneData {
   float dvx[3], dvy[3], dvz[3];      ///< moving: each vertex's displacement over the step
   float reach;                       ///< moving: r + displacements + margin; static: r + margin

@@ -307,7 +307,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   // Viscosity alone among the fluid pairs (no surface tension, no XSPH, one viscosity) with
   // compute_density's viscosity factors stored: eight neighbours at a time from the factors and
   // velocity records (velocity, 1 / rho), for the solvers that ask (viscosity_in_lanes).
-  const bool lanes = have_pair_gradients_ && pair_factors_viscous_;
+  const bool lanes = pair_factors_viscous_;  // set with the pair factors, cleared with them
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
   const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
   if (lanes) {
