@@ -256,6 +256,23 @@ class TriangleTester {
   std::uint32_t count_ = 0;
 };
 
+/// Calls f(j, k) for every row of cells (a.x()..b.x(), j, k) of the box a..b (inside a dense grid)
+/// whose row holds particles somewhere along x (the grid's row bits: in the still-liver pour a
+/// triangle's box crosses ~13 rows of cells for one that holds blood). f returns false to stop.
+template <class F>
+void for_each_occupied_row(const UniformGrid& grid, const Vec3i& a, const Vec3i& b, F&& f) {
+  const int q0 = a.y() >> 6, q1 = b.y() >> 6;
+  const std::uint64_t first = ~std::uint64_t{0} << (a.y() & 63), last = ~std::uint64_t{0} >> (63 - (b.y() & 63));
+  for (int k = a.z(); k <= b.z(); ++k) {
+    const std::uint64_t* w = grid.row_bits(k);
+    for (int q = q0; q <= q1; ++q) {
+      std::uint64_t bits = w[q] & (q == q0 ? first : ~std::uint64_t{0}) & (q == q1 ? last : ~std::uint64_t{0});
+      for (; bits != 0; bits &= bits - 1)
+        if (!f((q << 6) + __builtin_ctzll(bits), k)) return;
+    }
+  }
+}
+
 /// The particle runs of the cells that triangle p can reach: its grown box, and in each row of
 /// cells only the x-interval where the triangle's slab (plane +- reach) passes, so large tilted
 /// triangles do not scan the many cells of their box that lie far from their plane.
@@ -275,40 +292,31 @@ void visit_triangle(const UniformGrid& grid, const PreparedTriangle& p, const Ve
     grid.for_each_cell_in_range(a, b, [&](const OccupiedCell& c) { f(c.particles); });
     return;
   }
-  // Only the rows that hold particles (the grid's row bits; a..b lie inside the grid): in the
-  // still-liver pour a triangle's box crosses ~13 rows of cells for one that holds blood.
-  const int q0 = a.y() >> 6, q1 = b.y() >> 6;
-  const std::uint64_t first = ~std::uint64_t{0} << (a.y() & 63), last = ~std::uint64_t{0} >> (63 - (b.y() & 63));
-  for (int k = a.z(); k <= b.z(); ++k) {
-    const std::uint64_t* w = grid.row_bits(k);
-    for (int q = q0; q <= q1; ++q) {
-      std::uint64_t bits = w[q] & (q == q0 ? first : ~std::uint64_t{0}) & (q == q1 ? last : ~std::uint64_t{0});
-      for (; bits != 0; bits &= bits - 1) {
-        const int j = (q << 6) + __builtin_ctzll(bits);
-        int i0 = a.x(), i1 = b.x();
-        if (narrow) {
-          // Rows empty over the box's x-range skip the arithmetic below (two loads; without
-          // narrowing the run's own lookup makes the same test).
-          if (!grid.row_has_particles(i0, i1, j, k)) continue;
-          // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
-          const float y0 = o.y() + j * h, z0 = o.z() + k * h;
-          const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
-          const float zlo = std::min(p.nz * z0, p.nz * (z0 + h)), zhi = std::max(p.nz * z0, p.nz * (z0 + h));
-          const float slack = 1e-3f * h;
-          // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
-          const float R = p.reach + binned_slack;
-          const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
-          float xa = lo_v * inv_nx, xb = hi_v * inv_nx;
-          if (xa > xb) std::swap(xa, xb);
-          // Clamped before the conversion: a nearly vertical plane gives huge x-ranges.
-          i0 = std::max(i0, static_cast<int>(std::max(std::floor((xa - o.x()) * inv_h), -2.0f)) - 1);
-          i1 = std::min(i1, static_cast<int>(std::min(std::floor((xb - o.x()) * inv_h), 4.0e6f)) + 1);
-          if (i0 > i1) continue;
-        }
-        grid.for_each_run_in_row(i0, i1, j, k, f);
-      }
+  // Only the rows that hold particles (a..b lie inside the grid).
+  for_each_occupied_row(grid, a, b, [&](int j, int k) {
+    int i0 = a.x(), i1 = b.x();
+    if (narrow) {
+      // Rows empty over the box's x-range skip the arithmetic below (two loads; without
+      // narrowing the run's own lookup makes the same test).
+      if (!grid.row_has_particles(i0, i1, j, k)) return true;
+      // Range of ny*y + nz*z over the row's cells (a little margin for rounding).
+      const float y0 = o.y() + j * h, z0 = o.z() + k * h;
+      const float ylo = std::min(p.ny * y0, p.ny * (y0 + h)), yhi = std::max(p.ny * y0, p.ny * (y0 + h));
+      const float zlo = std::min(p.nz * z0, p.nz * (z0 + h)), zhi = std::max(p.nz * z0, p.nz * (z0 + h));
+      const float slack = 1e-3f * h;
+      // nx * x must lie in [nd - R - (yhi + zhi), nd + R - (ylo + zlo)].
+      const float R = p.reach + binned_slack;
+      const float lo_v = p.nd - R - (yhi + zhi) - slack, hi_v = p.nd + R - (ylo + zlo) + slack;
+      float xa = lo_v * inv_nx, xb = hi_v * inv_nx;
+      if (xa > xb) std::swap(xa, xb);
+      // Clamped before the conversion: a nearly vertical plane gives huge x-ranges.
+      i0 = std::max(i0, static_cast<int>(std::max(std::floor((xa - o.x()) * inv_h), -2.0f)) - 1);
+      i1 = std::min(i1, static_cast<int>(std::min(std::floor((xb - o.x()) * inv_h), 4.0e6f)) + 1);
+      if (i0 > i1) return true;
     }
-  }
+    grid.for_each_run_in_row(i0, i1, j, k, f);
+    return true;
+  });
 }
 
 Status check_inputs(const UniformGrid& grid, const ParticlePaths& paths, const DetectSettings& s) {
@@ -382,7 +390,7 @@ class ReusedDetector final : public DetectorBase {
   Status detect(const UniformGrid& grid, const ParticlePaths& paths, const TissueSurface& surface,
                 const DetectSettings& s, std::vector<Contact>& contacts, DetectStats& st) override {
     // No per-triangle pass of its own: each triangle's box, planes and tests are made in one go
-    // by the thread that visits it, and nothing is kept across calls.
+    // by the thread that visits it (a still surface's planes are kept across calls).
     const auto order = grid.order();
     const auto tri_order = surface.spatial_order();
     const std::int64_t m = static_cast<std::int64_t>(surface.triangle_count());
@@ -397,6 +405,7 @@ class ReusedDetector final : public DetectorBase {
     mark_fast_particles(grid, paths, s, s2);
     if (surface.still()) keep_planes_of(surface);
     const bool split = fast_.active;
+    local_.resize(static_cast<std::size_t>(resolve_threads(s.threads)));  // at least the search's threads
     auto search = [&](std::vector<Contact>& out, std::size_t& cand, std::size_t& cap) {
       const Vec3f* V1 = surface.vertices().data();
       const Vec3f* V0 = surface.previous_vertices().data();
@@ -435,6 +444,14 @@ class ReusedDetector final : public DetectorBase {
         }
         const Vec3f chunk_cut = Vec3f::Constant(ctx_.max_disp - chunk_disp);
         if (!grid.box_may_hold_particles(lo + chunk_cut, hi - chunk_cut, a, b)) continue;
+        // A chunk with few enough particles in its box (all but the densest) copies them out
+        // once, and its triangles test those; the others walk the rows of their own boxes.
+        ChunkParticles& cp = local_[omp_get_thread_num()];
+        const bool gathered = grid.dense() && cp.gather(grid, paths, order, a, b, lo + chunk_cut, hi - chunk_cut);
+        if (gathered && cp.count == 0) continue;
+        // Batched where the box is tight (survivors dense among its runs); a box grown by a
+        // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
+        const bool buffered = chunk_disp <= static_cast<float>(ctx_.radius);
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -445,21 +462,25 @@ class ReusedDetector final : public DetectorBase {
           else detail::triangle_corners(surface, t, c1, c0);
           detail::prepare_triangle(surface, ctx_, t, e1, e0, p);
           if (!p.active) continue;
-          // Cells of the box grown by the chunk's displacement bound; only triangles whose box
-          // holds an occupied block of cells (the grid's coarse summary) matter. (A bound of the
-          // blocks in reach of each triangle cut the rows visited by another 12% in the pour but
-          // cost more in its block loop than it saved: bench realtime's collision 0.85-0.88 ms
-          // per step against 0.81-0.83 with the chunk's bound.)
-          if (!grid.box_may_hold_particles(p.lo + chunk_cut, p.hi - chunk_cut, a, b)) continue;
+          // Its box grown by the chunk's displacement bound must hold some of the chunk's
+          // particles, or (not gathered) an occupied block of cells (the grid's coarse summary).
+          // (A bound of the blocks in reach of each triangle cut the rows visited by another 12%
+          // in the pour but cost more in its block loop than it saved: bench realtime's collision
+          // 0.85-0.88 ms per step against 0.81-0.83 with the chunk's bound.)
+          const Vec3f tlo = p.lo + chunk_cut, thi = p.hi - chunk_cut;
+          if (gathered ? !cp.may_reach(tlo, thi) : !grid.box_may_hold_particles(tlo, thi, a, b)) continue;
           // A moving triangle's reject reach holds the particles' displacement bound too.
           if (p.moving) p.reach -= chunk_cut.x();
           if (C) still_planes(k, e1, p);
           else detail::compute_planes(e1, e0, p);
-          // Batched where the box is tight (survivors dense among its runs); a box grown by a
-          // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
-          TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap,
-                                /*buffered=*/chunk_disp <= static_cast<float>(ctx_.radius));
-          visit_triangle(grid, p, a, b, chunk_disp, tester);
+          if (gathered) {
+            const ParticlePaths local = cp.paths();  // the tester keeps a reference
+            TriangleTester tester(surface, local, ctx_, cp.caller_order(), t, p, out, cand, cap, buffered);
+            cp.for_each_block_near(tlo, thi, tester);
+          } else {
+            TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap, buffered);
+            visit_triangle(grid, p, a, b, chunk_disp, tester);
+          }
         }
       }
     };
@@ -546,6 +567,108 @@ class ReusedDetector final : public DetectorBase {
   }
 
   FastBlocks fast_;
+
+  /// The particles whose end positions lie in a chunk's grown box, copied out of the grid's runs
+  /// (SoA, padded to whole blocks of eight, with each block's box): the chunk's triangles test
+  /// the blocks whose boxes meet theirs, instead of each walking the rows of cells of its own box
+  /// and testing whole cells' runs. 8,100 x 13,070, one thread: instructions per call 9.85M ->
+  /// 8.37M, mispredicted branches 42.9k -> 25.4k (cachegrind), the same candidates and contacts.
+  /// (Box tests block by block in a branch were slower than the row walk they replaced: each
+  /// mispredicted; hence the block masks in SIMD. A chunk holds up to 16 triangles, whose boxes
+  /// span ~3 cells; a chunk of the 1M-particle pool holds hundreds of particles, whose blocks
+  /// mostly miss a given triangle's box: beyond kMax the rows of cells narrowed by each
+  /// triangle's slab do better.)
+  struct ChunkParticles {
+    static constexpr std::uint32_t kMax = 256;
+    static constexpr int kBlocks = kMax / 8;  // block boxes, in whole vectors of eight
+    static_assert(kBlocks % 8 == 0 && kBlocks <= 32, "block masks of 32 bits");
+    alignas(32) float f[6][kMax];              // x0, y0, z0, x1, y1, z1
+    alignas(32) float bb[6][kBlocks];          // block q's end positions: low (bb[c]), high (bb[3 + c])
+    std::uint32_t idx[kMax + 8];               // sorted indices (append_lanes writes 8 at once)
+    std::uint32_t order[kMax];                 // the caller's indices
+    std::uint32_t count = 0;
+    Vec3f lo, hi;                              // box of all end positions
+
+    ParticlePaths paths() const { return {f[0], f[1], f[2], f[3], f[4], f[5], (count + 7u) & ~7u}; }
+    std::span<const std::uint32_t> caller_order() const { return {order, count}; }
+    bool may_reach(const Vec3f& tlo, const Vec3f& thi) const {
+      return (tlo.array() <= hi.array()).all() && (thi.array() >= lo.array()).all();
+    }
+    /// tester.scan over the blocks whose boxes meet [tlo, thi].
+    void for_each_block_near(const Vec3f& tlo, const Vec3f& thi, TriangleTester& tester) const {
+      using namespace detail::simd;
+      std::uint32_t m = 0;
+      for (int o = 0; o < kBlocks; o += 8) {
+        const auto in = (load(bb[0] + o) <= splat(thi.x())) & (load(bb[3] + o) >= splat(tlo.x())) &
+                        (load(bb[1] + o) <= splat(thi.y())) & (load(bb[4] + o) >= splat(tlo.y())) &
+                        (load(bb[2] + o) <= splat(thi.z())) & (load(bb[5] + o) >= splat(tlo.z()));
+        m |= mask(in) << o;
+      }
+      for (; m != 0; m &= m - 1) {
+        const std::uint32_t q = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
+        tester.scan(q, std::min(q + 8, count));
+      }
+    }
+
+    /// The particles of cells a..b (a dense grid's) whose end positions lie in [blo, bhi]; false
+    /// if more than kMax do. Every particle that can touch a triangle of the chunk ends within
+    /// r + its displacement + margin of it, so inside the chunk's box grown by as much.
+    bool gather(const UniformGrid& grid, const ParticlePaths& p, std::span<const std::uint32_t> ord, const Vec3i& a,
+                const Vec3i& b, const Vec3f& blo, const Vec3f& bhi) {
+      using namespace detail::simd;
+      count = 0;
+      const std::uint32_t n = static_cast<std::uint32_t>(p.count);
+      const f8 lx = splat(blo.x()), ly = splat(blo.y()), lz = splat(blo.z());
+      const f8 hx = splat(bhi.x()), hy = splat(bhi.y()), hz = splat(bhi.z());
+      bool fits = true;
+      for_each_occupied_row(grid, a, b, [&](int j, int k) {
+        grid.for_each_run_in_row(a.x(), b.x(), j, k, [&](ParticleRange r) {
+          for (std::uint32_t s0 = r.begin; s0 < r.end && fits; s0 += 8) {
+            const std::uint32_t len = std::min<std::uint32_t>(8, r.end - s0);
+            f8 x, y, z;
+            if (s0 + 8 <= n) {
+              x = load(p.x1 + s0), y = load(p.y1 + s0), z = load(p.z1 + s0);
+            } else {  // the last block of the arrays
+              float buf[3][8] = {};
+              std::memcpy(buf[0], p.x1 + s0, len * sizeof(float));
+              std::memcpy(buf[1], p.y1 + s0, len * sizeof(float));
+              std::memcpy(buf[2], p.z1 + s0, len * sizeof(float));
+              x = load(buf[0]), y = load(buf[1]), z = load(buf[2]);
+            }
+            const unsigned in =
+                mask((x >= lx) & (x <= hx) & (y >= ly) & (y <= hy) & (z >= lz) & (z <= hz)) & ((1u << len) - 1u);
+            fits = count + static_cast<std::uint32_t>(__builtin_popcount(in)) <= kMax;
+            if (fits) count = static_cast<std::uint32_t>(append_lanes(idx + count, s0, in) - idx);
+          }
+        });
+        return fits;
+      });
+      if (!fits) return false;
+      const float* src[6] = {p.x0, p.y0, p.z0, p.x1, p.y1, p.z1};
+      constexpr float kBig = std::numeric_limits<float>::max();
+      for (int c = 0; c < 3; ++c)
+        for (int q = 0; q < kBlocks; ++q) bb[c][q] = kBig, bb[3 + c][q] = -kBig;  // empty blocks meet nothing
+      for (std::uint32_t q = 0; q < count; ++q) {
+        const std::uint32_t s = idx[q];
+        for (int c = 0; c < 6; ++c) f[c][q] = src[c][s];
+        order[q] = ord[s];
+        for (int c = 0; c < 3; ++c) {
+          bb[c][q / 8] = std::min(bb[c][q / 8], f[3 + c][q]);
+          bb[3 + c][q / 8] = std::max(bb[3 + c][q / 8], f[3 + c][q]);
+        }
+      }
+      for (std::uint32_t q = count; q < ((count + 7u) & ~7u); ++q)  // the last block's free lanes
+        for (int c = 0; c < 6; ++c) f[c][q] = 0.0f;
+      for (int c = 0; c < 3; ++c) {
+        f8 l = load(bb[c]), u = load(bb[3 + c]);
+        for (int o = 8; o < kBlocks; o += 8) l = vmin(l, load(bb[c] + o)), u = vmax(u, load(bb[3 + c] + o));
+        lo[c] = l[0], hi[c] = u[0];
+        for (int k = 1; k < 8; ++k) lo[c] = std::min(lo[c], l[k]), hi[c] = std::max(hi[c], u[k]);
+      }
+      return true;
+    }
+  };
+  std::vector<CacheAligned<ChunkParticles>> local_;
 
   /// A still surface's plane data in its triangles' spatial order, made when a call first needs
   /// them and kept while its shape does (the geometry version, which no other shape or surface

@@ -533,6 +533,24 @@ TEST(Detectors, FastDropsAmongRestingBloodAreFoundWhereverTheyEnd) {
   expect_identical(p, rising, r, h, 500);
 }
 
+// The reused detector copies the particles in reach of a chunk of triangles out of the grid once
+// and tests each triangle against the blocks of them near it, unless a chunk holds more than a few
+// hundred (then each triangle walks the rows of cells of its own box). A thin film (a handful per
+// chunk at its rim, tens inside) and a thick one (12 layers: hundreds per chunk) on the
+// 13,070-triangle liver, still and rising into the blood, against brute force.
+TEST(Detectors, ChunksWithAFewToHundredsOfParticlesInReachFindTheBruteForcePairs) {
+  SurfaceMesh m;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_13070.stl", m).ok());
+  const float r = 0.001f, h = 0.004f;
+  std::vector<Vec3f> below = m.vertices;
+  for (Vec3f& v : below) v.z() -= 0.8f * r;
+  for (int layers : {1, 12}) {
+    const ParticleArrays p = apps::blood_on_organ(m, 6000, r, layers);
+    expect_identical(p, surface_of(m), r, h, 500);
+    expect_identical(p, surface_of(m, &below), r, h, 500);
+  }
+}
+
 // Blood whose speed grows across the liver: a third of the particles moved up to 8 radii in the
 // step, the more the farther along x they end, in random directions; the rest just under a radius
 // (the slow particles' bound). The reused detector grows each triangle's box by the largest displacement among the particles binned near
