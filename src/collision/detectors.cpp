@@ -462,13 +462,15 @@ class ReusedDetector final : public DetectorBase {
           else detail::triangle_corners(surface, t, c1, c0);
           detail::prepare_triangle(surface, ctx_, t, e1, e0, p);
           if (!p.active) continue;
-          // Its box grown by the chunk's displacement bound must hold some of the chunk's
-          // particles, or (not gathered) an occupied block of cells (the grid's coarse summary).
+          // Its box grown by the chunk's displacement bound must meet the box of one of the
+          // chunk's blocks of particles, or (not gathered) an occupied block of cells (the grid's
+          // coarse summary).
           // (A bound of the blocks in reach of each triangle cut the rows visited by another 12%
           // in the pour but cost more in its block loop than it saved: bench realtime's collision
           // 0.85-0.88 ms per step against 0.81-0.83 with the chunk's bound.)
           const Vec3f tlo = p.lo + chunk_cut, thi = p.hi - chunk_cut;
-          if (gathered ? !cp.may_reach(tlo, thi) : !grid.box_may_hold_particles(tlo, thi, a, b)) continue;
+          const std::uint32_t near = gathered ? cp.blocks_near(tlo, thi) : 0;
+          if (gathered ? near == 0 : !grid.box_may_hold_particles(tlo, thi, a, b)) continue;
           // A moving triangle's reject reach holds the particles' displacement bound too.
           if (p.moving) p.reach -= chunk_cut.x();
           if (C) still_planes(k, e1, p);
@@ -476,7 +478,7 @@ class ReusedDetector final : public DetectorBase {
           if (gathered) {
             const ParticlePaths local = cp.paths();  // the tester keeps a reference
             TriangleTester tester(surface, local, ctx_, cp.caller_order(), t, p, out, cand, cap, buffered);
-            cp.for_each_block_near(tlo, thi, tester);
+            cp.scan_blocks(near, tester);
           } else {
             TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap, buffered);
             visit_triangle(grid, p, a, b, chunk_disp, tester);
@@ -587,15 +589,11 @@ class ReusedDetector final : public DetectorBase {
     std::uint32_t idx[kMax + 8];               // sorted indices (append_lanes writes 8 at once)
     std::uint32_t order[kMax];                 // the caller's indices
     std::uint32_t count = 0;
-    Vec3f lo, hi;                              // box of all end positions
 
     ParticlePaths paths() const { return {f[0], f[1], f[2], f[3], f[4], f[5], (count + 7u) & ~7u}; }
     std::span<const std::uint32_t> caller_order() const { return {order, count}; }
-    bool may_reach(const Vec3f& tlo, const Vec3f& thi) const {
-      return (tlo.array() <= hi.array()).all() && (thi.array() >= lo.array()).all();
-    }
-    /// tester.scan over the blocks whose boxes meet [tlo, thi].
-    void for_each_block_near(const Vec3f& tlo, const Vec3f& thi, TriangleTester& tester) const {
+    /// Bit q set: block q's box meets [tlo, thi].
+    std::uint32_t blocks_near(const Vec3f& tlo, const Vec3f& thi) const {
       using namespace detail::simd;
       std::uint32_t m = 0;
       for (int o = 0; o < kBlocks; o += 8) {
@@ -604,6 +602,10 @@ class ReusedDetector final : public DetectorBase {
                         (load(bb[2] + o) <= splat(thi.z())) & (load(bb[5] + o) >= splat(tlo.z()));
         m |= mask(in) << o;
       }
+      return m;
+    }
+    /// tester.scan over the blocks `m` (blocks_near).
+    void scan_blocks(std::uint32_t m, TriangleTester& tester) const {
       for (; m != 0; m &= m - 1) {
         const std::uint32_t q = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
         tester.scan(q, std::min(q + 8, count));
@@ -659,12 +661,6 @@ class ReusedDetector final : public DetectorBase {
       }
       for (std::uint32_t q = count; q < ((count + 7u) & ~7u); ++q)  // the last block's free lanes
         for (int c = 0; c < 6; ++c) f[c][q] = 0.0f;
-      for (int c = 0; c < 3; ++c) {
-        f8 l = load(bb[c]), u = load(bb[3 + c]);
-        for (int o = 8; o < kBlocks; o += 8) l = vmin(l, load(bb[c] + o)), u = vmax(u, load(bb[3 + c] + o));
-        lo[c] = l[0], hi[c] = u[0];
-        for (int k = 1; k < 8; ++k) lo[c] = std::min(lo[c], l[k]), hi[c] = std::max(hi[c], u[k]);
-      }
       return true;
     }
   };
