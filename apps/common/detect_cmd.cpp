@@ -81,10 +81,16 @@ int detect_command(const DetectOptions& o, std::ostream& out, std::ostream& err)
   };
   const auto kind = parse_detector(o.detector);
   if (!kind) return fail("unknown detector '" + o.detector + "' (reused, paper, standalone or brute)");
+  // Lengths in the mesh's units; beyond 1e6 of them (a kilometre of millimetres) it is a typo.
+  auto length_problem = [](const char* name, double v) {
+    std::ostringstream msg;
+    msg << name << " must be a positive length of at most 1e6 (got " << v << ")";
+    return msg.str();
+  };
   if (!(o.radius > 0.0) || !std::isfinite(o.radius) || o.radius > 1e6)
-    return fail("--radius must be a positive finite length");
+    return fail(length_problem("--radius", o.radius));
   const double support = o.support > 0.0 ? o.support : 4.0 * o.radius;
-  if (!std::isfinite(support) || support > 1e6) return fail("--support must be a positive finite length");
+  if (!std::isfinite(support) || support > 1e6) return fail(length_problem("--support", support));
   if (!o.out.empty()) {
     std::error_code ec;
     for (const std::string& in : {o.mesh, o.mesh_prev, o.particles})

@@ -186,7 +186,12 @@ TEST(DetectCli, BadInputGivesAClearMessageAndNonZeroExit) {
   o.detector = "reused";
   o.radius = -1;
   EXPECT_NE(detect(o).err.find("--radius"), std::string::npos);
+  o.radius = 1e30;  // finite, but no mesh is that large: the message says what the limit is
+  EXPECT_NE(detect(o).err.find("--radius must be a positive length of at most 1e6 (got 1e+30)"), std::string::npos);
   o.radius = 1;
+  o.support = 1e9;
+  EXPECT_NE(detect(o).err.find("--support must be a positive length of at most 1e6 (got 1e+09)"), std::string::npos);
+  o.support = 0;
   o.mesh = tmp("missing.stl").string();
   EXPECT_NE(detect(o).err.find("no such file"), std::string::npos);
   o.mesh = mesh_path();
