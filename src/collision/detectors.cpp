@@ -574,7 +574,8 @@ class ReusedDetector final : public DetectorBase {
   /// (SoA, padded to whole blocks of eight, with each block's box): the chunk's triangles test
   /// the blocks whose boxes meet theirs, instead of each walking the rows of cells of its own box
   /// and testing whole cells' runs. 8,100 x 13,070, one thread: instructions per call 9.85M ->
-  /// 8.37M, mispredicted branches 42.9k -> 25.4k (cachegrind), the same candidates and contacts.
+  /// 8.37M, mispredicted branches 42.9k -> 23.0k (cachegrind), the same contacts (slightly fewer
+  /// candidates reach the classification: the copy is cut to the chunk's box, not to whole cells).
   /// (Box tests block by block in a branch were slower than the row walk they replaced: each
   /// mispredicted; hence the block masks in SIMD. A chunk holds up to 16 triangles, whose boxes
   /// span ~3 cells; a chunk of the 1M-particle pool holds hundreds of particles, whose blocks
