@@ -148,15 +148,13 @@ class TriangleTester {
     for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
       const std::uint32_t len = std::min(kLanes, e - s0);
       detail::Lanes L;
+      using detail::simd::load, detail::simd::load_n;
       if (s0 + kLanes <= n) {
-        L = {detail::simd::load(paths_.x0 + s0), detail::simd::load(paths_.y0 + s0), detail::simd::load(paths_.z0 + s0),
-             detail::simd::load(paths_.x1 + s0), detail::simd::load(paths_.y1 + s0), detail::simd::load(paths_.z1 + s0)};
-      } else {  // the last block of the array: copy what exists, the rest is masked off
-        float buf[6][kLanes] = {};
-        const float* src[6] = {paths_.x0, paths_.y0, paths_.z0, paths_.x1, paths_.y1, paths_.z1};
-        for (int f = 0; f < 6; ++f) std::memcpy(buf[f], src[f] + s0, len * sizeof(float));
-        L = {detail::simd::load(buf[0]), detail::simd::load(buf[1]), detail::simd::load(buf[2]),
-             detail::simd::load(buf[3]), detail::simd::load(buf[4]), detail::simd::load(buf[5])};
+        L = {load(paths_.x0 + s0), load(paths_.y0 + s0), load(paths_.z0 + s0),
+             load(paths_.x1 + s0), load(paths_.y1 + s0), load(paths_.z1 + s0)};
+      } else {  // the last block of the array: what exists, the rest is masked off
+        L = {load_n(paths_.x0 + s0, len), load_n(paths_.y0 + s0, len), load_n(paths_.z0 + s0, len),
+             load_n(paths_.x1 + s0, len), load_n(paths_.y1 + s0, len), load_n(paths_.z1 + s0, len)};
       }
       detail::PlaneDistances pd;
       const unsigned cand =
@@ -452,6 +450,7 @@ class ReusedDetector final : public DetectorBase {
         // Batched where the box is tight (survivors dense among its runs); a box grown by a
         // fast particle's reach sees mostly empty blocks, decided in place (2% faster there).
         const bool buffered = chunk_disp <= static_cast<float>(ctx_.radius);
+        const ParticlePaths local = gathered ? cp.paths() : ParticlePaths{};  // testers keep a reference
         for (std::int64_t k = ch * kChunk; k < e; ++k) {
           const std::uint32_t t = tri_order[k];
           PreparedTriangle p;
@@ -476,7 +475,6 @@ class ReusedDetector final : public DetectorBase {
           if (C) still_planes(k, e1, p);
           else detail::compute_planes(e1, e0, p);
           if (gathered) {
-            const ParticlePaths local = cp.paths();  // the tester keeps a reference
             TriangleTester tester(surface, local, ctx_, cp.caller_order(), t, p, out, cand, cap, buffered);
             cp.scan_blocks(near, tester);
           } else {
@@ -629,15 +627,8 @@ class ReusedDetector final : public DetectorBase {
           for (std::uint32_t s0 = r.begin; s0 < r.end && fits; s0 += 8) {
             const std::uint32_t len = std::min<std::uint32_t>(8, r.end - s0);
             f8 x, y, z;
-            if (s0 + 8 <= n) {
-              x = load(p.x1 + s0), y = load(p.y1 + s0), z = load(p.z1 + s0);
-            } else {  // the last block of the arrays
-              float buf[3][8] = {};
-              std::memcpy(buf[0], p.x1 + s0, len * sizeof(float));
-              std::memcpy(buf[1], p.y1 + s0, len * sizeof(float));
-              std::memcpy(buf[2], p.z1 + s0, len * sizeof(float));
-              x = load(buf[0]), y = load(buf[1]), z = load(buf[2]);
-            }
+            if (s0 + 8 <= n) x = load(p.x1 + s0), y = load(p.y1 + s0), z = load(p.z1 + s0);
+            else x = load_n(p.x1 + s0, len), y = load_n(p.y1 + s0, len), z = load_n(p.z1 + s0, len);  // the arrays' end
             const unsigned in =
                 mask((x >= lx) & (x <= hx) & (y >= ly) & (y <= hy) & (z >= lz) & (z <= hz)) & ((1u << len) - 1u);
             fits = count + static_cast<std::uint32_t>(__builtin_popcount(in)) <= kMax;
@@ -674,16 +665,16 @@ class ReusedDetector final : public DetectorBase {
   struct StillPlanes {
     std::uint64_t geometry = 0;            // the shape they belong to (0: none yet)
     std::vector<detail::PlaneData> data;
-    std::vector<float> scale;              // float_plane_data's scale; negative: double precision
-    std::vector<std::uint8_t> ready;
+    /// float_plane_data's scale (> 0: a well-shaped triangle has edges); -1: double precision;
+    /// 0: not made yet.
+    std::vector<float> scale;
   } planes_;
   void keep_planes_of(const TissueSurface& surface) {
     // The same version is the same shape of the same triangle list (set_mesh changes it too).
     if (planes_.geometry == surface.geometry_version()) return;
     planes_.geometry = surface.geometry_version();
     planes_.data.resize(surface.triangle_count());
-    planes_.scale.resize(surface.triangle_count());
-    planes_.ready.assign(surface.triangle_count(), 0);
+    planes_.scale.assign(surface.triangle_count(), 0.0f);
   }
   /// compute_planes for the triangle at place k of the spatial order of a still surface (corners
   /// e1): its kept planes, the same compute_planes would make. (Each place belongs to one chunk,
@@ -691,12 +682,9 @@ class ReusedDetector final : public DetectorBase {
   void still_planes(std::int64_t k, const Vec3f* e1, PreparedTriangle& p) {
     detail::PlaneData& d = planes_.data[k];
     float& scale = planes_.scale[k];
-    if (!planes_.ready[k]) {
-      if (!detail::float_plane_data(e1, d, scale)) {
-        detail::double_plane_data(e1, d);
-        scale = -1.0f;
-      }
-      planes_.ready[k] = 1;
+    if (scale == 0.0f && !detail::float_plane_data(e1, d, scale)) {
+      detail::double_plane_data(e1, d);
+      scale = -1.0f;
     }
     if (scale < 0.0f || detail::float_planes_ok(scale, p.margin)) static_cast<detail::PlaneData&>(p) = d;
     else detail::double_plane_data(e1, p);  // a margin too small for the float planes

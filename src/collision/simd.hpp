@@ -24,6 +24,13 @@ inline f8 load(const float* p) {
   std::memcpy(&v, p, sizeof v);
   return v;
 }
+/// Lanes p[0..len) (len 0..8), zero from len on: the last block of an array, whose end a full
+/// load would read past.
+inline f8 load_n(const float* p, std::uint32_t len) {
+  f8 v{};
+  std::memcpy(&v, p, len * sizeof(float));
+  return v;
+}
 /// Lanes base[idx[k]] for k < len (1..8); the lanes from len on are zero and their idx entries
 /// are not read as indices.
 inline f8 gather(const float* base, const std::uint32_t* idx, std::uint32_t len) {
