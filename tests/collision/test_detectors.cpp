@@ -392,9 +392,10 @@ TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
   EXPECT_EQ(standalone.pairs, brute.pairs);
 }
 
-// The same sorted records, field for field, for 1, 2 and 3 threads (two runs merged branch-free,
-// three by a scan) and every conservative detector; `few`: few contacts among many particles
-// (most particles have none), else most particles have one or more. The output vector is reused,
+// The same sorted records, field for field, for 1, 2 and 3 threads and every conservative
+// detector; `few`: few contacts among many particles (most particles have none: the radix sort,
+// two runs merged branch-free, three by a scan), else most particles have one or more (the
+// counting sort by particle). The output vector is reused,
 // holding more or fewer stale records than the call finds: they are overwritten, not kept.
 static void expect_records_independent_of_threads(const ParticleArrays& p, const TissueSurface& s, bool few) {
   for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
