@@ -34,9 +34,7 @@ struct Collector {
     std::vector<std::uint32_t> perm, perm2;
   };
   std::vector<CacheAligned<Sorted>> sorted;
-  // The counting sort's next output index per (thread, particle), each particle's first one, and
-  // the particles with several contacts.
-  std::vector<std::uint32_t> slot, start, multi;
+  std::vector<std::uint32_t> slot, multi;  // counting sort: per particle its next output index; those with several contacts
   std::vector<std::size_t> head;  // merge position in each thread's sorted run
   /// The merged order: (thread << 32) | position in the thread's buffer.
   std::vector<std::uint64_t> source;
@@ -71,63 +69,41 @@ struct Collector {
     }
   }
 
-  /// Contacts per particle index above which counting by particle beats the radix passes: its
-  /// cost is a pass over the particle indices (zeroed, summed) and one over the contacts.
+  /// Particle indices per contact up to which counting by particle beats the radix sort: its cost
+  /// grows with the particle indices (zeroed, summed). At 100k particles x 30,726 triangles (15,432
+  /// contacts, 6.5 per contact) it took 0.71-0.76 ms against the radix sort's 0.25.
   static constexpr std::size_t kCountingPerContact = 4;
 
   /// `out` sorted by particle from a count of each particle's contacts (the particle indices are
   /// few beside the contacts: a pour's film, one to three contacts per particle), then each
-  /// particle's few contacts by triangle (they come in the triangles' spatial order). Each thread
-  /// counts and places its own contacts. The radix sort's first passes ran on the triangle bits,
-  /// equal for a triangle's consecutive contacts, so each count waited on the last one's store:
-  /// 8,100 x 13,070 (7,102 contacts), one thread 0.137 -> 0.092 ms, two 0.121 -> 0.097 serial.
-  void counting_sort(std::vector<Contact>& out, std::size_t particles, std::size_t total) {
-    const int T = static_cast<int>(per_thread.size());
-    const std::size_t P = particles + 1;
-    slot.resize(static_cast<std::size_t>(T) * P);
-    start.resize(P);
+  /// particle's few contacts by triangle (they come in the triangles' spatial order). One thread:
+  /// the radix sort's first passes ran on the triangle bits, equal for a triangle's consecutive
+  /// contacts, so each count waited on the last one's store (`bench collision`, three alternating
+  /// runs: sort 0.024-0.029 -> 0.015-0.016 ms at 2,200 x 2,052, 0.049-0.066 -> 0.032-0.033 at
+  /// 4,800 x 2,052, 0.081-0.107 -> 0.093-0.099 at 8,100 x 13,070). Both threads, each counting
+  /// and placing its own buffer's contacts, were slower (0.136-0.195 ms at 8,100 x 13,070: the
+  /// threads' stores share the output's cache lines).
+  void counting_sort(std::vector<Contact>& out, std::size_t particles) {
+    slot.assign(particles + 1, 0);
+    for (const auto& v : per_thread)
+      for (const Contact& c : v) ++slot[c.particle + 1];
+    // slot[p] becomes the start of particle p's contacts; those with several are listed (a
+    // branch-free append) for the sort by triangle below.
     multi.resize(particles);
     std::size_t nm = 0;
-#pragma omp parallel num_threads(T) if (T > 1 && total > 4096)
-    {
-      // Buffer u counted and placed by thread u of the team (all by one thread if the team is one).
-      const int t = omp_get_thread_num(), team = omp_get_num_threads();
-      for (int u = t; u < T; u += team) {
-        std::uint32_t* mine = slot.data() + static_cast<std::size_t>(u) * P;
-        std::fill(mine, mine + P, 0u);
-        for (const Contact& c : per_thread[u]) ++mine[c.particle];
-      }
-#pragma omp barrier
-#pragma omp single
-      {
-        // Thread t's contacts of particle p go after those of threads < t (any order would do:
-        // a particle's contacts are sorted by triangle below). Particles with several contacts
-        // are listed by a branch-free append.
-        std::uint32_t at = 0;
-        for (std::size_t p = 0; p < particles; ++p) {
-          start[p] = at;
-          for (int u = 0; u < T; ++u) {
-            const std::uint32_t n = slot[u * P + p];
-            slot[u * P + p] = at;
-            at += n;
-          }
-          multi[nm] = static_cast<std::uint32_t>(p);
-          nm += at - start[p] > 1;
-        }
-        start[particles] = at;
-      }
-      for (int u = t; u < T; u += team) {
-        std::uint32_t* mine = slot.data() + static_cast<std::size_t>(u) * P;
-        for (const Contact& c : per_thread[u]) out[mine[c.particle]++] = c;
-      }
-#pragma omp barrier
-#pragma omp for schedule(static)
-      for (std::int64_t q = 0; q < static_cast<std::int64_t>(nm); ++q) {
-        const std::uint32_t p = multi[q];
-        const std::size_t b = start[p], e = start[p + 1];
-        for (std::size_t i = b + 1; i < e; ++i)
-          for (std::size_t j = i; j > b && out[j - 1].triangle > out[j].triangle; --j) std::swap(out[j - 1], out[j]);
-      }
+    for (std::size_t p = 0; p < particles; ++p) {
+      multi[nm] = static_cast<std::uint32_t>(p);
+      nm += slot[p + 1] > 1;
+      slot[p + 1] += slot[p];
+    }
+    for (const auto& v : per_thread)
+      for (const Contact& c : v) out[slot[c.particle]++] = c;
+    // Now slot[p] is the end of particle p's contacts (the start of p + 1's).
+    for (std::size_t q = 0; q < nm; ++q) {
+      const std::uint32_t p = multi[q];
+      const std::size_t b = p > 0 ? slot[p - 1] : 0, e = slot[p];
+      for (std::size_t i = b + 1; i < e; ++i)
+        for (std::size_t j = i; j > b && out[j - 1].triangle > out[j].triangle; --j) std::swap(out[j - 1], out[j]);
     }
   }
 
@@ -144,7 +120,7 @@ struct Collector {
     for (auto& v : per_thread) total += v.size();
     out.resize(total);
     if (total > 0 && particles <= kCountingPerContact * total) {
-      counting_sort(out, particles, total);
+      counting_sort(out, particles);
     } else if (total > 0) {
       // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
       const unsigned tri_bits = detail::bits_for(triangles > 0 ? triangles - 1 : 0);
