@@ -17,17 +17,17 @@ namespace hemo {
 namespace {
 
 /// Appends to out every s in [b, e), s != self, with |x_s - p|^2 < r2. Returns the new end.
-/// `out` must have room for e - b + 8 entries.
+/// `out` must have room for e - b + 8 entries; n: the particles in sx, sy, sz.
 inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz, std::uint32_t b,
                                std::uint32_t e, float px, float py, float pz, float r2,
-                               std::uint32_t self, std::uint32_t* out) {
+                               std::uint32_t self, std::uint32_t n, std::uint32_t* out) {
   std::uint32_t s = b;
 #if defined(__AVX2__)
   const __m256 vx = _mm256_set1_ps(px), vy = _mm256_set1_ps(py), vz = _mm256_set1_ps(pz);
   const __m256 vr2 = _mm256_set1_ps(r2);
   const __m256i vself = _mm256_set1_epi32(static_cast<int>(self));
   const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  for (; s + 8 <= e; s += 8) {
+  auto near_lanes = [&](std::uint32_t s) {
     const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(sx + s), vx);
     const __m256 dy = _mm256_sub_ps(_mm256_loadu_ps(sy + s), vy);
     const __m256 dz = _mm256_sub_ps(_mm256_loadu_ps(sz + s), vz);
@@ -39,7 +39,15 @@ inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz
     const __m256 in = _mm256_cmp_ps(d2, vr2, _CMP_LT_OQ);
     const __m256 notself = _mm256_castsi256_ps(
         _mm256_xor_si256(_mm256_cmpeq_epi32(idx, vself), _mm256_set1_epi32(-1)));
-    out = detail::simd::append_lanes(out, s, static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(in, notself))));
+    return static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(in, notself)));
+  };
+  for (; s + 8 <= e; s += 8) out = detail::simd::append_lanes(out, s, near_lanes(s));
+  // The run's last, partial block in the same lanes, those past e masked off (a run of three
+  // cells holds ~13 particles: the scalar tail was a third of the tests), where eight particles
+  // exist from s on (else the scalar loop below).
+  if (s < e && s + 8 <= n) {
+    out = detail::simd::append_lanes(out, s, near_lanes(s) & ((1u << (e - s)) - 1u));
+    s = e;
   }
 #endif
   for (; s < e; ++s) {
@@ -65,6 +73,7 @@ void NeighborList::build(const UniformGrid& grid, float radius, int threads_requ
   const int reach = std::max(1, static_cast<int>(std::ceil(radius / grid.cell_size())));
   const float r2 = radius * radius;
   const float *sx = grid.sorted_x(), *sy = grid.sorted_y(), *sz = grid.sorted_z();
+  const std::uint32_t n32 = static_cast<std::uint32_t>(n);
 
   // Blocks of consecutive occupied cells with about equal particle counts; each block writes its
   // own buffer, so threads never share a cache line while writing, then blocks are concatenated.
@@ -101,9 +110,9 @@ void NeighborList::build(const UniformGrid& grid, float radius, int threads_requ
         std::uint32_t* const start = out;
         const float px = sx[a], py = sy[a], pz = sz[a];
         for (int r = 0; r < nruns; ++r)
-          out = scan_run(sx, sy, sz, runs[r].begin, runs[r].end, px, py, pz, r2, a, out);
+          out = scan_run(sx, sy, sz, runs[r].begin, runs[r].end, px, py, pz, r2, a, n32, out);
         for (const ParticleRange& r : many)
-          out = scan_run(sx, sy, sz, r.begin, r.end, px, py, pz, r2, a, out);
+          out = scan_run(sx, sy, sz, r.begin, r.end, px, py, pz, r2, a, n32, out);
         counts[a] = static_cast<std::uint32_t>(out - start);
         used += counts[a];
       }
