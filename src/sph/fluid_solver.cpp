@@ -233,14 +233,19 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
 #pragma omp for schedule(static)
     for (std::int64_t i = 0; i < n; ++i)
       rec[4 * i] = x[i], rec[4 * i + 1] = y[i], rec[4 * i + 2] = z[i], rec[4 * i + 3] = m[i];
-#pragma omp for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) {
+    // Each thread a contiguous range of particles, whose pairs' factors it stores in order: a
+    // list's last block may be stored whole up to the range's last pair (what it writes past the
+    // list, the next particles' pairs overwrite).
+    const std::int64_t T = omp_get_num_threads(), t = omp_get_thread_num();
+    const std::int64_t b = n * t / T, e = n * (t + 1) / T;
+    const std::uint32_t* bo = bd ? bd->offsets().data() : nullptr;
+    const std::uint32_t fluid_limit = off[e], boundary_limit = bd ? bo[e] : 0;
+    for (std::int64_t i = b; i < e; ++i) {
       const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
-      float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg, eps2));
-      if (bd) {  // the samples' records: position and volume
-        const std::uint32_t* bo = bd->offsets().data();
-        density += rho0 * strength * hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg, eps2));
-      }
+      float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg, eps2, fluid_limit));
+      if (bd)  // the samples' records: position and volume
+        density += rho0 * strength *
+                   hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg, eps2, boundary_limit));
       rho[i] = density;
     }
   }

@@ -133,8 +133,10 @@ inline void store_lanes(float* out, f8 v, std::uint32_t len) {
 /// at a time, in lanes (the caller sums them). If g_out is not null, per pair to g_out[k]: the
 /// gradient factor g (grad W = g x_ik), or with eps2 >= 0 the Morris viscosity's factor
 /// w_k g r^2 / (r^2 + eps2) (x_ik . grad W = g r^2), so that the viscosity pass needs no positions.
+/// A partial last block is stored whole where g_out[k .. k + 8) lies below g_limit (the caller's
+/// later pairs overwrite what lies past `end`): a masked store costs several times more on AMD.
 inline f8 kernel_sum(const float* rec, const std::uint32_t* idx, std::uint32_t begin, std::uint32_t end, f8 xi, f8 yi,
-                     f8 zi, const SplineLanes& W, float* g_out, float eps2 = -1.0f) {
+                     f8 zi, const SplineLanes& W, float* g_out, float eps2 = -1.0f, std::uint32_t g_limit = 0) {
   f8 sum{};
   for (std::uint32_t k = begin; k < end; k += 8) {
     const std::uint32_t len = std::min<std::uint32_t>(8, end - k);
@@ -145,7 +147,7 @@ inline f8 kernel_sum(const float* rec, const std::uint32_t* idx, std::uint32_t b
     f8 w, g;
     W.eval(simd::vsqrt(r2), w, g);
     sum += wj * w;
-    if (g_out) store_lanes(g_out + k, eps2 >= 0.0f ? wj * g * r2 / (r2 + eps2) : g, len);
+    if (g_out) store_lanes(g_out + k, eps2 >= 0.0f ? wj * g * r2 / (r2 + eps2) : g, k + 8 <= g_limit ? 8 : len);
   }
   return sum;
 }
