@@ -315,6 +315,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
   const bool lanes = pair_factors_viscous_;  // set with the pair factors, cleared with them
   const float* pair_g = have_pair_gradients_ ? pair_gradient_.data() : nullptr;
   const float* bpair_g = have_pair_gradients_ ? boundary_pair_gradient_.data() : nullptr;
+  const std::size_t pair_total = pair_gradient_.size(), bpair_total = boundary_pair_gradient_.size();
   if (lanes) {
     velocity_records_.resize(4 * static_cast<std::size_t>(n));
 #pragma omp parallel for num_threads(threads) schedule(static)
@@ -344,7 +345,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         f8 vxj, vyj, vzj, inv_rho_j;  // inv_rho_j zero beyond len
         load_records(vrec, nb + k, len, kZeroRecord, vxj, vyj, vzj, inv_rho_j);
         // m_j g r^2 / (r^2 + eps) from compute_density (x_ij . grad W = g r^2).
-        const f8 visc = coef * inv_rho_j * load_lanes(pair_g + k, len);
+        const f8 visc = coef * inv_rho_j * load_lanes(pair_g + k, len, pair_total - k);
         ax8 += visc * (vxi - vxj), ay8 += visc * (vyi - vyj), az8 += visc * (vzi - vzj);
         rate8 -= visc;
       }
@@ -363,7 +364,7 @@ void FluidSolver::compute_non_pressure(ParticleSet& ps) {
         const AdhesionLanes A8(A);
         for (std::uint32_t k = bo[i]; k < bo[i + 1]; k += 8) {
           const std::uint32_t len = std::min<std::uint32_t>(8, bo[i + 1] - k);
-          const f8 visc = coef_b * load_lanes(bpair_g + k, len);  // zero beyond len
+          const f8 visc = coef_b * load_lanes(bpair_g + k, len, bpair_total - k);  // zero beyond len
           f8 dvx = vxi, dvy = vyi, dvz = vzi;  // a still surface's velocities are zero
           if (moving)
             for (std::uint32_t l = 0; l < len; ++l) {

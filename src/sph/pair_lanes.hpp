@@ -91,10 +91,16 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
   load_record_lanes(p, x, y, z, w);
 }
 
-/// The first len (1..8) values at `in` in lanes 0..len-1, zeros beyond (nothing past
-/// in[len - 1] is read).
-inline f8 load_lanes(const float* in, std::uint32_t len) {
+/// The first len (1..8) values at `in` in lanes 0..len-1, zeros beyond. `readable`: how many
+/// floats from `in` on may be read (at least len); from eight on, one whole load with the lanes
+/// past len cleared (filling lanes one by one, then reading them as a vector, stalled on the
+/// stores).
+inline f8 load_lanes(const float* in, std::uint32_t len, std::size_t readable) {
   if (len == 8) return simd::load(in);
+  if (readable >= 8) {
+    const f8 lane{0, 1, 2, 3, 4, 5, 6, 7};
+    return lane < static_cast<float>(len) ? simd::load(in) : f8{};
+  }
   f8 v{};
   for (std::uint32_t l = 0; l < len; ++l) v[l] = in[l];
   return v;
