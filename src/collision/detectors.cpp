@@ -69,10 +69,12 @@ struct Collector {
     }
   }
 
-  /// Particle indices per contact up to which counting by particle beats the radix sort: its cost
-  /// grows with the particle indices (zeroed, summed). At 100k particles x 30,726 triangles (15,432
-  /// contacts, 6.5 per contact) it took 0.71-0.76 ms against the radix sort's 0.25.
-  static constexpr std::size_t kCountingPerContact = 4;
+  /// Where counting by particle beats the radix sort: at most two particle indices per contact
+  /// and a count array within a core's cache. Its cost grows with the particle indices (zeroed,
+  /// summed): at 100k particles it took 0.71-0.76 ms against the radix sort's 0.25 at 30,726
+  /// triangles (15,432 contacts, 6.5 indices per contact) and 1.03-1.09 against 0.46-0.72 at
+  /// 122,904 (29,754 contacts, 3.4 per contact). The paper's table has 1.1-1.9 per contact.
+  static constexpr std::size_t kCountingPerContact = 2, kCountingMaxParticles = 1u << 16;
 
   /// `out` sorted by particle from a count of each particle's contacts (the particle indices are
   /// few beside the contacts: a pour's film, one to three contacts per particle), then each
@@ -119,7 +121,7 @@ struct Collector {
     std::size_t total = 0;
     for (auto& v : per_thread) total += v.size();
     out.resize(total);
-    if (total > 0 && particles <= kCountingPerContact * total) {
+    if (total > 0 && particles <= kCountingPerContact * total && particles <= kCountingMaxParticles) {
       counting_sort(out, particles);
     } else if (total > 0) {
       // (particle, triangle) packed into as few bits as the counts need: fewer radix passes.
