@@ -9,6 +9,10 @@
 #include <limits>
 #include <numbers>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "../collision/simd.hpp"
 #include "../core/radix_sort.hpp"
 #include "hemo/parallel.hpp"
@@ -599,8 +603,14 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     std::uint32_t* out = first;
     std::uint32_t b = b0;
     for (; b + 16 <= b1; b += 16) {
+#if defined(__SSE2__)
+      // One compare and a byte mask for the sixteen flags (the loop of shifts compiled to scalar code).
+      const __m128i f = _mm_loadu_si128(reinterpret_cast<const __m128i*>(used_.data() + b));
+      const unsigned m = ~static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(f, _mm_setzero_si128()))) & 0xffffu;
+#else
       unsigned m = 0;
       for (int k = 0; k < 16; ++k) m |= static_cast<unsigned>(used_[b + k] != 0) << k;
+#endif
       out = detail::simd::append_lanes(out, b, m & 0xffu);
       out = detail::simd::append_lanes(out, b + 8, m >> 8);
     }
