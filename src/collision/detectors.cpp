@@ -480,7 +480,8 @@ class ReusedDetector final : public DetectorBase {
         // ones' bound where none of them is fast). The box it gives is the one tested for blood.
         float chunk_disp = ctx_.max_disp;
         if (split) {
-          if (!grid.box_cells(lo, hi, a, b)) continue;
+          // No particle even in the full box: no need for the bound (a loop over its blocks).
+          if (!grid.box_may_hold_particles(lo, hi, a, b)) continue;
           chunk_disp = fast_.bound(a, b);
         }
         const Vec3f chunk_cut = Vec3f::Constant(ctx_.max_disp - chunk_disp);
