@@ -24,7 +24,7 @@ TEST(RadixSort, BitsFor) {
 TEST(RadixSort, MatchesAStableSortForEveryKeyWidth) {
   std::mt19937_64 rng(7);
   for (unsigned bits : {1u, 5u, 12u, 13u, 24u, 25u, 35u, 36u, 37u, 48u, 64u}) {
-    for (std::size_t n : {1u, 2u, 100u, 5000u}) {
+    for (std::size_t n : {1u, 2u, 3u, 100u, 101u, 5000u, 4999u}) {
       SCOPED_TRACE("bits " + std::to_string(bits) + ", n " + std::to_string(n));
       std::vector<std::uint64_t> keys(n);
       const std::uint64_t mask = bits == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << bits) - 1;
