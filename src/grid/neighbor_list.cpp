@@ -49,6 +49,8 @@ inline std::uint32_t* scan_run(const float* sx, const float* sy, const float* sz
     out = detail::simd::append_lanes(out, s, near_lanes(s) & ((1u << (e - s)) - 1u));
     s = e;
   }
+#else
+  (void)n;  // the scalar loop reads only [b, e)
 #endif
   for (; s < e; ++s) {
     const float dx = sx[s] - px, dy = sy[s] - py, dz = sz[s] - pz;

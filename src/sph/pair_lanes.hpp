@@ -95,7 +95,7 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
 /// floats from `in` on may be read (at least len); from eight on, one whole load with the lanes
 /// past len cleared (filling lanes one by one, then reading them as a vector, stalled on the
 /// stores).
-inline f8 load_lanes(const float* in, std::uint32_t len, std::size_t readable) {
+[[gnu::always_inline]] inline f8 load_lanes(const float* in, std::uint32_t len, std::size_t readable) {
   if (len == 8) return simd::load(in);
   if (readable >= 8) {
     const f8 lane{0, 1, 2, 3, 4, 5, 6, 7};
