@@ -73,6 +73,13 @@ target_include_directories(hemo
 target_link_libraries(hemo PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
   PRIVATE nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader)
 target_compile_options(hemo PRIVATE -Wall -Wextra -Wpedantic -ffp-contract=off ${HEMO_ARCH_FLAG})
+# Without AVX (an x86-64-v2 build), GCC notes that the internal eight-lane vectors (simd.hpp)
+# would be passed differently with AVX. No function that takes or returns one crosses the
+# library's boundary: the whole library is built with one set of flags, so the note says nothing
+# here. src/collision/simd.hpp's pragma cannot reach the notes for the copies GCC outlines.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(hemo PRIVATE -Wno-psabi)
+endif()
 target_compile_features(hemo PUBLIC cxx_std_20)
 # The collision tests compare against margins far above rounding, and every detector runs the
 # same code: fused multiply-add is safe there and halves the arithmetic of the reject loops.
