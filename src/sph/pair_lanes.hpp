@@ -94,16 +94,14 @@ inline void load_records(const float* rec, const std::uint32_t* idx, std::uint32
 /// The first len (1..8) values at `in` in lanes 0..len-1, zeros beyond. `readable`: how many
 /// floats from `in` on may be read (at least len); from eight on, one whole load with the lanes
 /// past len cleared (filling lanes one by one, then reading them as a vector, stalled on the
-/// stores).
-[[gnu::always_inline]] inline f8 load_lanes(const float* in, std::uint32_t len, std::size_t readable) {
+/// stores), else simd::load_n (the array's end).
+inline f8 load_lanes(const float* in, std::uint32_t len, std::size_t readable) {
   if (len == 8) return simd::load(in);
   if (readable >= 8) {
     const f8 lane{0, 1, 2, 3, 4, 5, 6, 7};
     return lane < static_cast<float>(len) ? simd::load(in) : f8{};
   }
-  f8 v{};
-  for (std::uint32_t l = 0; l < len; ++l) v[l] = in[l];
-  return v;
+  return simd::load_n(in, len);
 }
 
 /// Akinci's adhesion kernel in eight lanes (AdhesionKernel::value): 0.007 / h^3.25
