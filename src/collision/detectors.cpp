@@ -187,34 +187,15 @@ class TriangleTester {
 
   /// Rejects sorted particles [b, e); the survivors wait in the buffer.
   void scan(std::uint32_t b, std::uint32_t e) {
-    const std::uint32_t n = static_cast<std::uint32_t>(paths_.count);
-    for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) {
-      const std::uint32_t len = std::min(kLanes, e - s0);
-      detail::Lanes L;
-      using detail::simd::load, detail::simd::load_n;
-      if (s0 + kLanes <= n) {
-        L = {load(paths_.x0 + s0), load(paths_.y0 + s0), load(paths_.z0 + s0),
-             load(paths_.x1 + s0), load(paths_.y1 + s0), load(paths_.z1 + s0)};
-      } else {  // the last block of the array: what exists, the rest is masked off
-        L = {load_n(paths_.x0 + s0, len), load_n(paths_.y0 + s0, len), load_n(paths_.z0 + s0, len),
-             load_n(paths_.x1 + s0, len), load_n(paths_.y1 + s0, len), load_n(paths_.z1 + s0, len)};
-      }
-      detail::PlaneDistances pd;
-      const unsigned cand =
-          (pt_.moving ? detail::may_touch_moving8(planes_, L, pd) : detail::may_touch_static8(planes_, L, pd)) &
-          ((1u << len) - 1u);
-      if (!buffered_) {  // decided in place: survivors sparse (a wide box, brute's run) or one run only
-        if (cand != 0) {
-          std::uint32_t seq[kLanes];
-          for (std::uint32_t k = 0; k < kLanes; ++k) seq[k] = s0 + k;
-          candidates_ += static_cast<std::size_t>(__builtin_popcount(cand));
-          decide(L, pd, cand, seq);
-        }
-        continue;
-      }
-      // Branch-free append: every lane is written, only the candidates advance the cursor.
-      count_ = static_cast<std::uint32_t>(detail::simd::append_lanes(pending_ + count_, s0, cand) - pending_);
-      if (count_ > kBuffer - kLanes) finish();
+    for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) scan_block(s0, std::min(kLanes, e - s0));
+  }
+  /// scan over the blocks of eight particles whose bits are set in m (bit q: particles 8q..8q+7,
+  /// those below `count`): one call for all of a triangle's blocks (a call per block cost its
+  /// prologue, epilogue and setup every time: ~5% of a call's instructions at 8,100 x 13,070).
+  void scan_blocks(std::uint32_t m, std::uint32_t count) {
+    for (; m != 0; m &= m - 1) {
+      const std::uint32_t s0 = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
+      scan_block(s0, std::min(kLanes, count - s0));
     }
   }
 
@@ -239,6 +220,36 @@ class TriangleTester {
  private:
   static constexpr std::uint32_t kLanes = 8;
   static constexpr std::uint32_t kBuffer = 64;
+
+  /// The reject for sorted particles [s0, s0 + len), len 1..8.
+  [[gnu::always_inline]] void scan_block(std::uint32_t s0, std::uint32_t len) {
+    const std::uint32_t n = static_cast<std::uint32_t>(paths_.count);
+    detail::Lanes L;
+    using detail::simd::load, detail::simd::load_n;
+    if (s0 + kLanes <= n) {
+      L = {load(paths_.x0 + s0), load(paths_.y0 + s0), load(paths_.z0 + s0),
+           load(paths_.x1 + s0), load(paths_.y1 + s0), load(paths_.z1 + s0)};
+    } else {  // the last block of the array: what exists, the rest is masked off
+      L = {load_n(paths_.x0 + s0, len), load_n(paths_.y0 + s0, len), load_n(paths_.z0 + s0, len),
+           load_n(paths_.x1 + s0, len), load_n(paths_.y1 + s0, len), load_n(paths_.z1 + s0, len)};
+    }
+    detail::PlaneDistances pd;
+    const unsigned cand =
+        (pt_.moving ? detail::may_touch_moving8(planes_, L, pd) : detail::may_touch_static8(planes_, L, pd)) &
+        ((1u << len) - 1u);
+    if (!buffered_) {  // decided in place: survivors sparse (a wide box, brute's run) or one run only
+      if (cand != 0) {
+        std::uint32_t seq[kLanes];
+        for (std::uint32_t k = 0; k < kLanes; ++k) seq[k] = s0 + k;
+        candidates_ += static_cast<std::size_t>(__builtin_popcount(cand));
+        decide(L, pd, cand, seq);
+      }
+      return;
+    }
+    // Branch-free append: every lane is written, only the candidates advance the cursor.
+    count_ = static_cast<std::uint32_t>(detail::simd::append_lanes(pending_ + count_, s0, cand) - pending_);
+    if (count_ > kBuffer - kLanes) finish();
+  }
 
   /// Decides the candidates `lanes` of L (plane distances pd); lane k is sorted particle idx[k].
   void decide(const detail::Lanes& L, const detail::PlaneDistances& pd, unsigned lanes, const std::uint32_t* idx) {
@@ -648,12 +659,7 @@ class ReusedDetector final : public DetectorBase {
       return m;
     }
     /// tester.scan over the blocks `m` (blocks_near).
-    void scan_blocks(std::uint32_t m, TriangleTester& tester) const {
-      for (; m != 0; m &= m - 1) {
-        const std::uint32_t q = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
-        tester.scan(q, std::min(q + 8, count));
-      }
-    }
+    void scan_blocks(std::uint32_t m, TriangleTester& tester) const { tester.scan_blocks(m, count); }
 
     /// The particles of cells a..b (a dense grid's) whose end positions lie in [blo, bhi]; false
     /// if more than kMax do. Every particle that can touch a triangle of the chunk ends within
