@@ -193,6 +193,9 @@ class TriangleTester {
   /// those below `count`): one call for all of a triangle's blocks (a call per block cost its
   /// prologue, epilogue and setup every time: ~5% of a call's instructions at 8,100 x 13,070).
   void scan_blocks(std::uint32_t m, std::uint32_t count) {
+    // Only blocks that hold particles (those past the copy meet nothing anyway).
+    const std::uint32_t blocks = (count + kLanes - 1) / kLanes;
+    if (blocks < 32) m &= (1u << blocks) - 1u;
     for (; m != 0; m &= m - 1) {
       const std::uint32_t s0 = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
       scan_block(s0, std::min(kLanes, count - s0));
