@@ -191,7 +191,7 @@ class TriangleTester {
   }
   /// scan over the blocks of eight particles whose bits are set in m (bit q: particles 8q..8q+7,
   /// those below `count`): one call for all of a triangle's blocks (a call per block cost its
-  /// prologue, epilogue and setup every time: ~5% of a call's instructions at 8,100 x 13,070).
+  /// prologue, epilogue and setup every time: ~4% of a call's instructions at 8,100 x 13,070).
   void scan_blocks(std::uint32_t m, std::uint32_t count) {
     // Only blocks that hold particles (those past the copy meet nothing anyway).
     const std::uint32_t blocks = (count + kLanes - 1) / kLanes;

@@ -142,8 +142,9 @@ inline void store_lanes(float* out, f8 v, std::uint32_t len) {
 /// Always inlined: GCC kept it a call, two per particle with its setup each time, and inlined its
 /// tests of g_out and eps2 are made once per pass (cachegrind over a still-liver pour on one
 /// thread: the density pass 401M -> 341M instructions).
-[[gnu::always_inline]] inline f8 kernel_sum(const float* rec, const std::uint32_t* idx, std::uint32_t begin, std::uint32_t end, f8 xi, f8 yi,
-                     f8 zi, const SplineLanes& W, float* g_out, float eps2 = -1.0f, std::uint32_t g_limit = 0) {
+[[gnu::always_inline]] inline f8 kernel_sum(const float* rec, const std::uint32_t* idx, std::uint32_t begin,
+                                            std::uint32_t end, f8 xi, f8 yi, f8 zi, const SplineLanes& W,
+                                            float* g_out, float eps2 = -1.0f, std::uint32_t g_limit = 0) {
   f8 sum{};
   for (std::uint32_t k = begin; k < end; k += 8) {
     const std::uint32_t len = std::min<std::uint32_t>(8, end - k);
