@@ -190,12 +190,10 @@ class TriangleTester {
     for (std::uint32_t s0 = b; s0 < e; s0 += kLanes) scan_block(s0, std::min(kLanes, e - s0));
   }
   /// scan over the blocks of eight particles whose bits are set in m (bit q: particles 8q..8q+7,
-  /// those below `count`): one call for all of a triangle's blocks (a call per block cost its
-  /// prologue, epilogue and setup every time: ~4% of a call's instructions at 8,100 x 13,070).
+  /// those below `count`; every set block holds some): one call for all of a triangle's blocks (a
+  /// call per block cost its prologue, epilogue and setup every time: ~4% of a call's
+  /// instructions at 8,100 x 13,070).
   void scan_blocks(std::uint32_t m, std::uint32_t count) {
-    // Only blocks that hold particles (those past the copy meet nothing anyway).
-    const std::uint32_t blocks = (count + kLanes - 1) / kLanes;
-    if (blocks < 32) m &= (1u << blocks) - 1u;
     for (; m != 0; m &= m - 1) {
       const std::uint32_t s0 = 8 * static_cast<std::uint32_t>(__builtin_ctz(m));
       scan_block(s0, std::min(kLanes, count - s0));
@@ -534,7 +532,7 @@ class ReusedDetector final : public DetectorBase {
           else detail::compute_planes(e1, e0, p);
           if (gathered) {
             TriangleTester tester(surface, local, ctx_, cp.caller_order(), t, p, out, cand, cap, buffered);
-            cp.scan_blocks(near, tester);
+            tester.scan_blocks(near, cp.count);
           } else {
             TriangleTester tester(surface, paths, ctx_, order, t, p, out, cand, cap, buffered);
             visit_triangle(grid, p, a, b, chunk_disp, tester);
@@ -649,7 +647,9 @@ class ReusedDetector final : public DetectorBase {
 
     ParticlePaths paths() const { return {f[0], f[1], f[2], f[3], f[4], f[5], (count + 7u) & ~7u}; }
     std::span<const std::uint32_t> caller_order() const { return {order, count}; }
-    /// Bit q set: block q's box meets [tlo, thi].
+    /// Bit q set: block q holds particles and its box meets [tlo, thi]. (The empty blocks' boxes
+    /// meet nothing finite; the mask makes sure, so that TriangleTester::scan_blocks never sees a
+    /// block past the copy.)
     std::uint32_t blocks_near(const Vec3f& tlo, const Vec3f& thi) const {
       using namespace detail::simd;
       std::uint32_t m = 0;
@@ -659,10 +659,9 @@ class ReusedDetector final : public DetectorBase {
                         (load(bb[2] + o) <= splat(thi.z())) & (load(bb[5] + o) >= splat(tlo.z()));
         m |= mask(in) << o;
       }
-      return m;
+      const std::uint32_t blocks = (count + 7u) / 8u;
+      return blocks < 32 ? m & ((1u << blocks) - 1u) : m;
     }
-    /// tester.scan over the blocks `m` (blocks_near).
-    void scan_blocks(std::uint32_t m, TriangleTester& tester) const { tester.scan_blocks(m, count); }
 
     /// The particles of cells a..b (a dense grid's) whose end positions lie in [blo, bhi]; false
     /// if more than kMax do. Every particle that can touch a triangle of the chunk ends within

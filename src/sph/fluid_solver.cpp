@@ -239,13 +239,14 @@ void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {
     const std::int64_t T = omp_get_num_threads(), t = omp_get_thread_num();
     const std::int64_t b = n * t / T, e = n * (t + 1) / T;
     const std::uint32_t* bo = bd ? bd->offsets().data() : nullptr;
+    const std::uint32_t* bi = bd ? bd->indices().data() : nullptr;
     const std::uint32_t fluid_limit = off[e], boundary_limit = bd ? bo[e] : 0;
     for (std::int64_t i = b; i < e; ++i) {
       const f8 xi = splat(x[i]), yi = splat(y[i]), zi = splat(z[i]);
       float density = m[i] * w0 + hsum(kernel_sum(rec, nb, off[i], off[i + 1], xi, yi, zi, W, pg, eps2, fluid_limit));
       if (bd)  // the samples' records: position and volume
         density += rho0 * strength *
-                   hsum(kernel_sum(brec, bd->indices().data(), bo[i], bo[i + 1], xi, yi, zi, Wb, bpg, eps2, boundary_limit));
+                   hsum(kernel_sum(brec, bi, bo[i], bo[i + 1], xi, yi, zi, Wb, bpg, eps2, boundary_limit));
       rho[i] = density;
     }
   }

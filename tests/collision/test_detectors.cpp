@@ -395,8 +395,8 @@ TEST(Detectors, CellsFarSmallerThanTheTrianglesSparseGridSameContacts) {
 // The same sorted records, field for field, for 1, 2 and 3 threads and every conservative
 // detector; `few`: few contacts among many particles (most particles have none: the radix sort,
 // two runs merged branch-free, three by a scan), else most particles have one or more (the
-// counting sort by particle). The output vector is reused,
-// holding more or fewer stale records than the call finds: they are overwritten, not kept.
+// counting sort by particle). The output vector is reused, holding more or fewer stale records
+// than the call finds: they are overwritten, not kept.
 static void expect_records_independent_of_threads(const ParticleArrays& p, const TissueSurface& s, bool few) {
   for (DetectorKind kind : {DetectorKind::Reused, DetectorKind::Standalone, DetectorKind::Brute}) {
     std::vector<Contact> first;
