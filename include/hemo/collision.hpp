@@ -52,7 +52,9 @@ struct ParticlePaths {
 
 struct DetectSettings {
   float radius = 0.001f;        ///< particle radius r (m)
-  /// Upper bound of |end - start| over all particles (m); negative = computed by the detector.
+  /// Upper bound of |end - start| over all particles (m); negative = computed by the detector,
+  /// which then also rejects paths that are not finite (a NaN, an infinity, or ends so far apart
+  /// that their distance overflows). A bound given here is trusted: the paths are not read for it.
   float max_displacement = -1.0f;
   /// Absolute tolerance of the continuous test (m): a pair whose closest approach is within
   /// r + tolerance may be reported. 0 = 1e-4 r.

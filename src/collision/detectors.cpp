@@ -409,6 +409,10 @@ class DetectorBase : public CollisionDetector {
       detail::prepare(surface, paths, grid.particle_bounds(), s, threads, ctx_);
     else
       detail::prepare_call(paths, grid.particle_bounds(), s, threads, ctx_);
+    if (!std::isfinite(ctx_.max_disp))  // s.max_displacement is finite: the paths gave this one
+      return fail(Status::error(
+          "collision: a particle's start or end position is NaN or infinite, or the two lie so far apart "
+          "that their distance overflows"));
     st.skipped_degenerate = surface.degenerate_count();
     const double t1 = omp_get_wtime();
     st.prepare_ms += 1e3 * (t1 - t0);
@@ -601,13 +605,17 @@ class ReusedDetector final : public DetectorBase {
     fast_.block_disp.assign(static_cast<std::size_t>(fast_.dims.prod()), 0.0f);
     const float slow2 = fast_.slow * fast_.slow;
     float m = 0.0f;
+    bool finite = true;  // std::max passes a NaN over: caught apart
     const int threads = threads_for(s.threads, paths.count);
-#pragma omp parallel for num_threads(threads) reduction(max : m) schedule(static) if (paths.count > 50000)
+#pragma omp parallel for num_threads(threads) reduction(max : m) reduction(&& : finite) schedule(static) \
+    if (paths.count > 50000)
     for (std::int64_t q = 0; q < nc; ++q) {
       float cm = 0.0f;
       for (std::uint32_t i = cells[q].particles.begin; i < cells[q].particles.end; ++i) {
         const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
-        cm = std::max(cm, dx * dx + dy * dy + dz * dz);
+        const float d2 = dx * dx + dy * dy + dz * dz;
+        cm = std::max(cm, d2);
+        finite = finite && d2 <= std::numeric_limits<float>::max();
       }
       if (cm > slow2) {
         // Threads may raise the same block at once: a compare-exchange maximum (cm > 0).
@@ -618,6 +626,7 @@ class ReusedDetector final : public DetectorBase {
       }
       m = std::max(m, cm);
     }
+    if (!finite) return;  // s2 leaves the bound to prepare_call, which finds the same and fails the call
     s2.max_displacement = std::sqrt(m);
     fast_.active = m > slow2;
   }

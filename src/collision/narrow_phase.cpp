@@ -16,13 +16,16 @@ void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const
   float disp = s.max_displacement;
   if (disp < 0.0f) {
     float m = 0.0f;
+    bool finite = true;  // std::max passes a NaN over: caught apart
     const std::int64_t n = static_cast<std::int64_t>(paths.count);
-#pragma omp parallel for num_threads(threads) reduction(max : m) if (n > 50000)
+#pragma omp parallel for num_threads(threads) reduction(max : m) reduction(&& : finite) if (n > 50000)
     for (std::int64_t i = 0; i < n; ++i) {
       const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
-      m = std::max(m, dx * dx + dy * dy + dz * dz);
+      const float d2 = dx * dx + dy * dy + dz * dz;
+      m = std::max(m, d2);
+      finite = finite && d2 <= std::numeric_limits<float>::max();
     }
-    disp = std::sqrt(m);
+    disp = finite ? std::sqrt(m) : std::numeric_limits<float>::infinity();
   }
   ctx.max_disp = disp;
   // Every particle position of the step lies in the grid's bounds grown by the displacement bound.

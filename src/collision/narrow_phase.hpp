@@ -52,7 +52,7 @@ struct PreparedTriangle : PlaneData {
 
 struct CallContext {
   double radius, tolerance;
-  float max_disp;
+  float max_disp;              ///< infinite where computed from paths that are not all finite
   float margin;                ///< reject margin (below) for the largest coordinates of the step
   /// Float rounding margin of the reject tests and the distance within which single-precision
   /// decisions are not trusted, for positions of magnitude up to `extent` (m).

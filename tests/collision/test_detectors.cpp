@@ -264,6 +264,19 @@ TEST(Detectors, RejectedInputsNameTheProblemAndLeaveNoContacts) {
     EXPECT_FALSE(e.ok());
     EXPECT_NE(e.message().find("max_displacement"), std::string::npos) << e.message();
     EXPECT_TRUE(c.empty());
+    // The bound left to the detector: a start position that is NaN, infinite, or so far from the
+    // end that the distance overflows is named, not passed over (a NaN is lost in a maximum).
+    ds.max_displacement = -1.0f;
+    for (const float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), 3e19f}) {
+      const std::vector<float> end = {0.2f, 0.2f, 0.0005f}, start = {0.2f, bad, 0.0005f};
+      const ParticlePaths far{&start[0], &start[1], &start[2], &end[0], &end[1], &end[2], 1};
+      ASSERT_TRUE(q.build_grid(one, s, 0.004f, k).ok());
+      c.resize(2);
+      e = det->detect(q.grid(), far, s, ds, c, st);
+      EXPECT_FALSE(e.ok()) << bad;
+      EXPECT_NE(e.message().find("NaN or infinite"), std::string::npos) << e.message();
+      EXPECT_TRUE(c.empty());
+    }
   }
 }
 
