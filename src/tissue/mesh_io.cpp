@@ -20,6 +20,13 @@ Status fail(const std::filesystem::path& p, const std::string& what) {
   return Status::error("mesh '" + p.string() + "': " + what);
 }
 
+/// A value read from a file, for a message: shortest form ("4e+09", "nan", "2.5").
+std::string number_text(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
 std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
@@ -265,14 +272,22 @@ Status read_ply(const std::filesystem::path& p, const std::string& data, Surface
           }
         } else {
           const double cnt = read_value(pr.count_type);
-          if (cnt < 0 || cnt > 1000) return fail(p, "PLY list of " + std::to_string(cnt) + " entries");
+          // Written so that a NaN fails too (its cast to a size would be undefined).
+          if (!(cnt >= 0 && cnt <= 1000 && cnt == std::floor(cnt)))
+            return fail(p, "PLY element '" + e.name + "' " + std::to_string(i) + ": list length " + number_text(cnt) +
+                               " is not a whole number from 0 to 1000");
           std::vector<double> idx(static_cast<std::size_t>(cnt));
           for (double& v : idx) v = read_value(pr.type);
           if (is_face && (pr.name == "vertex_indices" || pr.name == "vertex_index")) {
             if (idx.size() < 3) return fail(p, "PLY face " + std::to_string(i) + " has fewer than 3 vertices");
+            // An index must be a whole number that fits the triangles' 32 bits (a cast of anything
+            // else is undefined, and a fraction would silently pick a vertex); the mesh's
+            // validation then checks it against the vertex count.
+            for (const double v : idx)
+              if (!(v >= 0 && v < 4294967295.0 && v == std::floor(v)))
+                return fail(p, "PLY face " + std::to_string(i) + ": vertex index " + number_text(v) +
+                                   " is not a whole number from 0 to 4294967294");
             for (std::size_t k = 1; k + 1 < idx.size(); ++k) {  // fan-triangulate polygons
-              if (idx[0] < 0 || idx[k] < 0 || idx[k + 1] < 0)
-                return fail(p, "PLY face " + std::to_string(i) + " has a negative vertex index");
               m.triangles.push_back({static_cast<std::uint32_t>(idx[0]), static_cast<std::uint32_t>(idx[k]),
                                      static_cast<std::uint32_t>(idx[k + 1])});
             }

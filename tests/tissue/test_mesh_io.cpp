@@ -7,8 +7,10 @@
 #include <cstring>
 #include <iomanip>
 #include <map>
+#include <sstream>
 
 #include "hemo/surface.hpp"
+#include "../mutate.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
@@ -223,6 +225,81 @@ TEST(TissueSurface, PositionUpdatesAndTopologyChanges) {
 
 // Each chunk of the spatial order lists exactly the distinct vertices of its triangles (the
 // detector's chunk boxes are built from them), and the lists follow a new triangle list.
+// Damaged files in every format the loader reads: each mutation of a valid octahedron (a changed
+// byte, a lost or repeated span, a cut, a number turned extreme or into a word) either loads as a
+// mesh that passes validate_mesh or fails with a message naming the file; never a crash, a throw
+// or a mesh with NaN or stray indices. Both outcomes must occur, or the mutations test nothing.
+TEST(MeshIo, DamagedFilesLoadAsValidMeshesOrFailWithAMessage) {
+  const std::vector<Vec3f> V = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  const std::vector<Triangle> T = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  std::ostringstream obj, stl, ply;
+  for (const Vec3f& v : V) obj << "v " << v.x() << ' ' << v.y() << ' ' << v.z() << "\n";
+  obj << "vn 0 0 1\nvt 0 0\n";
+  for (const Triangle& t : T) obj << "f " << t[0] + 1 << "/1/1 " << t[1] + 1 << "/1/1 " << t[2] + 1 << "/1/1\n";
+  stl << "solid octa\n";
+  for (const Triangle& t : T) {
+    stl << " facet normal 0 0 1\n  outer loop\n";
+    for (int k = 0; k < 3; ++k) stl << "   vertex " << V[t[k]].x() << ' ' << V[t[k]].y() << ' ' << V[t[k]].z() << "\n";
+    stl << "  endloop\n endfacet\n";
+  }
+  stl << "endsolid octa\n";
+  auto ply_header = [&](const char* format) {
+    return std::string("ply\nformat ") + format + " 1.0\nelement vertex " + std::to_string(V.size()) +
+           "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(T.size()) +
+           "\nproperty list uchar int vertex_indices\nend_header\n";
+  };
+  ply << ply_header("ascii");
+  for (const Vec3f& v : V) ply << v.x() << ' ' << v.y() << ' ' << v.z() << "\n";
+  for (const Triangle& t : T) ply << "3 " << t[0] << ' ' << t[1] << ' ' << t[2] << "\n";
+  std::string bin_ply = ply_header("binary_little_endian");
+  auto put = [](std::string& s, const auto& value) { s.append(reinterpret_cast<const char*>(&value), sizeof value); };
+  for (const Vec3f& v : V) put(bin_ply, v.x()), put(bin_ply, v.y()), put(bin_ply, v.z());
+  for (const Triangle& t : T) {
+    put(bin_ply, std::uint8_t{3});
+    for (int k = 0; k < 3; ++k) put(bin_ply, static_cast<std::int32_t>(t[k]));
+  }
+  std::string bin_stl(80, '\0');
+  put(bin_stl, static_cast<std::uint32_t>(T.size()));
+  for (const Triangle& t : T) {
+    for (float n : {0.0f, 0.0f, 1.0f}) put(bin_stl, n);
+    for (int k = 0; k < 3; ++k) put(bin_stl, V[t[k]].x()), put(bin_stl, V[t[k]].y()), put(bin_stl, V[t[k]].z());
+    put(bin_stl, std::uint16_t{0});
+  }
+  const std::pair<const char*, std::string> seeds[] = {
+      {"octa.obj", obj.str()}, {"octa.stl", stl.str()}, {"octa_bin.stl", bin_stl},
+      {"octa.ply", ply.str()}, {"octa_bin.ply", bin_ply}};
+  test::Mutator mutate(20261224);
+  for (const auto& [name, valid] : seeds) {
+    SCOPED_TRACE(name);
+    SurfaceMesh m;
+    const fs::path p = temp(std::string("damaged_") + name);
+    write(p, valid);
+    ASSERT_TRUE(load_mesh(p, m).ok()) << "the undamaged seed must load";
+    EXPECT_EQ(m.triangles.size(), T.size());
+    int loaded = 0, refused = 0;
+    for (int trial = 0; trial < 400; ++trial) {
+      const std::string damaged = mutate(valid);
+      write(p, damaged);
+      SurfaceMesh out;
+      Status st;
+      try {
+        st = load_mesh(p, out);
+      } catch (const std::exception& e) {
+        FAIL() << "trial " << trial << " threw: " << e.what();
+      }
+      if (st) {
+        ++loaded;
+        EXPECT_TRUE(validate_mesh(out).ok()) << validate_mesh(out).message() << " (trial " << trial << ")";
+      } else {
+        ++refused;
+        EXPECT_NE(st.message().find(p.filename().string()), std::string::npos) << st.message();
+      }
+    }
+    EXPECT_GT(loaded, 0);
+    EXPECT_GT(refused, 0);
+  }
+}
+
 TEST(TissueSurface, ChunkVertexListsAreTheDistinctCornersOfEachChunk) {
   SurfaceMesh liver;
   ASSERT_TRUE(load_mesh(data("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
