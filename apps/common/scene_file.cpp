@@ -230,6 +230,13 @@ void read_part(Reader& r, const std::filesystem::path& base_dir, TissuePart& par
     r.object("box", [&](Reader& b) { read_box(b, lo, hi); });
     float tile = 0.0f;
     r.number("tile", tile, 0.0, 1e3);
+    // Checked before anything is allocated: a tiny tile or a huge box asks for billions.
+    if (const double n = open_box_triangles(lo, hi, tile); n > kMaxBoxTriangles) {
+      std::ostringstream m;
+      m << r.key_path("tile") << ": a tile of " << tile << " m makes " << n << " triangles on this box; at most "
+        << kMaxBoxTriangles << " (a larger tile or a smaller box)";
+      fail(m.str());
+    }
     part.rest = open_box(lo, hi, tile);
     part.name = "box";
   }
@@ -515,12 +522,17 @@ Status parse_scene(const std::string& text, const std::filesystem::path& base_di
     j = json::parse(text, nullptr, true, /*ignore_comments=*/true);
   } catch (const json::parse_error& e) {
     return Status::error(std::string("not valid JSON: ") + e.what());
+  } catch (const json::exception& e) {  // e.g. a number beyond a double's range (1e400)
+    return Status::error(std::string("unreadable JSON: ") + e.what());
   }
   try {
     read_scene(j, base_dir, out);
   } catch (const SceneError& e) {
     out = SceneFile{};
     return Status::error(e.message);
+  } catch (const json::exception& e) {  // a value the reader's own checks let through
+    out = SceneFile{};
+    return Status::error(std::string("unreadable value: ") + e.what());
   }
   return {};
 }

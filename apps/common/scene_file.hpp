@@ -92,6 +92,8 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
 
 /// Most particles a scene may ask for (blocks and nozzles together).
 constexpr std::size_t kMaxSceneParticles = 20'000'000;
+/// Most triangles a box part may be tiled into (the full liver has 30,726).
+constexpr std::size_t kMaxBoxTriangles = 4'000'000;
 
 /// Reads and checks a scene file; mesh paths are relative to the file's folder. The message names
 /// the file and, for a bad value, its key path (e.g. `fluid.particle_radius`).

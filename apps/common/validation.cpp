@@ -69,6 +69,9 @@ void apply_overrides(FluidSettings& f, const ImplicitOverrides& o) {
   if (f.solver == SolverKind::Pbf && o.relaxation > 0.0f) f.relaxation = o.relaxation;
 }
 
+/// Quads along a box edge of length e split into tiles of at most `tile` (0: one).
+double quads_along(float e, float tile) { return tile > 0.0f ? std::max(1.0f, std::ceil(e / tile)) : 1.0f; }
+
 }  // namespace
 
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
@@ -92,12 +95,18 @@ SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, co
   return s;
 }
 
+double open_box_triangles(const Vec3f& lo, const Vec3f& hi, float tile) {
+  const double nx = quads_along(Vec3f(hi.x() - lo.x(), 0, 0).norm(), tile);
+  const double ny = quads_along(Vec3f(0, hi.y() - lo.y(), 0).norm(), tile);
+  const double nz = quads_along(Vec3f(0, 0, hi.z() - lo.z()).norm(), tile);
+  return 2.0 * (nx * ny + 2.0 * ny * nz + 2.0 * nz * nx);  // the floor and four walls, two triangles a quad
+}
+
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
   SurfaceMesh m;
   // One face: corner o, edge vectors eu and ev, split into nu x nv quads.
   auto face = [&](const Vec3f& o, const Vec3f& eu, const Vec3f& ev) {
-    const int nu = tile > 0.0f ? std::max(1, static_cast<int>(std::ceil(eu.norm() / tile))) : 1;
-    const int nv = tile > 0.0f ? std::max(1, static_cast<int>(std::ceil(ev.norm() / tile))) : 1;
+    const int nu = static_cast<int>(quads_along(eu.norm(), tile)), nv = static_cast<int>(quads_along(ev.norm(), tile));
     for (int j = 0; j < nv; ++j)
       for (int i = 0; i < nu; ++i) {
         const Vec3f a = o + eu * (float(i) / nu) + ev * (float(j) / nv);

@@ -12,6 +12,8 @@ namespace hemo::apps {
 /// `tile` (0: one quad per face, 10 triangles). Small tiles let the boundary place samples only
 /// on the tiles near the fluid.
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile = 0.0f);
+/// How many triangles open_box(lo, hi, tile) makes (as a double: absurd tiles do not overflow).
+double open_box_triangles(const Vec3f& lo, const Vec3f& hi, float tile);
 /// What `hemo validate --dfsph-cfl / --relaxation` change in the implicit solvers' runs (0: the
 /// library's default). WCSPH keeps its own CFL number; the relaxation is PBF's.
 struct ImplicitOverrides {

@@ -1,13 +1,16 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numeric>
 #include <sstream>
 
 #include "commands.hpp"
 #include "scene_file.hpp"
 #include "validation.hpp"
+#include "../mutate.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
@@ -147,6 +150,10 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
   const std::vector<Case> cases = {
       {"{ \"fluid\": { ", "not valid JSON"},
       {"[1, 2]", "expected an object, got an array"},
+      {R"({ "fluid": { "particle_radius": 1e400 }, "blocks": [] })", "number overflow parsing '1e400'"},
+      {R"({ "fluid": { "particle_radius": 0.002 }, "blocks": [],
+           "tissue": { "parts": [ { "box": { "min": [0, 0, 0], "max": [0.1, 65536, 0.1] }, "tile": 0.02 } ] } })",
+       "tissue.parts[0].tile: a tile of 0.02 m makes 9.83041e+07 triangles on this box; at most 4000000"},
       {R"({ "fluid": { "particle_radus": 0.002 }, "blocks": [] })", "unknown key 'fluid.particle_radus'"},
       {R"({ "fluid": { "particle_radius": "2mm" } })", "fluid.particle_radius: expected a number, got a string"},
       {R"({ "fluid": { "particle_radius": -1 } })", "fluid.particle_radius: -1 is out of range"},
@@ -208,6 +215,72 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
                                       bad.string() + R"(" } ] } })");
   EXPECT_NE(msg.find("broken.obj"), std::string::npos) << msg;
   EXPECT_NE(msg.find("vertex 7"), std::string::npos) << msg;
+}
+
+// The count the scene reader checks a box's tiling against (before tiling it) is the count the
+// tiling makes.
+TEST(SceneFile, BoxTriangleCountIsTheTilingsOwn) {
+  for (const float tile : {0.0f, 0.01f, 0.02f, 0.03f, 0.7f})
+    for (const Vec3f& hi : {Vec3f(0.1f, 0.1f, 0.05f), Vec3f(0.257f, 0.266f, 0.253f), Vec3f(0.01f, 0.3f, 0.02f)}) {
+      const Vec3f lo(-0.02f, 0.01f, 0.0f);
+      EXPECT_EQ(apps::open_box_triangles(lo, lo + hi, tile), apps::open_box(lo, lo + hi, tile).triangles.size())
+          << tile << " " << hi.transpose();
+    }
+}
+
+// Damaged copies of every shipped scene (a changed byte, a lost or repeated span, a cut, a number
+// turned extreme or into a word): each parses into settings that validate, with meshes that
+// validate, or fails with a message; never a crash or a throw. The organ meshes are stood in for
+// by an octahedron around the organs' middle (the cut plane passes through it), so that a parse
+// takes no time. Both outcomes must occur, or the mutations test nothing.
+TEST(SceneFile, DamagedScenesParseIntoValidSettingsOrFailWithAMessage) {
+  const fs::path root = test::scratch_dir("damaged_scenes");
+  fs::create_directories(root / "scenes");
+  fs::create_directories(root / "data" / "meshes");
+  SurfaceMesh octa;
+  const Vec3f c(-40, 70, 120);  // mm, like the meshes
+  for (const Vec3f& d : {Vec3f(1, 0, 0), Vec3f(-1, 0, 0), Vec3f(0, 1, 0), Vec3f(0, -1, 0), Vec3f(0, 0, 1), Vec3f(0, 0, -1)})
+    octa.vertices.push_back(c + 60.0f * d);
+  octa.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  for (const char* name : {"liver_openhelp_13070.stl", "kidney_left_openhelp.stl"})
+    ASSERT_TRUE(save_stl(root / "data" / "meshes" / name, octa).ok());
+  test::Mutator mutate(20261224);
+  int parsed = 0, refused = 0;
+  for (const auto& entry : fs::directory_iterator(HEMO_SCENES_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    SCOPED_TRACE(entry.path().filename().string());
+    std::ifstream in(entry.path());
+    const std::string valid((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    apps::SceneFile sc;
+    ASSERT_TRUE(apps::parse_scene(valid, root / "scenes", sc).ok()) << "the undamaged scene must parse";
+    for (int trial = 0; trial < 600; ++trial) {
+      const std::string damaged = mutate(valid);
+      apps::SceneFile out;
+      Status st;
+      try {
+        st = apps::parse_scene(damaged, root / "scenes", out);
+      } catch (const std::exception& e) {
+        FAIL() << "trial " << trial << " threw: " << e.what();
+      }
+      if (!st) {
+        ++refused;
+        EXPECT_FALSE(st.message().empty());
+        continue;
+      }
+      ++parsed;
+      EXPECT_TRUE(out.settings.validate().ok()) << out.settings.validate().message() << " (trial " << trial << ")";
+      EXPECT_TRUE(std::isfinite(out.duration) && out.duration >= 0 && std::isfinite(out.fps) && out.fps > 0)
+          << "trial " << trial;
+      for (const apps::TissuePart& part : out.tissue) {
+        EXPECT_TRUE(validate_mesh(part.rest).ok()) << part.name << " (trial " << trial << ")";
+        if (part.cut.given) {
+          EXPECT_TRUE(validate_mesh(part.cut_rest).ok()) << part.name << " cut (trial " << trial << ")";
+        }
+      }
+    }
+  }
+  EXPECT_GT(parsed, 0);
+  EXPECT_GT(refused, 0);
 }
 
 TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
