@@ -103,13 +103,18 @@ void Simulation::emit(SimulationStepStats& stats) {
     const Vec3f u = (std::abs(w.x()) < 0.9f ? Vec3f::UnitX() : Vec3f::UnitY()).cross(w).normalized();
     const Vec3f v = w.cross(u);
     const int n = static_cast<int>(e.radius / d);
-    for (int j = -n; j <= n; ++j)
-      for (int i = -n; i <= n; ++i) {
+    const double rows2 = static_cast<double>(e.radius / d) * (e.radius / d);
+    for (int j = -n; j <= n && particles_.size() < e.max_particles; ++j) {
+      // Only the lattice points near the row's chord are tested (a wide nozzle of fine particles
+      // has ~1e11 points in its square; the disc's own test below decides, as before).
+      const int m = std::min(n, static_cast<int>(std::sqrt(std::max(0.0, rows2 - double(j) * j))) + 2);
+      for (int i = -m; i <= m; ++i) {
         if (particles_.size() >= e.max_particles) break;
-        if (float(i * i + j * j) * d * d > e.radius * e.radius) continue;
+        if (float(double(i) * i + double(j) * j) * d * d > e.radius * e.radius) continue;  // (i * i overflows an int)
         particles_.add(origin + d * (i * u + j * v), e.velocity, settings_.fluid.particle_mass());
         ++stats.emitted;
       }
+    }
   }
   stats.emit_ms += 1e3 * (omp_get_wtime() - t0);
 }

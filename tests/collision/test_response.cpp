@@ -312,3 +312,30 @@ TEST(Simulation, PaperDetectorRunsOnAGridOfThePapersCellLength) {
     ASSERT_EQ(got, brute[i]) << "particle " << i;
   }
 }
+
+// A nozzle wide against its particle spacing (2 m of 20 um particles: 100,000 spacings, where
+// i * i + j * j of the disc's lattice overflowed an int): every particle it emits lies within its
+// radius, and it stops at its cap.
+TEST(Simulation, AWideNozzleOfFineBloodEmitsOnlyInsideItsDisc) {
+  SimulationSettings s;
+  s.fluid.particle_radius = 1e-5f;
+  Emitter e;
+  e.center = Vec3f(0, 0, 0);
+  e.velocity = Vec3f(0, 0, -1);
+  e.radius = 2.0f;
+  e.max_particles = 5000;
+  s.emitters.push_back(e);
+  ASSERT_TRUE(s.validate().ok()) << s.validate().message();
+  Simulation sim(s);
+  for (int k = 0; k < 100 && sim.particles().size() == 0; ++k) {  // the first disc is due after a spacing of flow
+    SimulationStepStats st;
+    ASSERT_TRUE(sim.step(1e-5f, st).ok());
+  }
+  const ParticleSet& ps = sim.particles();
+  ASSERT_EQ(ps.size(), 5000u);
+  const float* x = ps.data(Field::X);
+  const float* y = ps.data(Field::Y);
+  float widest = 0.0f;
+  for (std::size_t i = 0; i < ps.size(); ++i) widest = std::max(widest, std::hypot(x[i], y[i]));
+  EXPECT_LE(widest, e.radius * (1 + 1e-6f));
+}
