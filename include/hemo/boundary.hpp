@@ -11,6 +11,7 @@
 /// it, is bounded by the age); otherwise it is summed again.
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "hemo/grid.hpp"
@@ -70,6 +71,9 @@ class BoundarySamples {
   static constexpr float kVolumeTurnTolerance = 0.99985f;
   /// Shapes (moving steps) after which a volume is summed again whatever its area did.
   static constexpr std::uint64_t kVolumeRefreshShapes = 8;
+  /// Most samples a surface may get (~100 bytes each): beyond, place() places none and bind()
+  /// fails with a message (a particle radius of microns on an organ asked for ~1e9).
+  static constexpr std::size_t kMaxSamples = 20'000'000;
 
   /// Resamples if the surface's topology or the spacing changed, and sets the shape the samples
   /// take: the surface's current vertices (or its previous ones: at_previous); velocities = the
@@ -127,6 +131,7 @@ class BoundarySamples {
   void resample(const TissueSurface& surface, float spacing);
   std::uint64_t topology_ = ~std::uint64_t{0};
   float spacing_ = 0.0f;
+  std::string error_;  // set by resample when the surface needs more than kMaxSamples
   std::uint64_t fresh_key_ = ~std::uint64_t{0} - 1;
   // All samples, in sampling order.
   std::vector<std::uint32_t> tri_;

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <sstream>
 #include <atomic>
 #include <bit>
 #include <cmath>
@@ -27,6 +28,14 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();
 // neighbour scan reads whole blocks of eight.
 constexpr std::size_t kScanPad = 8;
 
+/// The n of triangle (a, b, c)'s n-fold subdivision, one sample per sub-triangle: about one
+/// sample per spacing^2 of area, and at most 2 spacings apart along the longest edge (slivers).
+int subdivision(const Vec3f& a, const Vec3f& b, const Vec3f& c, float spacing) {
+  const float area = 0.5f * (b - a).cross(c - a).norm();
+  const float longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+  const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
+  return std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
+}
 }  // namespace
 
 float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel& sheet, float distance) {
@@ -56,16 +65,21 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   first_.assign(surface.triangle_count() + 1, 0);
   const auto verts = surface.vertices();
   const auto tris = surface.triangles();
-  for (std::size_t t = 0; t < tris.size(); ++t) {
+  // Counted before anything is placed: a spacing far below the triangles' size asks for billions.
+  double total = 0.0;
+  for (std::size_t t = 0; t < tris.size(); ++t)
+    if (!surface.degenerate(t)) total += std::pow(subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing), 2);
+  error_.clear();
+  if (total > static_cast<double>(kMaxSamples)) {
+    std::ostringstream m;
+    m << "boundary samples: " << tris.size() << " triangles at a sample spacing of " << spacing << " m need "
+      << total << " samples; at most " << kMaxSamples << " (a larger particle radius or boundary_spacing)";
+    error_ = m.str();
+  }
+  for (std::size_t t = 0; t < tris.size() && error_.empty(); ++t) {
     first_[t] = static_cast<std::uint32_t>(tri_.size());
     if (surface.degenerate(t)) continue;
-    const Vec3f a = verts[tris[t][0]], b = verts[tris[t][1]], c = verts[tris[t][2]];
-    const float area = 0.5f * (b - a).cross(c - a).norm();
-    const float longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-    // n^2 samples, one per sub-triangle of an n-fold subdivision: about one sample per spacing^2
-    // of area, and at most 2 spacings apart along the longest edge (slivers).
-    const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
-    const int n = std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
+    const int n = subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
     const float inv = 1.0f / (3.0f * n);
     for (int j = 0; j < n; ++j)
       for (int i = 0; i + j < n; ++i) {
@@ -80,6 +94,7 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
         }
       }
   }
+  if (!error_.empty()) std::fill(first_.begin(), first_.end(), 0u);  // no samples
   first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());
   have_last_vertices_ = false;
@@ -263,6 +278,7 @@ void BoundarySamples::clear_last_volumes() {
 
 Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads_req,
                              BoundaryStats& stats) {
+  if (!error_.empty()) return Status::error(error_);
   const double t0 = omp_get_wtime();
   const std::size_t nf = grid.particle_count();
   offsets_.assign(nf + 1, 0);

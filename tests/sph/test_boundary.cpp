@@ -110,6 +110,29 @@ float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h)
 
 }  // namespace
 
+// A sample spacing far below the triangles' size (microns on a box of centimetre tiles, ~1e9
+// samples) is refused with a message before anything is placed, and the same surface at a sane
+// spacing binds again afterwards.
+TEST(Boundary, ASpacingThatNeedsTooManySamplesIsRefusedWithAMessage) {
+  TissueSurface box;
+  ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(0, 0, 0), Vec3f(0.4f, 0.4f, 0.2f), 0.02f)).ok());
+  const std::vector<Vec3f> pts = {Vec3f(0.2f, 0.2f, 0.002f), Vec3f(0.21f, 0.2f, 0.002f)};
+  Bound b;
+  GridSettings gs;
+  gs.cell_size = 0.004f;
+  ASSERT_NO_FATAL_FAILURE(build_grid(b.grid, pts, gs));
+  b.samples.place(box, 2e-6f, 0.001f);
+  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("samples; at most 20000000"), std::string::npos) << e.message();
+  EXPECT_EQ(b.samples.sample_count(), 0u);
+  b.samples.place(box, 0.002f, 0.001f);
+  b.stats = {};
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats).ok());
+  EXPECT_GT(b.samples.sample_count(), 0u);
+  EXPECT_GT(b.samples.indices().size(), 0u);  // the particles on the floor list samples
+}
+
 TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
   // Particles d/2 and d above a wide floor: the normalised one-layer sum, computed independently
   // on an ideal square lattice of samples (same kernel), is 0.695 and 0.214. Averaged over
