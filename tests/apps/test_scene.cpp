@@ -180,6 +180,10 @@ TEST(SceneFile, BadScenesAreRejectedWithAMessageNamingTheProblem) {
       {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [80, 0.05, 0.05] } ] })",
        "emitter 0: center (80.000000, 0.050000, 0.050000) lies outside the domain box"},
       {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, 0.05] } ] })", ""},
+      // The disc is perpendicular to the default downward velocity: it reaches 0.06 along x and y.
+      {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, 0.05], "radius": 0.06 } ] })",
+       "emitter 0: its disc of radius 0.060000 m around (0.050000, 0.050000, 0.050000) reaches outside the domain box"},
+      {R"({ "fluid": { "domain": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, 0.001], "radius": 0.04 } ] })", ""},
       {R"({ "fluid": { "kill_box": { "min": [0, 0, 0], "max": [0.1, 0.1, 0.1] } }, "emitters": [ { "center": [0.05, 0.05, -1] } ] })",
        "emitter 0: center (0.050000, 0.050000, -1.000000) lies outside the kill box"},
       {std::string(R"({ "emitters": [ { "center": [0, 0, 0] } ], "tissue": { "parts": [ { "mesh": "no_such_file.stl" } ] } })"),
