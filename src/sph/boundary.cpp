@@ -3,12 +3,12 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <sstream>
 #include <atomic>
 #include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <sstream>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -67,8 +67,11 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   const auto tris = surface.triangles();
   // Counted before anything is placed: a spacing far below the triangles' size asks for billions.
   double total = 0.0;
-  for (std::size_t t = 0; t < tris.size(); ++t)
-    if (!surface.degenerate(t)) total += std::pow(subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing), 2);
+  for (std::size_t t = 0; t < tris.size(); ++t) {
+    if (surface.degenerate(t)) continue;
+    const double n = subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
+    total += n * n;
+  }
   error_.clear();
   if (total > static_cast<double>(kMaxSamples)) {
     std::ostringstream m;
@@ -76,7 +79,7 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
       << total << " samples; at most " << kMaxSamples << " (a larger particle radius or boundary_spacing)";
     error_ = m.str();
   }
-  for (std::size_t t = 0; t < tris.size() && error_.empty(); ++t) {
+  for (std::size_t t = 0; t < tris.size() && error_.empty(); ++t) {  // (an error: first_ stays all zero)
     first_[t] = static_cast<std::uint32_t>(tri_.size());
     if (surface.degenerate(t)) continue;
     const int n = subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
@@ -94,7 +97,6 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
         }
       }
   }
-  if (!error_.empty()) std::fill(first_.begin(), first_.end(), 0u);  // no samples
   first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());
   have_last_vertices_ = false;
