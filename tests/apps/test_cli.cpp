@@ -14,6 +14,7 @@
 #include "contact_query.hpp"
 #include "plot.hpp"
 #include "workloads.hpp"
+#include "../mutate.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
@@ -209,6 +210,46 @@ TEST(DetectCli, BadInputGivesAClearMessageAndNonZeroExit) {
   const CliRun far = detect(o);
   EXPECT_NE(far.code, 0);
   EXPECT_NE(far.err.find("out of range"), std::string::npos) << far.err;
+}
+
+// Damaged particle files (a changed byte, a lost or repeated span, a cut, a number made extreme or
+// a word): `hemo detect` either writes the contract's CSV (its header, then one row per contact)
+// and exits 0, or names the problem and exits 2; never a throw or another code. Both outcomes must
+// occur, or the mutations test nothing.
+TEST(DetectCli, DamagedParticleFilesGiveContactsOrAMessage) {
+  std::ostringstream valid;
+  valid << "x,y,z,x_prev,y_prev,z_prev\n";
+  for (int i = 0; i < 40; ++i)  // around and through the liver's upper surface (mm)
+    valid << -40 + 2 * i << ',' << 70 << ',' << 150 + (i % 7) << ',' << -40 + 2 * i << ',' << 70 << ',' << 200 << '\n';
+  apps::DetectOptions o;
+  o.mesh = mesh_path();
+  o.particles = tmp("damaged.csv").string();
+  o.radius = 1.0;
+  write(o.particles, valid.str());
+  const CliRun base = detect(o);
+  ASSERT_EQ(base.code, 0) << "the undamaged file must run";
+  EXPECT_GT(std::count(base.out.begin(), base.out.end(), '\n'), 10) << "its paths cross the liver";
+  test::Mutator mutate(20261224);
+  int ran = 0, refused = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    write(o.particles, mutate(valid.str()));
+    CliRun r;
+    try {
+      r = detect(o);
+    } catch (const std::exception& e) {
+      FAIL() << "trial " << trial << " threw: " << e.what();
+    }
+    if (r.code == 0) {
+      ++ran;
+      EXPECT_EQ(r.out.rfind("particle,triangle,distance\n", 0), 0u) << "trial " << trial;
+    } else {
+      ++refused;
+      EXPECT_EQ(r.code, 2) << "trial " << trial;
+      EXPECT_EQ(r.err.rfind("hemo detect: ", 0), 0u) << r.err;
+    }
+  }
+  EXPECT_GT(ran, 0);
+  EXPECT_GT(refused, 0);
 }
 
 TEST(BenchCli, NnpsJsonHasTheContractFields) {
