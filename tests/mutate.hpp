@@ -2,8 +2,11 @@
 // Mutated copies of a valid input, for the loaders' robustness tests: a fixed-seed generator
 // applies one to four edits drawn from what real damage and typos look like (a changed byte, a
 // lost or repeated span, a file cut short, a number replaced by an extreme or a non-number).
+#include <gtest/gtest.h>
+
 #include <cctype>
 #include <cstddef>
+#include <exception>
 #include <iterator>
 #include <random>
 #include <string>
@@ -66,5 +69,26 @@ class Mutator {
   }
   std::mt19937 rng_;
 };
+
+/// How many damaged inputs a loader took and refused.
+struct Outcomes {
+  int accepted = 0, refused = 0;
+};
+
+/// `trials` damaged copies of `valid`, each handed to try_one(damaged, trial), which checks what
+/// it must of the outcome and returns whether the input was accepted. A throw is a failure.
+template <class F>
+Outcomes try_damaged(Mutator& mutate, const std::string& valid, int trials, F&& try_one) {
+  Outcomes n;
+  for (int trial = 0; trial < trials; ++trial) {
+    const std::string damaged = mutate(valid);
+    try {
+      ++(try_one(damaged, trial) ? n.accepted : n.refused);
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "trial " << trial << " threw: " << e.what();
+    }
+  }
+  return n;
+}
 
 }  // namespace hemo::test

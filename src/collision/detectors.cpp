@@ -612,8 +612,7 @@ class ReusedDetector final : public DetectorBase {
     for (std::int64_t q = 0; q < nc; ++q) {
       float cm = 0.0f;
       for (std::uint32_t i = cells[q].particles.begin; i < cells[q].particles.end; ++i) {
-        const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
-        const float d2 = dx * dx + dy * dy + dz * dz;
+        const float d2 = detail::squared_displacement(paths, i);
         cm = std::max(cm, d2);
         finite = finite && d2 <= std::numeric_limits<float>::max();
       }

@@ -20,8 +20,7 @@ void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const
     const std::int64_t n = static_cast<std::int64_t>(paths.count);
 #pragma omp parallel for num_threads(threads) reduction(max : m) reduction(&& : finite) if (n > 50000)
     for (std::int64_t i = 0; i < n; ++i) {
-      const float dx = paths.x1[i] - paths.x0[i], dy = paths.y1[i] - paths.y0[i], dz = paths.z1[i] - paths.z0[i];
-      const float d2 = dx * dx + dy * dy + dz * dz;
+      const float d2 = squared_displacement(paths, static_cast<std::size_t>(i));
       m = std::max(m, d2);
       finite = finite && d2 <= std::numeric_limits<float>::max();
     }

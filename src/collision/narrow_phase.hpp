@@ -66,6 +66,12 @@ struct CallContext {
   Aabb reach_bounds;           ///< every particle position of the step lies in here
 };
 
+/// |end - start|^2 of sorted particle i's path (the displacement bound's term).
+inline float squared_displacement(const ParticlePaths& p, std::size_t i) {
+  const float dx = p.x1[i] - p.x0[i], dy = p.y1[i] - p.y0[i], dz = p.z1[i] - p.z0[i];
+  return dx * dx + dy * dy + dz * dz;
+}
+
 /// The call's scalars (radius, tolerance, displacement bound, margins, reach bounds) without any
 /// per-triangle work. particle_bounds: bounds of the positions the grid was built on.
 void prepare_call(const ParticlePaths& paths, const Aabb& particle_bounds, const DetectSettings& s,

@@ -28,12 +28,12 @@ Status SimulationSettings::validate() const {
       for (int a = 0; a < 3; ++a) w.append(std::to_string(e.center[a])).append(a < 2 ? ", " : ")");
       return w;
     };
-    if (fluid.domain.enabled && !fluid.domain.box.contains(e.center))
-      return Status::error("emitter " + std::to_string(k) + ": center " + where() + " lies outside the domain box");
-    // Its disc too (perpendicular to the velocity w: it reaches r sqrt(1 - w_a^2) along axis a),
-    // or the blood born beyond the walls is clamped onto one spot there, which no step resolves
-    // (a 0.6 m nozzle in a 0.17 m domain piled 2,000 particles onto the wall).
     if (fluid.domain.enabled) {
+      if (!fluid.domain.box.contains(e.center))
+        return Status::error("emitter " + std::to_string(k) + ": center " + where() + " lies outside the domain box");
+      // Its disc too (perpendicular to the velocity w: it reaches r sqrt(1 - w_a^2) along axis a),
+      // or the blood born beyond the walls is clamped onto one spot there, which no step resolves
+      // (a 0.6 m nozzle in a 0.17 m domain piled 2,000 particles onto the wall).
       const Vec3f w = e.velocity.normalized();
       const Vec3f reach = e.radius * (Vec3f::Ones() - w.cwiseProduct(w)).cwiseMax(0.0f).cwiseSqrt();
       const Aabb& box = fluid.domain.box;

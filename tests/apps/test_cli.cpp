@@ -230,26 +230,19 @@ TEST(DetectCli, DamagedParticleFilesGiveContactsOrAMessage) {
   ASSERT_EQ(base.code, 0) << "the undamaged file must run";
   EXPECT_GT(std::count(base.out.begin(), base.out.end(), '\n'), 10) << "its paths cross the liver";
   test::Mutator mutate(20261224);
-  int ran = 0, refused = 0;
-  for (int trial = 0; trial < 300; ++trial) {
-    write(o.particles, mutate(valid.str()));
-    CliRun r;
-    try {
-      r = detect(o);
-    } catch (const std::exception& e) {
-      FAIL() << "trial " << trial << " threw: " << e.what();
-    }
+  const test::Outcomes n = test::try_damaged(mutate, valid.str(), 300, [&](const std::string& damaged, int trial) {
+    write(o.particles, damaged);
+    const CliRun r = detect(o);
     if (r.code == 0) {
-      ++ran;
       EXPECT_EQ(r.out.rfind("particle,triangle,distance\n", 0), 0u) << "trial " << trial;
     } else {
-      ++refused;
       EXPECT_EQ(r.code, 2) << "trial " << trial;
       EXPECT_EQ(r.err.rfind("hemo detect: ", 0), 0u) << r.err;
     }
-  }
-  EXPECT_GT(ran, 0);
-  EXPECT_GT(refused, 0);
+    return r.code == 0;
+  });
+  EXPECT_GT(n.accepted, 0);
+  EXPECT_GT(n.refused, 0);
 }
 
 TEST(BenchCli, NnpsJsonHasTheContractFields) {

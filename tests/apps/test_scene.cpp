@@ -257,21 +257,13 @@ TEST(SceneFile, DamagedScenesParseIntoValidSettingsOrFailWithAMessage) {
     const std::string valid((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     apps::SceneFile sc;
     ASSERT_TRUE(apps::parse_scene(valid, root / "scenes", sc).ok()) << "the undamaged scene must parse";
-    for (int trial = 0; trial < 600; ++trial) {
-      const std::string damaged = mutate(valid);
+    const test::Outcomes n = test::try_damaged(mutate, valid, 600, [&](const std::string& damaged, int trial) {
       apps::SceneFile out;
-      Status st;
-      try {
-        st = apps::parse_scene(damaged, root / "scenes", out);
-      } catch (const std::exception& e) {
-        FAIL() << "trial " << trial << " threw: " << e.what();
-      }
+      const Status st = apps::parse_scene(damaged, root / "scenes", out);
       if (!st) {
-        ++refused;
         EXPECT_FALSE(st.message().empty());
-        continue;
+        return false;
       }
-      ++parsed;
       EXPECT_TRUE(out.settings.validate().ok()) << out.settings.validate().message() << " (trial " << trial << ")";
       EXPECT_TRUE(std::isfinite(out.duration) && out.duration >= 0 && std::isfinite(out.fps) && out.fps > 0)
           << "trial " << trial;
@@ -281,7 +273,10 @@ TEST(SceneFile, DamagedScenesParseIntoValidSettingsOrFailWithAMessage) {
           EXPECT_TRUE(validate_mesh(part.cut_rest).ok()) << part.name << " cut (trial " << trial << ")";
         }
       }
-    }
+      return true;
+    });
+    parsed += n.accepted;
+    refused += n.refused;
   }
   EXPECT_GT(parsed, 0);
   EXPECT_GT(refused, 0);

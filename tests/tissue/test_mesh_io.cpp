@@ -276,27 +276,19 @@ TEST(MeshIo, DamagedFilesLoadAsValidMeshesOrFailWithAMessage) {
     write(p, valid);
     ASSERT_TRUE(load_mesh(p, m).ok()) << "the undamaged seed must load";
     EXPECT_EQ(m.triangles.size(), T.size());
-    int loaded = 0, refused = 0;
-    for (int trial = 0; trial < 400; ++trial) {
-      const std::string damaged = mutate(valid);
+    const test::Outcomes n = test::try_damaged(mutate, valid, 400, [&](const std::string& damaged, int trial) {
       write(p, damaged);
       SurfaceMesh out;
-      Status st;
-      try {
-        st = load_mesh(p, out);
-      } catch (const std::exception& e) {
-        FAIL() << "trial " << trial << " threw: " << e.what();
-      }
+      const Status st = load_mesh(p, out);
       if (st) {
-        ++loaded;
         EXPECT_TRUE(validate_mesh(out).ok()) << validate_mesh(out).message() << " (trial " << trial << ")";
       } else {
-        ++refused;
         EXPECT_NE(st.message().find(p.filename().string()), std::string::npos) << st.message();
       }
-    }
-    EXPECT_GT(loaded, 0);
-    EXPECT_GT(refused, 0);
+      return st.ok();
+    });
+    EXPECT_GT(n.accepted, 0);
+    EXPECT_GT(n.refused, 0);
   }
 }
 
