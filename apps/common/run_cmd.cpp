@@ -227,6 +227,12 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
         << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%); "
         << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed)\n";
+  if (sc.settings.tissue_boundary) {
+    const BoundaryStats& b = total.fluid.boundary;
+    out << "  boundary         " << b.samples << " samples (at most " << b.binned << " binned and " << b.active
+        << " active in a step); volumes per step: " << b.volumes_computed / steps << " summed, "
+        << b.volumes_scaled / steps << " scaled by their triangle's area, " << b.volumes_kept / steps << " kept\n";
+  }
   for (std::size_t c = 0; c < inside.part.size(); ++c)
     out << "  inside " << sc.tissue[inside.part[c]].name << ": " << inside.worst[c]
         << " particles at most over " << frames + 1 << " frames (ray parity, independent of the detector)\n";
@@ -262,6 +268,15 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                         {"response", total.response_ms / steps},       {"total", total.total_ms() / steps}};
   js["ms_per_step"] = phases;
   js["steps_limited_by"] = step_limits_json(total.fluid.limited_by);
+  if (sc.settings.tissue_boundary) {
+    const BoundaryStats& b = total.fluid.boundary;
+    js["boundary"] = {{"samples", b.samples},
+                      {"binned_max", b.binned},
+                      {"active_max", b.active},
+                      {"volumes_summed_per_step", b.volumes_computed / steps},
+                      {"volumes_scaled_per_step", b.volumes_scaled / steps},
+                      {"volumes_kept_per_step", b.volumes_kept / steps}};
+  }
   if (fs.solver == SolverKind::Pbf) {
     js["density_iterations_per_step"] = total.fluid.pressure_iterations / steps;
     js["worst_mean_compression"] = total.fluid.density_error;

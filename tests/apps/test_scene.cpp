@@ -337,6 +337,9 @@ TEST(RunCli, BloodStaysOutOfAnOrganCutAndOpenedDuringThePour) {
   EXPECT_NE(r.out.find("cuts 1"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("inside liver_openhelp_2052.stl: 0 particles"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("(1 closed)"), std::string::npos) << r.out;  // the pieces are closed too
+  // The boundary's samples and volumes are reported (the cut's caps are sampled by their area).
+  EXPECT_NE(r.out.find("  boundary         "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" summed, "), std::string::npos) << r.out;
 }
 
 TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
@@ -369,6 +372,8 @@ TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
     EXPECT_NE(text.str().find("\"real_time_factor\""), std::string::npos) << text.str();
     EXPECT_NE(text.str().find("\"frames\": 3"), std::string::npos) << text.str();
     EXPECT_NE(text.str().find("\"frames_with_blood_inside\": 0"), std::string::npos) << text.str();
+    EXPECT_EQ(text.str().find("\"volumes_summed_per_step\"") != std::string::npos, sc.settings.tissue_boundary)
+        << "the boundary's figures, where the tissue is a boundary: " << text.str();
     // The copy beside the frames loads from there (its mesh paths were made absolute).
     apps::SceneFile again;
     const Status copied = apps::load_scene(fs::path(o.out_dir) / "scene.json", again);
