@@ -1,7 +1,11 @@
 #pragma once
 /// Tissue as an SPH boundary (Akinci et al. 2012): samples at fixed barycentric coordinates on
 /// the triangles of a TissueSurface, moved with its vertices every step, with volumes
-/// V_b = 1 / sum_k W(x_b - x_k) over the neighbouring samples.
+/// V_b = 1 / sum_k W(x_b - x_k) over the neighbouring samples. A triangle's samples are the
+/// centroids of its n-fold subdivision (about one per spacing^2, at most two spacings apart along
+/// its longest edge), or, on a sliver, where that would pack ~n^2 samples across a thin strip,
+/// columns at most a spacing apart across its longest edge, as many samples in each as its height
+/// needs. Both are chosen from the triangle's shape when the surface is (re)sampled.
 ///
 /// On a deforming surface the volumes are not summed again every step: a sample's last exact
 /// volume is carried over, scaled by its triangle's area ratio (the samples' areal density, which

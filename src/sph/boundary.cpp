@@ -28,14 +28,90 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();
 // neighbour scan reads whole blocks of eight.
 constexpr std::size_t kScanPad = 8;
 
-/// The n of triangle (a, b, c)'s n-fold subdivision, one sample per sub-triangle: about one
-/// sample per spacing^2 of area, and at most 2 spacings apart along the longest edge (slivers).
-int subdivision(const Vec3f& a, const Vec3f& b, const Vec3f& c, float spacing) {
-  const float area = 0.5f * (b - a).cross(c - a).norm();
-  const float longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-  const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
-  return std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
-}
+/// How a triangle is sampled. Most triangles: the centroids of its n-fold subdivision, n^2
+/// samples, about one per spacing^2 of area and at most 2 spacings apart along the longest edge.
+/// A sliver (a long edge over a small area, e.g. the fan of a cut's cap) would get n^2 samples
+/// from its length alone, ~100 on a 6 cm sliver a millimetre wide where its area needs a few:
+/// it is sampled in columns across its longest edge instead, at most a spacing apart, each column
+/// split into as many samples as its height needs (one where the sliver is thinner than a
+/// spacing), which is about area / spacing^2 + length / spacing samples.
+class TriangleSampling {
+ public:
+  TriangleSampling(const Vec3f& a, const Vec3f& b, const Vec3f& c, float spacing) : v_{a, b, c} {
+    const float area = 0.5f * (b - a).cross(c - a).norm();
+    float longest = 0.0f;
+    for (int k = 0; k < 3; ++k)
+      if (const float e = (v_[(k + 1) % 3] - v_[k]).norm(); e > longest) longest = e, k_ = k;
+    const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
+    n_ = std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
+    // The columns' frame: the longest edge from B = v_[k_] to C = v_[k_ + 1] (length L), A opposite
+    // it, its foot at a along BC (inside [0, L]: BC is the longest edge).
+    const Vec3f& B = v_[k_];
+    const Vec3f e = v_[(k_ + 1) % 3] - B;
+    length_ = longest;
+    foot_ = longest > 0.0f ? std::clamp((v_[(k_ + 2) % 3] - B).dot(e) / longest, 0.0f, longest) : 0.0f;
+    const float height = longest > 0.0f ? 2.0f * area / longest : 0.0f;
+    columns_ = std::clamp(static_cast<int>(std::ceil(longest / spacing)), 1, kMaxSamplesPerEdge);
+    std::size_t in_columns = 0;
+    for (int i = 0; i < columns_; ++i) in_columns += column_samples(i, height, spacing);
+    use_columns_ = 4 * in_columns <= static_cast<std::size_t>(n_) * n_;
+    count_ = use_columns_ ? in_columns : static_cast<std::size_t>(n_) * n_;
+    height_ = height;
+    spacing_ = spacing;
+  }
+  std::size_t count() const { return count_; }
+
+  /// f(w) for every sample: w its weights of the corners (a, b, c).
+  template <class F>
+  void for_each(F&& f) const {
+    if (!use_columns_) {
+      const float inv = 1.0f / (3.0f * n_);
+      for (int j = 0; j < n_; ++j)
+        for (int i = 0; i + j < n_; ++i) {
+          // Centroids of the upward and downward sub-triangles of lattice cell (i, j).
+          const float u = (3 * i + 1) * inv, v = (3 * j + 1) * inv;
+          f(Vec3f(1.0f - u - v, u, v));
+          if (i + j + 1 < n_) {
+            const float u2 = (3 * i + 2) * inv, v2 = (3 * j + 2) * inv;
+            f(Vec3f(1.0f - u2 - v2, u2, v2));
+          }
+        }
+      return;
+    }
+    for (int i = 0; i < columns_; ++i) {
+      const float x = (i + 0.5f) * length_ / columns_;
+      const float t = thickness(x);  // the triangle's height over x, as a fraction of A's
+      const int q = column_samples(i, height_, spacing_);
+      for (int j = 0; j < q; ++j) {
+        // alpha: A's weight (the height as a fraction of A's); then x = alpha a + gamma L.
+        const float alpha = t * (j + 0.5f) / q;
+        const float gamma = std::max((x - alpha * foot_) / length_, 0.0f);
+        const float beta = std::max(1.0f - alpha - gamma, 0.0f);
+        Vec3f w;
+        w[k_] = beta, w[(k_ + 1) % 3] = gamma, w[(k_ + 2) % 3] = alpha;
+        f(w);
+      }
+    }
+  }
+
+ private:
+  /// The height of the triangle over x along BC, as a fraction of A's height: rising from B to A's
+  /// foot, falling from there to C.
+  float thickness(float x) const {
+    if (x <= foot_) return foot_ > 0.0f ? x / foot_ : 1.0f;
+    return length_ > foot_ ? (length_ - x) / (length_ - foot_) : 1.0f;
+  }
+  int column_samples(int i, float height, float spacing) const {
+    const float x = (i + 0.5f) * length_ / columns_;
+    return std::clamp(static_cast<int>(std::ceil(thickness(x) * height / spacing)), 1, kMaxSamplesPerEdge);
+  }
+  Vec3f v_[3];
+  int k_ = 0;  // the longest edge: v_[k_] -> v_[k_ + 1]
+  int n_ = 1, columns_ = 1;
+  float length_ = 0.0f, foot_ = 0.0f, height_ = 0.0f, spacing_ = 0.0f;
+  bool use_columns_ = false;
+  std::size_t count_ = 0;
+};
 }  // namespace
 
 float boundary_strength(const CubicSplineKernel& fluid, const CubicSplineKernel& sheet, float distance) {
@@ -69,8 +145,8 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   double total = 0.0;
   for (std::size_t t = 0; t < tris.size(); ++t) {
     if (surface.degenerate(t)) continue;
-    const double n = subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
-    total += n * n;
+    total += static_cast<double>(
+        TriangleSampling(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing).count());
   }
   error_.clear();
   if (total > static_cast<double>(kMaxSamples)) {
@@ -82,20 +158,10 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   for (std::size_t t = 0; t < tris.size() && error_.empty(); ++t) {  // (an error: first_ stays all zero)
     first_[t] = static_cast<std::uint32_t>(tri_.size());
     if (surface.degenerate(t)) continue;
-    const int n = subdivision(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
-    const float inv = 1.0f / (3.0f * n);
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i + j < n; ++i) {
-        // Centroids of the upward and downward sub-triangles of lattice cell (i, j).
-        const float u = (3 * i + 1) * inv, v = (3 * j + 1) * inv;
-        tri_.push_back(static_cast<std::uint32_t>(t));
-        bary_.emplace_back(1.0f - u - v, u, v);
-        if (i + j + 1 < n) {
-          const float u2 = (3 * i + 2) * inv, v2 = (3 * j + 2) * inv;
-          tri_.push_back(static_cast<std::uint32_t>(t));
-          bary_.emplace_back(1.0f - u2 - v2, u2, v2);
-        }
-      }
+    TriangleSampling(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing).for_each([&](const Vec3f& w) {
+      tri_.push_back(static_cast<std::uint32_t>(t));
+      bary_.push_back(w);
+    });
   }
   first_[tris.size()] = static_cast<std::uint32_t>(tri_.size());
   pos_.assign(tri_.size(), Vec3f::Zero());

@@ -154,6 +154,60 @@ TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
   }
 }
 
+// A floor triangulated as a fan of slivers from one corner (as a cut's cap can be: 6-8 cm long,
+// a millimetre or less wide) is sampled by its area, not by its slivers' lengths: the n^2
+// subdivision that the slivers' length asks for would place ~10x the samples, packed across each
+// sliver (the liver cut's caps: 47,000 samples where their area needs 5,000, and a boundary phase
+// 4x slower after the cut). The particles above it must still see the plane's one-layer density.
+TEST(Boundary, AFanOfSliversIsSampledByItsAreaAndGivesThePlanesDensity) {
+  const float d = 0.002f, h = 2 * d, a = 0.03f;
+  SurfaceMesh fan;
+  fan.vertices.emplace_back(-a, -a, 0.0f);  // the apex
+  for (int i = 0; i <= 60; ++i) fan.vertices.emplace_back(-a + i * 0.001f, a, 0.0f);       // the far edge y = a
+  for (int i = 1; i <= 60; ++i) fan.vertices.emplace_back(a, a - i * 0.001f, 0.0f);        // then x = a, downwards
+  for (std::uint32_t v = 1; v + 1 < fan.vertices.size(); ++v) fan.triangles.push_back({0, v + 1, v});  // facing +z
+  TissueSurface surface;
+  ASSERT_TRUE(surface.set_mesh(fan).ok());
+  ASSERT_EQ(surface.degenerate_count(), 0u);
+  // What each sliver needs: a column of samples every spacing along it (each is under a spacing
+  // wide), and what the subdivision's rule (n = ceil(max(sqrt(area), length / 2) / spacing)) gives.
+  std::size_t columns = 0, subdivision = 0;
+  for (const Triangle& f : fan.triangles) {
+    const Vec3f &p0 = fan.vertices[f[0]], &p1 = fan.vertices[f[1]], &p2 = fan.vertices[f[2]];
+    const float longest = std::max({(p1 - p0).norm(), (p2 - p1).norm(), (p0 - p2).norm()});
+    const float area = 0.5f * (p1 - p0).cross(p2 - p0).norm();
+    columns += static_cast<std::size_t>(std::ceil(longest / d));
+    const auto n = static_cast<std::size_t>(std::ceil(std::max(std::sqrt(area), 0.5f * longest) / d));
+    subdivision += n * n;
+  }
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 12; ++i)
+    for (int j = 0; j < 12; ++j) pts.emplace_back(-0.022f + 0.0037f * i, -0.022f + 0.0039f * j, 0.0f);
+  for (auto [height, expected] : {std::pair{0.5f, 0.695f}, std::pair{1.0f, 0.214f}}) {
+    std::vector<Vec3f> at = pts;
+    for (Vec3f& p : at) p.z() = height * d;
+    Bound b;
+    bind_samples(at, surface, d, h, b);
+    EXPECT_GE(b.stats.samples, columns) << "a sample at least every spacing along each sliver";
+    EXPECT_LE(b.stats.samples, columns + columns / 4) << "and hardly more: one across, each sliver is thinner than a spacing";
+    EXPECT_GT(subdivision, 8 * b.stats.samples) << "the subdivision would have placed many more";
+    for (std::uint32_t q = 0; q < b.samples.binned_count(); ++q) {
+      const Vec3f w = b.samples.weights_of(q);
+      ASSERT_TRUE(w.minCoeff() >= 0.0f && std::fabs(w.sum() - 1.0f) < 1e-5f) << "inside its triangle: " << w.transpose();
+    }
+    double mean = 0.0, lo = 1e30, hi = 0.0;
+    for (std::uint32_t s = 0; s < at.size(); ++s) {
+      const double rho = boundary_density(b, s, at[b.grid.order()[s]], h);
+      mean += rho / at.size(), lo = std::min(lo, rho), hi = std::max(hi, rho);
+    }
+    std::cout << "[ fan ] " << fan.triangles.size() << " slivers, " << b.stats.samples << " samples (subdivision "
+              << subdivision << "); height " << height << " d: boundary density " << mean << " (" << lo << " .. " << hi
+              << "; lattice " << expected << ")\n";
+    EXPECT_NEAR(mean, expected, 0.03f) << "height " << height << " d";
+    EXPECT_LT((hi - lo) / mean, 0.15) << "smooth across the fan";
+  }
+}
+
 TEST(Boundary, AWallOneRadiusAwayGivesTheDensityOfTheFluidHalfSpaceItReplaces) {
   // The short boundary model (boundary.hpp): samples at its default spacing, kernel of support
   // h / 2, strength s. A particle one radius above a wide floor, anywhere across it, must get
@@ -315,11 +369,16 @@ TEST(Boundary, StillSurfaceBinningIsReusedOnlyForTheSameFrameAndShape) {
   gs.cell_size = h;
   gs.lattice_origin = true;
   auto build = [&](UniformGrid& g, const std::vector<Vec3f>& p) { build_grid(g, p, gs); };
-  // What a fresh BoundarySamples binds for the same shape and grid: lists, positions, volumes.
+  // Sampled on the first shape, as s below (the samples keep their barycentric coordinates; a
+  // sliver's are chosen from its shape when the surface is sampled).
+  BoundarySamples sampled;
+  sampled.place(liver, d, 0.001f);
+  // What the same samples bind when bound for the first time, for the same shape and grid:
+  // lists, positions, volumes.
   auto expect_same_as_fresh = [&](const BoundarySamples& s, const UniformGrid& g, const char* when,
                                   bool exact_volumes = true) {
     SCOPED_TRACE(when);
-    BoundarySamples fresh;
+    BoundarySamples fresh = sampled;
     fresh.place(liver, d, 0.001f);
     BoundaryStats st;
     ASSERT_TRUE(fresh.bind(g, W, 0, st).ok());
