@@ -365,6 +365,94 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
   if (sc.blocks.empty() && s.emitters.empty()) fail("the scene has no blood: give \"blocks\" or \"emitters\"");
 }
 
+/// Closes the loop `rim` (vertices of `out` in the order of their side's boundary edges, each
+/// cap triangle against its edge's direction). A fan from the loop's centre would make slivers
+/// as long as the cut is wide (the liver's cut: 5-6 cm spokes a few millimetres wide at the rim),
+/// which a boundary samples densely and a renderer shades badly. So the cap is rings: copies of
+/// the rim scaled towards the centre, about a rim edge apart and with proportionally fewer
+/// vertices, stitched ring to ring, the innermost fanned to the centre. The rings are made from
+/// the loop in a canonical order (from its lowest original vertex), so that the two pieces' caps,
+/// whose loops run in opposite directions, are the same surface and the pieces keep the organ's
+/// volume.
+void cap_loop(const std::vector<std::uint32_t>& rim, const std::vector<std::uint32_t>& old_of, float side_flag,
+              SurfaceMesh& out, std::vector<float>& side) {
+  const std::size_t m = rim.size();
+  auto add_vertex = [&](const Vec3f& x) {
+    out.vertices.push_back(x);
+    side.push_back(side_flag);
+    return static_cast<std::uint32_t>(out.vertices.size() - 1);
+  };
+  // The canonical order: from the lowest original vertex, towards its lower neighbour.
+  std::size_t low = 0, lows = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    if (old_of[rim[i]] < old_of[rim[low]]) low = i;
+  }
+  for (std::size_t i = 0; i < m; ++i) lows += old_of[rim[i]] == old_of[rim[low]];
+  const bool forward = m >= 3 && old_of[rim[(low + 1) % m]] < old_of[rim[(low + m - 1) % m]];
+  std::vector<std::uint32_t> ring0(m);  // the rim in canonical order
+  for (std::size_t i = 0; i < m; ++i) ring0[i] = forward ? rim[(low + i) % m] : rim[(low + m - i) % m];
+  std::vector<Vec3f> x(m);
+  Vec3f centre = Vec3f::Zero();
+  for (std::size_t i = 0; i < m; ++i) x[i] = out.vertices[ring0[i]], centre += x[i];
+  centre /= static_cast<float>(m);
+  // Triangles are made for the canonical order; the other direction flips them.
+  auto triangle = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    out.triangles.push_back(forward ? Triangle{a, b, c} : Triangle{b, a, c});
+  };
+  std::vector<float> arc(m + 1, 0.0f);  // arc length to rim vertex i (arc[m]: the perimeter)
+  double radius = 0.0;
+  for (std::size_t i = 0; i < m; ++i) {
+    arc[i + 1] = arc[i] + (x[(i + 1) % m] - x[i]).norm();
+    radius += (x[i] - centre).norm();
+  }
+  const float perimeter = arc[m];
+  radius /= static_cast<double>(m);
+  // Rings about a rim edge apart; one (the plain fan) where the loop is small or pinched (a vertex
+  // twice in it: no canonical start).
+  const double edge = 2.0 * perimeter / static_cast<double>(m);  // the cap's edges: two of the rim's
+  const int rings = (lows > 1 || m < 4 || !(perimeter > 0.0f))
+                        ? 1
+                        : std::clamp(static_cast<int>(std::lround(radius / edge)), 1, 64);
+  // Ring r's vertices and their places along it (fractions of the perimeter, from the start).
+  std::vector<std::uint32_t> outer = ring0, inner;
+  std::vector<float> outer_at(m), inner_at;
+  for (std::size_t i = 0; i < m; ++i) outer_at[i] = arc[i] / perimeter;
+  for (int r = 1; r < rings; ++r) {
+    const float f = 1.0f - static_cast<float>(r) / static_cast<float>(rings);
+    const std::size_t n = std::max<std::size_t>(3, static_cast<std::size_t>(std::lround(perimeter * f / edge)));
+    inner.clear();
+    inner_at.clear();
+    std::size_t seg = 0;
+    for (std::size_t j = 0; j < n; ++j) {
+      const float t = perimeter * static_cast<float>(j) / static_cast<float>(n);
+      while (seg + 1 < m && arc[seg + 1] <= t) ++seg;
+      const float len = arc[seg + 1] - arc[seg];
+      const float u = len > 0.0f ? std::clamp((t - arc[seg]) / len, 0.0f, 1.0f) : 0.0f;
+      const Vec3f on_rim = x[seg] + u * (x[(seg + 1) % m] - x[seg]);
+      inner.push_back(add_vertex(centre + f * (on_rim - centre)));
+      inner_at.push_back(static_cast<float>(j) / static_cast<float>(n));
+    }
+    // The strip between the two rings: each step advances along whichever ring's next vertex
+    // comes first (both end where they started).
+    const std::size_t no = outer.size(), ni = inner.size();
+    std::size_t i = 0, j = 0;
+    while (i < no || j < ni) {
+      const float next_o = i + 1 < no ? outer_at[i + 1] : 1.0f, next_i = j + 1 < ni ? inner_at[j + 1] : 1.0f;
+      if (i < no && (j == ni || next_o <= next_i)) {
+        triangle(outer[(i + 1) % no], outer[i], inner[j % ni]);
+        ++i;
+      } else {
+        triangle(outer[i % no], inner[j], inner[(j + 1) % ni]);
+        ++j;
+      }
+    }
+    outer.swap(inner);
+    outer_at.swap(inner_at);
+  }
+  const std::uint32_t c = add_vertex(centre);
+  for (std::size_t i = 0; i < outer.size(); ++i) triangle(outer[(i + 1) % outer.size()], outer[i], c);
+}
+
 }  // namespace
 
 void TissuePart::positions(double t, std::vector<Vec3f>& out, double topology_t) const {
@@ -459,14 +547,9 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
       }
       // A chain that does not close (a cut through an open part, from rim to rim) is left open.
       if (loop.empty() || !closed_loop) continue;
-      // Cap: a fan from the loop's centre, each triangle against its boundary edge's direction.
-      Vec3f centre = Vec3f::Zero();
-      for (const auto& e : loop) centre += out.vertices[e.first];
-      centre /= static_cast<float>(loop.size());
-      const auto c = static_cast<std::uint32_t>(out.vertices.size());
-      out.vertices.push_back(centre);
-      side.push_back(s == 0 ? 1.0f : -1.0f);
-      for (const auto& [a, b] : loop) out.triangles.push_back({b, a, c});
+      std::vector<std::uint32_t> rim;
+      for (const auto& e : loop) rim.push_back(e.first);
+      cap_loop(rim, old_of, s == 0 ? 1.0f : -1.0f, out, side);
     }
   }
   return out;

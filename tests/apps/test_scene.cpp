@@ -308,6 +308,29 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
       plus += cut.vertices[t[0]].cast<double>().dot(cut.vertices[t[1]].cast<double>().cross(cut.vertices[t[2]].cast<double>())) / 6.0;
   EXPECT_GT(plus, 0.05 * volume(liver));
   EXPECT_LT(plus, 0.95 * volume(liver));
+  // The caps (the triangles after the organ's own) are made of well-shaped triangles about two rim
+  // edges long, not a fan of slivers as long as the cut is wide. Quality 4 sqrt(3) area / sum of
+  // squared edges: 1 for an equilateral triangle (on the 13,070-triangle liver a fan's median was
+  // 0.10, the rings' 0.70).
+  ASSERT_GT(cut.triangles.size(), liver.triangles.size());
+  std::vector<double> quality, longest;
+  for (std::size_t t = liver.triangles.size(); t < cut.triangles.size(); ++t) {
+    const Vec3d a = cut.vertices[cut.triangles[t][0]].cast<double>(), b = cut.vertices[cut.triangles[t][1]].cast<double>(),
+                c = cut.vertices[cut.triangles[t][2]].cast<double>();
+    const double e2 = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
+    quality.push_back(4.0 * std::sqrt(3.0) * 0.5 * (b - a).cross(c - a).norm() / e2);
+    longest.push_back(std::sqrt(std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()})));
+  }
+  std::sort(quality.begin(), quality.end());
+  std::sort(longest.begin(), longest.end());
+  double organ_edge = 0.0;  // the organ's mean edge
+  for (const Triangle& t : liver.triangles) organ_edge += (liver.vertices[t[1]] - liver.vertices[t[0]]).norm();
+  organ_edge /= static_cast<double>(liver.triangles.size());
+  std::cout << "[ cut ] " << quality.size() << " cap triangles: quality median " << quality[quality.size() / 2]
+            << ", 5% " << quality[quality.size() / 20] << "; longest edge median " << longest[longest.size() / 2]
+            << " m, max " << longest.back() << " m (the organ's mean edge " << organ_edge << " m)\n";
+  EXPECT_GT(quality[quality.size() / 2], 0.5);  // the fan: 0.26 here
+  EXPECT_LT(longest.back(), 6.0 * organ_edge);   // the fan: 9.8 mean edges
   // An open part (a tray) is cut without a lid: only the cut's own edges could be capped, and
   // there they run from rim to rim.
   const SurfaceMesh tray = apps::open_box(Vec3f(0, 0, 0), Vec3f(0.1f, 0.1f, 0.05f), 0.01f);
