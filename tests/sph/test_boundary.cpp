@@ -154,11 +154,12 @@ TEST(Boundary, PlaneGivesTheOneLayerDensityOfAkinci) {
   }
 }
 
-// A floor triangulated as a fan of slivers from one corner (as a cut's cap can be: 6-8 cm long,
-// a millimetre or less wide) is sampled by its area, not by its slivers' lengths: the n^2
-// subdivision that the slivers' length asks for would place ~10x the samples, packed across each
-// sliver (the liver cut's caps: 47,000 samples where their area needs 5,000, and a boundary phase
-// 4x slower after the cut). The particles above it must still see the plane's one-layer density.
+// A floor triangulated as a fan of slivers from one corner (as a host's cut can cap an opening,
+// and as the scene tool's own caps were: 6-8 cm long, a millimetre or less wide) is sampled by its
+// area, not by its slivers' lengths: the n^2 subdivision that the slivers' length asks for would
+// place ~10x the samples, packed across each sliver (the liver cut's fan caps: 47,000 samples where
+// their area needs 5,000, and a boundary phase 4x slower after the cut). The particles above it
+// must still see the plane's one-layer density.
 TEST(Boundary, AFanOfSliversIsSampledByItsAreaAndGivesThePlanesDensity) {
   const float d = 0.002f, h = 2 * d, a = 0.03f;
   SurfaceMesh fan;
