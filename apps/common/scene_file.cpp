@@ -374,9 +374,10 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
 /// the loop in a canonical order (from its lowest original vertex), so that the two pieces' caps,
 /// whose loops run in opposite directions, are the same surface and the pieces keep the organ's
 /// volume.
-void cap_loop(const std::vector<std::uint32_t>& rim, const std::vector<std::uint32_t>& old_of, float side_flag,
-              SurfaceMesh& out, std::vector<float>& side) {
+[[gnu::noinline]] void cap_loop(const std::vector<std::uint32_t>& rim, const std::vector<std::uint32_t>& old_of,
+                                float side_flag, SurfaceMesh& out, std::vector<float>& side) {
   const std::size_t m = rim.size();
+  if (m < 3) return;  // (boundary edges a -> b and b -> a cannot both be: never)
   auto add_vertex = [&](const Vec3f& x) {
     out.vertices.push_back(x);
     side.push_back(side_flag);
@@ -502,10 +503,10 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
     }
     return static_cast<std::uint32_t>(k);
   };
-  // Directed edges of each side, to find its boundary: an edge whose reverse the side lacks. Only
+  // Directed edges of side 0, to find its boundary: an edge whose reverse the side lacks. Only
   // the cut's own edges (whose reverse the mesh had, on the other side) are capped: the rim of an
   // open part stays open.
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges[2], original;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges, original;
   for (const Triangle& t : mesh.triangles)
     for (int e = 0; e < 3; ++e) original.push_back({t[e], t[(e + 1) % 3]});
   std::sort(original.begin(), original.end());
@@ -514,44 +515,75 @@ SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& n
     const int s = (c - point).dot(normal) >= 0.0f ? 0 : 1;
     const Triangle nt{vertex(t[0], s), vertex(t[1], s), vertex(t[2], s)};
     out.triangles.push_back(nt);
-    for (int e = 0; e < 3; ++e) edges[s].push_back({nt[e], nt[(e + 1) % 3]});
+    if (s == 0)
+      for (int e = 0; e < 3; ++e) edges.push_back({nt[e], nt[(e + 1) % 3]});
   }
-  for (int s = 0; s < 2; ++s) {
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> sorted = edges[s];
-    std::sort(sorted.begin(), sorted.end());
-    // Boundary edges a -> b (no b -> a on this side), walked into loops; a vertex where loops
-    // touch has several outgoing edges, each taken once.
-    std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> outgoing;
-    for (const auto& [a, b] : edges[s])
-      if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a)) &&
-          std::binary_search(original.begin(), original.end(), std::make_pair(old_of[b], old_of[a])))
-        outgoing[a].push_back(b);
-    std::vector<std::uint32_t> starts;
-    for (const auto& e : edges[s])
-      if (outgoing.count(e.first)) starts.push_back(e.first);  // in triangle order: deterministic
-    for (std::uint32_t start : starts) {
-      std::vector<std::pair<std::uint32_t, std::uint32_t>> loop;
-      std::uint32_t v = start;
-      bool closed_loop = false;
-      while (true) {
-        auto it = outgoing.find(v);
-        if (it == outgoing.end() || it->second.empty()) break;
-        const std::uint32_t w = it->second.back();
-        it->second.pop_back();
-        loop.push_back({v, w});
-        v = w;
-        if (v == start) {
-          closed_loop = true;
-          break;
-        }
+  // The opening's loops are found on side 0 and capped on both sides: side 1's boundary edges
+  // are side 0's reversed (an edge is cut where its two triangles went to different sides), and
+  // loops found once are the same loops for both, so their caps are one surface and the pieces
+  // keep the organ's volume. (Each side walking its own edges could pair them differently where
+  // loops touch, into other simple loops, with other caps.)
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> sorted = edges;
+  std::sort(sorted.begin(), sorted.end());
+  // Boundary edges a -> b (no b -> a on this side), walked into loops; a vertex where loops
+  // touch has several outgoing edges, each taken once.
+  std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> outgoing;
+  for (const auto& [a, b] : edges)
+    if (!std::binary_search(sorted.begin(), sorted.end(), std::make_pair(b, a)) &&
+        std::binary_search(original.begin(), original.end(), std::make_pair(old_of[b], old_of[a])))
+      outgoing[a].push_back(b);
+  std::vector<std::uint32_t> starts;
+  for (const auto& e : edges)
+    if (outgoing.count(e.first)) starts.push_back(e.first);  // in triangle order: deterministic
+  std::vector<std::vector<std::uint32_t>> simple_loops;  // side 0's vertices, in its edges' direction
+  for (std::uint32_t start : starts) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> loop;
+    std::uint32_t v = start;
+    bool closed_loop = false;
+    while (true) {
+      auto it = outgoing.find(v);
+      if (it == outgoing.end() || it->second.empty()) break;
+      const std::uint32_t w = it->second.back();
+      it->second.pop_back();
+      loop.push_back({v, w});
+      v = w;
+      if (v == start) {
+        closed_loop = true;
+        break;
       }
-      // A chain that does not close (a cut through an open part, from rim to rim) is left open.
-      if (loop.empty() || !closed_loop) continue;
-      std::vector<std::uint32_t> rim;
-      for (const auto& e : loop) rim.push_back(e.first);
+    }
+    // A chain that does not close (a cut through an open part, from rim to rim) is left open.
+    if (loop.empty() || !closed_loop) continue;
+    // A loop through a vertex twice (the two pieces' surfaces touch there) is split into simple
+    // loops, each capped on its own: one cap over the whole figure-eight would join four
+    // triangles at the edge from that vertex to its centre.
+    std::vector<std::uint32_t> stack;
+    std::unordered_map<std::uint32_t, std::size_t> at;  // vertex -> its place on the stack
+    for (const auto& e : loop) {
+      if (auto it = at.find(e.first); it != at.end()) {
+        simple_loops.emplace_back(stack.begin() + static_cast<std::ptrdiff_t>(it->second), stack.end());
+        for (std::size_t q = it->second + 1; q < stack.size(); ++q) at.erase(stack[q]);
+        stack.resize(it->second + 1);
+        continue;
+      }
+      at[e.first] = stack.size();
+      stack.push_back(e.first);
+    }
+    simple_loops.push_back(std::move(stack));
+  }
+  // One call site for every cap, so that both sides' rings come from the same compiled
+  // arithmetic (inlined twice, the stitching's comparisons of float places could differ in
+  // their roundings, and the two caps would no longer be one surface).
+  std::vector<std::uint32_t> rim;
+  for (int s = 0; s < 2; ++s)
+    for (const auto& loop : simple_loops) {
+      rim.clear();
+      for (std::size_t i = 0; i < loop.size(); ++i) {
+        const std::uint32_t v = s == 0 ? loop[i] : loop[loop.size() - 1 - i];
+        rim.push_back(static_cast<std::uint32_t>(index[s][old_of[v]]));
+      }
       cap_loop(rim, old_of, s == 0 ? 1.0f : -1.0f, out, side);
     }
-  }
   return out;
 }
 

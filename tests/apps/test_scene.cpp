@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iterator>
 #include <numeric>
+#include <random>
 #include <sstream>
 
 #include "commands.hpp"
@@ -337,6 +338,53 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
   const SurfaceMesh cut_tray = apps::cut_mesh(tray, Vec3f(0.05f, 0, 0), Vec3f(1, 0, 0), side);
   EXPECT_EQ(cut_tray.triangles.size(), tray.triangles.size());
   EXPECT_FALSE(apps::is_closed(cut_tray));
+}
+
+// Cuts anywhere through every organ mesh the project ships (planes of random direction through
+// random points of the organ's box): each result is closed, holds the organ's volume, and has no
+// triangle of zero area or with a non-finite corner, whatever shape the opening's rim takes. Among
+// these 1,000 cuts (5,000 with other seeds passed too): a rim through one vertex twice (the
+// 2,052-triangle liver's cut 7), which a single cap had made non-manifold, and loops that touch
+// (the gall bladder's cut 153), which the two sides had split into different simple loops, so
+// that their caps differed and the pieces held 1.3e-4 more than the organ.
+TEST(SceneFile, CutsAnywhereThroughEveryOrganLeaveClosedPiecesOfItsVolume) {
+  auto volume = [](const SurfaceMesh& m) {
+    double v = 0.0;
+    for (const Triangle& t : m.triangles)
+      v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+    return v;
+  };
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f), n(-1.0f, 1.0f);
+  std::size_t cuts = 0, capped = 0;
+  for (const char* file : {"liver_openhelp_2052.stl", "liver_openhelp_4410.stl", "liver_openhelp_13070.stl",
+                           "kidney_left_openhelp.stl", "gallbladder_lapgym.stl"}) {
+    SCOPED_TRACE(file);
+    SurfaceMesh organ;
+    ASSERT_TRUE(load_mesh(data_mesh(file), organ, {0.001f, true}).ok());
+    if (!apps::is_closed(organ)) continue;  // only closed organs are capped
+    Aabb box;
+    for (const Vec3f& v : organ.vertices) box.extend(v);
+    for (int k = 0; k < 200; ++k) {
+      const Vec3f point = box.lo + Vec3f(u(rng), u(rng), u(rng)).cwiseProduct(box.hi - box.lo);
+      Vec3f normal(n(rng), n(rng), n(rng));
+      if (normal.norm() < 0.1f) continue;
+      std::vector<float> side;
+      const SurfaceMesh cut = apps::cut_mesh(organ, point, normal.normalized(), side);
+      ++cuts;
+      capped += cut.triangles.size() > organ.triangles.size();
+      ASSERT_EQ(side.size(), cut.vertices.size());
+      EXPECT_TRUE(apps::is_closed(cut)) << "cut " << k;
+      EXPECT_NEAR(volume(cut), volume(organ), 1e-4 * volume(organ)) << "cut " << k;
+      for (const Triangle& t : cut.triangles) {
+        const Vec3f &a = cut.vertices[t[0]], &b = cut.vertices[t[1]], &c = cut.vertices[t[2]];
+        ASSERT_TRUE(a.allFinite() && b.allFinite() && c.allFinite()) << "cut " << k;
+        ASSERT_GT((b - a).cross(c - a).norm(), 0.0f) << "cut " << k << ": a triangle of zero area";
+      }
+    }
+  }
+  EXPECT_GE(cuts, 30u);
+  EXPECT_GE(capped, 10u) << "most planes through the box meet the organ";
 }
 
 TEST(RunCli, BloodStaysOutOfAnOrganCutAndOpenedDuringThePour) {
