@@ -6,6 +6,7 @@
 #include "hemo/geometry.hpp"
 #include "hemo/particles.hpp"
 #include "hemo/simulation.hpp"
+#include "scene_file.hpp"
 #include "workloads.hpp"
 
 using namespace hemo;
@@ -338,4 +339,75 @@ TEST(Simulation, AWideNozzleOfFineBloodEmitsOnlyInsideItsDisc) {
   float widest = 0.0f;
   for (std::size_t i = 0; i < ps.size(); ++i) widest = std::max(widest, std::hypot(x[i], y[i]));
   EXPECT_LE(widest, e.radius * (1 + 1e-6f));
+}
+
+// The inside count that every leak claim rests on (ray parity along the three axes, a majority
+// of the three) against an independent oracle: the winding number of the closed surface around
+// each point (its triangles' solid angles, Van Oosterom & Strackee 1983, in double precision),
+// 1 inside and 0 outside. Points at random in the organ's box, and points that share two
+// coordinates with a vertex, so that a parity ray runs exactly through that vertex; each of the
+// five shipped organs (where closed) and a cut liver's two capped pieces.
+TEST(Inside, RayParityAgreesWithTheWindingNumberAlsoForRaysThroughVertices) {
+  auto winding = [](const TissueSurface& s, const Vec3d& p) {
+    double sum = 0.0;
+    for (const Triangle& f : s.triangles()) {
+      const Vec3d a = s.vertices()[f[0]].cast<double>() - p, b = s.vertices()[f[1]].cast<double>() - p,
+                  c = s.vertices()[f[2]].cast<double>() - p;
+      const double la = a.norm(), lb = b.norm(), lc = c.norm();
+      sum += 2.0 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la);
+    }
+    return sum / (4.0 * 3.14159265358979323846);
+  };
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::size_t checked = 0, inside_seen = 0;
+  auto check = [&](const TissueSurface& s, const char* what) {
+    SCOPED_TRACE(what);
+    Aabb box;
+    for (const Vec3f& v : s.vertices()) box.extend(v);
+    std::vector<float> x, y, z;
+    for (int k = 0; k < 400; ++k) {
+      const Vec3f q = box.lo + Vec3f(u(rng), u(rng), u(rng)).cwiseProduct(box.hi - box.lo);
+      x.push_back(q.x()), y.push_back(q.y()), z.push_back(q.z());
+      // The same point moved onto a vertex's line along one axis: that axis' ray meets the vertex.
+      const Vec3f& v = s.vertices()[static_cast<std::size_t>(u(rng) * (s.vertices().size() - 1))];
+      const int axis = k % 3;
+      Vec3f on = v;
+      on[axis] = q[axis];
+      x.push_back(on.x()), y.push_back(on.y()), z.push_back(on.z());
+    }
+    std::vector<std::uint8_t> in;
+    const std::size_t count = count_inside(s, x.data(), y.data(), z.data(), x.size(), &in);
+    std::size_t expected = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const double w = winding(s, Vec3d(x[i], y[i], z[i]));
+      if (std::fabs(w - std::round(w)) > 0.05) continue;  // on the surface, to rounding: either answer
+      ASSERT_NEAR(w, w > 0.5 ? 1.0 : 0.0, 0.05) << "a closed, outward surface winds 0 or 1 times";
+      EXPECT_EQ(in[i] != 0, w > 0.5) << "point " << i << " (" << x[i] << ", " << y[i] << ", " << z[i] << "), winding " << w;
+      expected += w > 0.5;
+      ++checked;
+    }
+    EXPECT_EQ(count, std::count(in.begin(), in.end(), 1));
+    inside_seen += expected;
+  };
+  for (const char* file : {"liver_openhelp_2052.stl", "liver_openhelp_4410.stl", "liver_openhelp_13070.stl",
+                           "kidney_left_openhelp.stl", "gallbladder_lapgym.stl"}) {
+    SurfaceMesh mesh;
+    ASSERT_TRUE(apps::load_data_mesh(file, mesh).ok()) << file;
+    if (!apps::is_closed(mesh)) continue;
+    TissueSurface s;
+    ASSERT_TRUE(s.set_mesh(mesh).ok());
+    check(s, file);
+  }
+  SurfaceMesh liver;
+  ASSERT_TRUE(apps::load_data_mesh("liver_openhelp_2052.stl", liver).ok());
+  std::vector<float> side;
+  SurfaceMesh cut = apps::cut_mesh(liver, Vec3f(-0.04f, 0.07f, 0.12f), Vec3f(1, 0.3f, 0).normalized(), side);
+  for (std::size_t v = 0; v < cut.vertices.size(); ++v) cut.vertices[v] += (0.004f * side[v]) * Vec3f(1, 0.3f, 0).normalized();
+  TissueSurface pieces;
+  ASSERT_TRUE(pieces.set_mesh(cut).ok());
+  check(pieces, "the cut liver's pieces, 8 mm apart");
+  std::cout << "[ inside ] " << checked << " points checked against the winding number, " << inside_seen << " inside\n";
+  EXPECT_GT(checked, 4000u);
+  EXPECT_GT(inside_seen, 500u);
 }
