@@ -779,3 +779,63 @@ TEST(Boundary, AreaScaledVolumesOnADeformingLiverStayWithinAPercentOfExactSums) 
   EXPECT_LT(worst, 0.01) << "carried-over volumes drifted from the exact sums";
   std::cout << "[ volumes ] " << compared << " compared, " << scaled << " carried over, worst " << 100 * worst << "%\n";
 }
+
+// Whatever a triangle's shape (equilateral to needles a thousandth as wide as long, obtuse ones,
+// a half to forty spacings long), its samples lie on it and cover it: no point of the triangle is
+// farther than 1.5 spacings from a sample, and there are about as many as its area and length
+// ask for, never the n^2 that its length alone would give a sliver.
+TEST(Boundary, AnyTrianglesSamplesLieOnItAndCoverIt) {
+  const float d = 0.002f;
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  double worst_gap = 0.0, worst_ratio = 0.0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const float L = d * (0.5f + 39.5f * u(rng) * u(rng));
+    const float H = L * std::pow(10.0f, -3.0f * u(rng));
+    const float foot = L * (-0.2f + 1.4f * u(rng));
+    // A random rotation (an orthonormal frame from a random axis pair) and offset.
+    Vec3f e1 = Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f).normalized();
+    Vec3f e2 = e1.cross(Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f)).normalized();
+    const Vec3f o(0.01f * u(rng), 0.01f * u(rng), 0.01f * u(rng));
+    SurfaceMesh tri;
+    tri.vertices = {o, o + L * e1, o + foot * e1 + H * e2};
+    tri.triangles = {{0, 1, 2}};
+    TissueSurface surface;
+    ASSERT_TRUE(surface.set_mesh(tri).ok());
+    if (surface.degenerate_count() > 0) continue;
+    // Particles at the triangle's corners, a spacing off its plane: the grid's frame holds it.
+    const Vec3f n = e1.cross(e2).normalized();
+    std::vector<Vec3f> pts;
+    for (const Vec3f& v : tri.vertices) pts.push_back(v + d * n), pts.push_back(v - d * n);
+    Bound b;
+    ASSERT_NO_FATAL_FAILURE(bind_samples(pts, surface, d, 2 * d, b));
+    const std::size_t count = b.samples.binned_count();
+    ASSERT_EQ(count, b.stats.samples) << "trial " << trial << ": every sample binned";
+    std::vector<Vec3f> at;
+    for (std::uint32_t q = 0; q < count; ++q) {
+      const Vec3f w = b.samples.weights_of(q);
+      ASSERT_TRUE(w.minCoeff() >= 0.0f && std::fabs(w.sum() - 1.0f) < 1e-5f) << "trial " << trial;
+      at.emplace_back(b.samples.x()[q], b.samples.y()[q], b.samples.z()[q]);
+      const Vec3f want = w[0] * tri.vertices[0] + w[1] * tri.vertices[1] + w[2] * tri.vertices[2];
+      ASSERT_LT((at.back() - want).norm(), 1e-6f) << "trial " << trial << ": the sample stands at its weights";
+    }
+    // The farthest of 400 random points of the triangle from its nearest sample.
+    for (int k = 0; k < 400; ++k) {
+      float s = u(rng), t = u(rng);
+      if (s + t > 1.0f) s = 1.0f - s, t = 1.0f - t;
+      const Vec3f p = tri.vertices[0] + s * (tri.vertices[1] - tri.vertices[0]) + t * (tri.vertices[2] - tri.vertices[0]);
+      float nearest = 1e30f;
+      for (const Vec3f& a : at) nearest = std::min(nearest, (a - p).norm());
+      worst_gap = std::max(worst_gap, static_cast<double>(nearest / d));
+      ASSERT_LE(nearest, 1.5f * d) << "trial " << trial << ": L " << L / d << " d, H " << H / d << " d, foot " << foot / L
+                                   << " L; " << count << " samples";
+    }
+    // At most a few times what the area and length need (one per spacing^2, one per spacing along).
+    const float longest = std::max({L, (tri.vertices[2] - tri.vertices[0]).norm(), (tri.vertices[2] - tri.vertices[1]).norm()});
+    const double need = 0.5 * L * H / (d * d) + longest / d + 1.0;
+    EXPECT_LE(static_cast<double>(count), 4.0 * need) << "trial " << trial << ": L " << L / d << " d, H " << H / d << " d";
+    worst_ratio = std::max(worst_ratio, static_cast<double>(count) / need);
+  }
+  std::cout << "[ triangles ] 300 shapes: farthest point from a sample " << worst_gap
+            << " spacings; at most " << worst_ratio << "x the samples area and length need\n";
+}
