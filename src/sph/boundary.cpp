@@ -22,6 +22,13 @@ namespace hemo {
 namespace {
 
 constexpr int kMaxSamplesPerEdge = 256;
+/// ceil(x) as a count in 1..kMaxSamplesPerEdge, bounded before the conversion: 1e20 m over a
+/// millimetre is beyond an int, and a triangle of 1e30 m coordinates has an area of inf - inf.
+int samples_along(float x) {
+  if (!(x > 1.0f)) return 1;  // also NaN
+  if (!(x < static_cast<float>(kMaxSamplesPerEdge))) return kMaxSamplesPerEdge;
+  return static_cast<int>(std::ceil(x));
+}
 constexpr std::uint64_t kNoKey = ~std::uint64_t{0};
 constexpr float kFloatMax = std::numeric_limits<float>::max();
 // The binned position arrays end in this many samples far from everything, so that the
@@ -43,7 +50,7 @@ class TriangleSampling {
     for (int k = 0; k < 3; ++k)
       if (const float e = (v_[(k + 1) % 3] - v_[k]).norm(); e > longest) longest = e, k_ = k;
     const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
-    n_ = std::clamp(static_cast<int>(std::ceil(want)), 1, kMaxSamplesPerEdge);
+    n_ = samples_along(want);
     // The columns' frame: the longest edge from B = v_[k_] to C = v_[k_ + 1] (length L), A opposite
     // it, its foot at a along BC (inside [0, L]: BC is the longest edge).
     const Vec3f& B = v_[k_];
@@ -51,7 +58,7 @@ class TriangleSampling {
     length_ = longest;
     foot_ = longest > 0.0f ? std::clamp((v_[(k_ + 2) % 3] - B).dot(e) / longest, 0.0f, longest) : 0.0f;
     const float height = longest > 0.0f ? 2.0f * area / longest : 0.0f;
-    columns_ = std::clamp(static_cast<int>(std::ceil(longest / spacing)), 1, kMaxSamplesPerEdge);
+    columns_ = samples_along(longest / spacing);
     std::size_t in_columns = 0;
     for (int i = 0; i < columns_; ++i) in_columns += column_samples(i, height, spacing);
     use_columns_ = 4 * in_columns <= static_cast<std::size_t>(n_) * n_;
@@ -103,7 +110,7 @@ class TriangleSampling {
   }
   int column_samples(int i, float height, float spacing) const {
     const float x = (i + 0.5f) * length_ / columns_;
-    return std::clamp(static_cast<int>(std::ceil(thickness(x) * height / spacing)), 1, kMaxSamplesPerEdge);
+    return samples_along(thickness(x) * height / spacing);
   }
   Vec3f v_[3];
   int k_ = 0;  // the longest edge: v_[k_] -> v_[k_ + 1]
