@@ -88,10 +88,16 @@ Image render(std::span<const RenderMesh> meshes, const Camera& cam) {
         }
         const float area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
         if (!(std::fabs(area) > 1e-12f)) continue;
-        const int x0 = std::max(0, static_cast<int>(std::floor(std::min({sx[0], sx[1], sx[2]}))));
-        const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
-        const int y0 = std::max(band_lo, static_cast<int>(std::floor(std::min({sy[0], sy[1], sy[2]}))));
-        const int y1 = std::min(band_hi, static_cast<int>(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
+        // The triangle's pixel box within [lo, hi], bounded before the conversion: a vertex just
+        // in front of the eye projects to screen coordinates beyond an int.
+        auto pixel = [](float v, int lo, int hi) {
+          if (!(v > static_cast<float>(lo))) return lo;  // also NaN
+          return v < static_cast<float>(hi) ? static_cast<int>(v) : hi;
+        };
+        const int x0 = pixel(std::floor(std::min({sx[0], sx[1], sx[2]})), 0, W);
+        const int x1 = pixel(std::ceil(std::max({sx[0], sx[1], sx[2]})), -1, W - 1);
+        const int y0 = pixel(std::floor(std::min({sy[0], sy[1], sy[2]})), band_lo, band_hi + 1);
+        const int y1 = pixel(std::ceil(std::max({sy[0], sy[1], sy[2]})), band_lo - 1, band_hi);
         if (y0 > y1) continue;
         const Vec3f* n[3] = {&normal[t[0]], &normal[t[1]], &normal[t[2]]};
         const Vec3f* w[3] = {&mesh.vertices[t[0]], &mesh.vertices[t[1]], &mesh.vertices[t[2]]};

@@ -66,9 +66,11 @@ Grid2D build(const TissueSurface& s, int axis) {
 
 /// Parity of the crossings of the ray from p along +axis.
 bool odd_crossings(const TissueSurface& s, const Grid2D& g, int axis, const Vec3d& p) {
-  const int i = static_cast<int>(std::floor((p[g.u] - g.lo_u) / g.cell));
-  const int j = static_cast<int>(std::floor((p[g.v] - g.lo_v) / g.cell));
-  if (i < 0 || j < 0 || i >= g.nu || j >= g.nv) return false;
+  // Cells as doubles first: a point far from the surface (a host may ask about any point) has a
+  // cell number beyond an int.
+  const double ci = std::floor((p[g.u] - g.lo_u) / g.cell), cj = std::floor((p[g.v] - g.lo_v) / g.cell);
+  if (!(ci >= 0.0 && cj >= 0.0 && ci < g.nu && cj < g.nv)) return false;  // also NaN
+  const int i = static_cast<int>(ci), j = static_cast<int>(cj);
   const auto V = s.vertices();
   const auto F = s.triangles();
   const std::size_t b = static_cast<std::size_t>(j) * g.nu + i;
