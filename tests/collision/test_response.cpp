@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "hemo/collision.hpp"
@@ -407,6 +408,11 @@ TEST(Inside, RayParityAgreesWithTheWindingNumberAlsoForRaysThroughVertices) {
   TissueSurface pieces;
   ASSERT_TRUE(pieces.set_mesh(cut).ok());
   check(pieces, "the cut liver's pieces, 8 mm apart");
+  // Points far away (a host may ask about any point) or not finite are outside, without a cell
+  // number beyond an int.
+  const std::vector<float> fx = {1e30f, -1e30f, 0.0f, std::numeric_limits<float>::quiet_NaN()},
+                           fy = {0.0f, 3e29f, -1e30f, 0.0f}, fz = {0.0f, 0.0f, 1e30f, 0.0f};
+  EXPECT_EQ(count_inside(pieces, fx.data(), fy.data(), fz.data(), fx.size()), 0u);
   std::cout << "[ inside ] " << checked << " points checked against the winding number, " << inside_seen << " inside\n";
   EXPECT_GT(checked, 4000u);
   EXPECT_GT(inside_seen, 500u);
