@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iostream>
 #include <limits>
 #include <map>
 #include <numeric>
+#include <random>
 #include <vector>
 
 #include "hemo/fluid_surface.hpp"
@@ -187,4 +189,38 @@ TEST(FluidSurface, BadInputGivesAMessageAndNoParticlesGiveNoSurface) {
   s.node_spacing = 1e-9f;  // a lattice of billions of nodes
   st = reconstruct_fluid_surface(x, y, z, 1, s, m);
   EXPECT_NE(st.message().find("node_spacing"), std::string::npos) << st.message();
+}
+
+// Random clouds of every kind a simulation can hand over: sparse and dense, clustered, particles
+// on top of each other, on a line, or exactly on the lattice's nodes and cell faces. Each
+// surface is closed and oriented, finite, and encloses a positive volume.
+TEST(FluidSurface, RandomCloudsGiveClosedOrientedFiniteSurfaces) {
+  const float r = 0.001f;
+  FluidSurfaceSettings s;
+  s.particle_radius = r;
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::size_t triangles = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Points p;
+    const int kind = trial % 5;
+    const int n = 1 + static_cast<int>(400 * u(rng) * u(rng));
+    const float extent = r * (1.0f + 40.0f * u(rng));
+    for (int k = 0; k < n; ++k) {
+      Vec3f q(u(rng), u(rng), u(rng));
+      if (kind == 1) q = Vec3f(u(rng), 0.5f, 0.5f);                            // a line
+      if (kind == 2) q = (q * 4.0f).array().floor().matrix() / 4.0f;           // on a coarse lattice: repeats
+      if (kind == 3) q = Vec3f(std::round(q.x() * 8) / 8, q.y(), std::round(q.z() * 8) / 8);  // on planes
+      Vec3f at = extent * q;
+      if (kind == 4) at = r * (at / r).array().round().matrix();                // on the nodes (spacing r)
+      p.add(at);
+    }
+    SurfaceMesh m = reconstruct(p, s);
+    ASSERT_FALSE(m.triangles.empty()) << "trial " << trial;
+    EXPECT_TRUE(closed_and_oriented(m)) << "trial " << trial << " (kind " << kind << ", " << n << " particles)";
+    for (const Vec3f& v : m.vertices) ASSERT_TRUE(v.allFinite()) << "trial " << trial;
+    EXPECT_GT(signed_volume(m), 0.0) << "trial " << trial << ": outward";
+    triangles += m.triangles.size();
+  }
+  std::cout << "[ clouds ] 60 clouds, " << triangles << " triangles\n";
 }
