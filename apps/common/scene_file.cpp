@@ -369,8 +369,9 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
 /// cap triangle against its edge's direction). A fan from the loop's centre would make slivers
 /// as long as the cut is wide (the liver's cut: 5-6 cm spokes a few millimetres wide at the rim),
 /// which a boundary samples densely and a renderer shades badly. So the cap is rings: copies of
-/// the rim scaled towards the centre, about a rim edge apart and with proportionally fewer
-/// vertices, stitched ring to ring, the innermost fanned to the centre. The rings are made from
+/// the rim scaled towards the centre, about two rim edges apart and with proportionally fewer
+/// vertices, stitched ring to ring, the innermost fanned to the centre (rings one rim edge apart
+/// made 3.5x the cap triangles, which cost the detector more than the boundary saved). The rings are made from
 /// the loop in a canonical order (from its lowest original vertex), so that the two pieces' caps,
 /// whose loops run in opposite directions, are the same surface and the pieces keep the organ's
 /// volume.
@@ -389,7 +390,7 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
     if (old_of[rim[i]] < old_of[rim[low]]) low = i;
   }
   for (std::size_t i = 0; i < m; ++i) lows += old_of[rim[i]] == old_of[rim[low]];
-  const bool forward = m >= 3 && old_of[rim[(low + 1) % m]] < old_of[rim[(low + m - 1) % m]];
+  const bool forward = old_of[rim[(low + 1) % m]] < old_of[rim[(low + m - 1) % m]];
   std::vector<std::uint32_t> ring0(m);  // the rim in canonical order
   for (std::size_t i = 0; i < m; ++i) ring0[i] = forward ? rim[(low + i) % m] : rim[(low + m - i) % m];
   std::vector<Vec3f> x(m);
@@ -408,8 +409,8 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
   }
   const float perimeter = arc[m];
   radius /= static_cast<double>(m);
-  // Rings about a rim edge apart; one (the plain fan) where the loop is small or pinched (a vertex
-  // twice in it: no canonical start).
+  // Rings about two rim edges apart; one (the plain fan) where the loop is small, or (never: the
+  // caller splits such loops) through a vertex twice, which gives no canonical start.
   const double edge = 2.0 * perimeter / static_cast<double>(m);  // the cap's edges: two of the rim's
   const int rings = (lows > 1 || m < 4 || !(perimeter > 0.0f))
                         ? 1
