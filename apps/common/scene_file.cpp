@@ -384,12 +384,11 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
     side.push_back(side_flag);
     return static_cast<std::uint32_t>(out.vertices.size() - 1);
   };
-  // The canonical order: from the lowest original vertex, towards its lower neighbour.
-  std::size_t low = 0, lows = 0;
-  for (std::size_t i = 0; i < m; ++i) {
+  // The canonical order: from the lowest original vertex (once in the loop: the caller splits
+  // loops through a vertex twice), towards its lower neighbour.
+  std::size_t low = 0;
+  for (std::size_t i = 0; i < m; ++i)
     if (old_of[rim[i]] < old_of[rim[low]]) low = i;
-  }
-  for (std::size_t i = 0; i < m; ++i) lows += old_of[rim[i]] == old_of[rim[low]];
   const bool forward = old_of[rim[(low + 1) % m]] < old_of[rim[(low + m - 1) % m]];
   std::vector<std::uint32_t> ring0(m);  // the rim in canonical order
   for (std::size_t i = 0; i < m; ++i) ring0[i] = forward ? rim[(low + i) % m] : rim[(low + m - i) % m];
@@ -409,10 +408,9 @@ void read_scene(const json& j, const std::filesystem::path& base_dir, SceneFile&
   }
   const float perimeter = arc[m];
   radius /= static_cast<double>(m);
-  // Rings about two rim edges apart; one (the plain fan) where the loop is small, or (never: the
-  // caller splits such loops) through a vertex twice, which gives no canonical start.
+  // Rings about two rim edges apart; one (the plain fan) where the loop is small.
   const double edge = 2.0 * perimeter / static_cast<double>(m);  // the cap's edges: two of the rim's
-  const int rings = (lows > 1 || m < 4 || !(perimeter > 0.0f))
+  const int rings = (m < 4 || !(perimeter > 0.0f))
                         ? 1
                         : std::clamp(static_cast<int>(std::lround(radius / edge)), 1, 64);
   // Ring r's vertices and their places along it (fractions of the perimeter, from the start).

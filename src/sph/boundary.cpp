@@ -57,14 +57,13 @@ class TriangleSampling {
     const Vec3f e = v_[(k_ + 1) % 3] - B;
     length_ = longest;
     foot_ = longest > 0.0f ? std::clamp((v_[(k_ + 2) % 3] - B).dot(e) / longest, 0.0f, longest) : 0.0f;
-    const float height = longest > 0.0f ? 2.0f * area / longest : 0.0f;
+    height_ = longest > 0.0f ? 2.0f * area / longest : 0.0f;
+    spacing_ = spacing;
     columns_ = samples_along(longest / spacing);
     std::size_t in_columns = 0;
-    for (int i = 0; i < columns_; ++i) in_columns += column_samples(i, height, spacing);
+    for (int i = 0; i < columns_; ++i) in_columns += column_samples(column_x(i));
     use_columns_ = 4 * in_columns <= static_cast<std::size_t>(n_) * n_;
     count_ = use_columns_ ? in_columns : static_cast<std::size_t>(n_) * n_;
-    height_ = height;
-    spacing_ = spacing;
   }
   std::size_t count() const { return count_; }
 
@@ -86,9 +85,9 @@ class TriangleSampling {
       return;
     }
     for (int i = 0; i < columns_; ++i) {
-      const float x = (i + 0.5f) * length_ / columns_;
+      const float x = column_x(i);
       const float t = thickness(x);  // the triangle's height over x, as a fraction of A's
-      const int q = column_samples(i, height_, spacing_);
+      const int q = column_samples(x);
       for (int j = 0; j < q; ++j) {
         // alpha: A's weight (the height as a fraction of A's); then x = alpha a + gamma L.
         const float alpha = t * (j + 0.5f) / q;
@@ -108,10 +107,9 @@ class TriangleSampling {
     if (x <= foot_) return foot_ > 0.0f ? x / foot_ : 1.0f;
     return length_ > foot_ ? (length_ - x) / (length_ - foot_) : 1.0f;
   }
-  int column_samples(int i, float height, float spacing) const {
-    const float x = (i + 0.5f) * length_ / columns_;
-    return samples_along(thickness(x) * height / spacing);
-  }
+  /// Column i's place along BC, and how many samples its height there needs.
+  float column_x(int i) const { return (i + 0.5f) * length_ / columns_; }
+  int column_samples(float x) const { return samples_along(thickness(x) * height_ / spacing_); }
   Vec3f v_[3];
   int k_ = 0;  // the longest edge: v_[k_] -> v_[k_ + 1]
   int n_ = 1, columns_ = 1;

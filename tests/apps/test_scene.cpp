@@ -29,6 +29,17 @@ fs::path write_scene(const std::string& name, const std::string& text) {
 
 std::string data_mesh(const std::string& file) { return (fs::path(HEMO_DATA_DIR) / "meshes" / file).string(); }
 
+/// Triangle t's share of the volume its mesh encloses (the signed tetrahedron to the origin).
+double volume_of(const SurfaceMesh& m, const Triangle& t) {
+  return m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+}
+/// Volume enclosed by a closed, outward mesh.
+double volume(const SurfaceMesh& m) {
+  double v = 0.0;
+  for (const Triangle& t : m.triangles) v += volume_of(m, t);
+  return v;
+}
+
 /// parse_scene's message for `text` (empty if it parsed).
 std::string parse_error(const std::string& text) {
   apps::SceneFile sc;
@@ -287,12 +298,6 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
   SurfaceMesh liver;
   ASSERT_TRUE(load_mesh(data_mesh("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
   ASSERT_TRUE(apps::is_closed(liver));
-  auto volume = [](const SurfaceMesh& m) {
-    double v = 0.0;
-    for (const Triangle& t : m.triangles)
-      v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-    return v;
-  };
   std::vector<float> side;
   const SurfaceMesh cut = apps::cut_mesh(liver, Vec3f(-0.04f, 0.07f, 0.12f), Vec3f(1, 0.3f, 0).normalized(), side);
   ASSERT_EQ(side.size(), cut.vertices.size());
@@ -306,7 +311,7 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
   double plus = 0.0;
   for (const Triangle& t : cut.triangles)
     if (side[t[0]] > 0)
-      plus += cut.vertices[t[0]].cast<double>().dot(cut.vertices[t[1]].cast<double>().cross(cut.vertices[t[2]].cast<double>())) / 6.0;
+      plus += volume_of(cut, t);
   EXPECT_GT(plus, 0.05 * volume(liver));
   EXPECT_LT(plus, 0.95 * volume(liver));
   // The caps (the triangles after the organ's own) are made of well-shaped triangles about two rim
@@ -348,12 +353,6 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
 // (the gall bladder's cut 153), which the two sides had split into different simple loops, so
 // that their caps differed and the pieces held 1.3e-4 more than the organ.
 TEST(SceneFile, CutsAnywhereThroughEveryOrganLeaveClosedPiecesOfItsVolume) {
-  auto volume = [](const SurfaceMesh& m) {
-    double v = 0.0;
-    for (const Triangle& t : m.triangles)
-      v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-    return v;
-  };
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(0.0f, 1.0f), n(-1.0f, 1.0f);
   std::size_t cuts = 0, capped = 0;
