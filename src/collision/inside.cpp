@@ -1,6 +1,7 @@
 // Inside test for closed surfaces by ray parity, independent of the collision detectors.
-// Three axis-aligned rays (+x, +y, +z) per point; the majority vote makes a ray that grazes an
-// edge or vertex (counted twice or not at all) harmless unless two of the three do.
+// Three axis-aligned rays (+x, +y, +z) per point, each counting a ray through an edge or vertex
+// exactly once where the surface crosses it (a tie rule, below); the majority vote of the three
+// is kept against what the rule cannot settle (a point on the surface itself).
 #include <algorithm>
 #include <cmath>
 
@@ -83,9 +84,20 @@ bool odd_crossings(const TissueSurface& s, const Grid2D& g, int axis, const Vec3
     const double bx = B[g.u] - p[g.u], by = B[g.v] - p[g.v];
     const double cx = C[g.u] - p[g.u], cy = C[g.v] - p[g.v];
     const double w0 = bx * cy - by * cx, w1 = cx * ay - cy * ax, w2 = ax * by - ay * bx;
-    const bool in = (w0 >= 0 && w1 >= 0 && w2 >= 0) || (w0 <= 0 && w1 <= 0 && w2 <= 0);
     const double sum = w0 + w1 + w2;
-    if (!in || sum == 0.0) continue;
+    if (sum == 0.0) continue;  // parallel to the ray
+    // Inside the triangle made counterclockwise (o = -1 reverses it), a point on an edge or
+    // vertex counted as the point moved by (e, e^2) for an infinitesimal e would be: on edge
+    // d = Q - P when d_v < 0, or d_v = 0 and d_u > 0. So a ray through an edge or vertex that two
+    // triangles share is counted once where the surface crosses it and twice or not at all where
+    // it folds back (a silhouette). The signs are exact: the coordinates are floats, their
+    // differences and products exact in double, and a rounded difference keeps its sign and zero.
+    const double o = sum > 0.0 ? 1.0 : -1.0;
+    auto claims = [o](double w, double du, double dv) {
+      w *= o, du *= o, dv *= o;
+      return w > 0.0 || (w == 0.0 && (dv < 0.0 || (dv == 0.0 && du > 0.0)));
+    };
+    if (!(claims(w0, cx - bx, cy - by) && claims(w1, ax - cx, ay - cy) && claims(w2, bx - ax, by - ay))) continue;
     const double h = (w0 * A[axis] + w1 * B[axis] + w2 * C[axis]) / sum;  // crossing coordinate
     count += h > p[axis];
   }

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <numeric>
 #include <random>
 
 #include "hemo/collision.hpp"
@@ -345,9 +346,12 @@ TEST(Simulation, AWideNozzleOfFineBloodEmitsOnlyInsideItsDisc) {
 // The inside count that every leak claim rests on (ray parity along the three axes, a majority
 // of the three) against an independent oracle: the winding number of the closed surface around
 // each point (its triangles' solid angles, Van Oosterom & Strackee 1983, in double precision),
-// 1 inside and 0 outside. Points at random in the organ's box, and points that share two
-// coordinates with a vertex, so that a parity ray runs exactly through that vertex; each of the
-// five shipped organs (where closed) and a cut liver's two capped pieces.
+// 1 inside and 0 outside. Points at random in the organ's box; points that share two coordinates
+// with a vertex, so that a parity ray runs exactly through that vertex; and points whose x-ray
+// runs through one vertex and y-ray through another at the same height, where a majority alone
+// is outvoted (a planar cap has rows of such vertices). Each of the five shipped organs (where
+// closed) and a cut liver's two capped pieces. A point on the surface itself (within 1e-9 m; the
+// winding number's solid angles are then undefined) may be counted either way.
 TEST(Inside, RayParityAgreesWithTheWindingNumberAlsoForRaysThroughVertices) {
   auto winding = [](const TissueSurface& s, const Vec3d& p) {
     double sum = 0.0;
@@ -377,6 +381,26 @@ TEST(Inside, RayParityAgreesWithTheWindingNumberAlsoForRaysThroughVertices) {
       on[axis] = q[axis];
       x.push_back(on.x()), y.push_back(on.y()), z.push_back(on.z());
     }
+    // Pairs of vertices at the same height: (v2.x, v1.y, v1.z) sends its x-ray through v1 and its
+    // y-ray through v2.
+    std::vector<std::uint32_t> by_z(s.vertices().size());
+    std::iota(by_z.begin(), by_z.end(), 0u);
+    std::sort(by_z.begin(), by_z.end(), [&](std::uint32_t a, std::uint32_t b) { return s.vertices()[a].z() < s.vertices()[b].z(); });
+    std::size_t pairs = 0;
+    for (std::size_t i = 0; i + 1 < by_z.size() && pairs < 400; ++i) {
+      const Vec3f &v1 = s.vertices()[by_z[i]], &v2 = s.vertices()[by_z[i + 1]];
+      if (v1.z() != v2.z() || v1.x() == v2.x() || v1.y() == v2.y()) continue;
+      x.push_back(v2.x()), y.push_back(v1.y()), z.push_back(v1.z());
+      ++pairs;
+    }
+    auto on_surface = [&](std::size_t i) {
+      const Vec3d p(x[i], y[i], z[i]);
+      for (const Triangle& f : s.triangles())
+        if (closest_point_on_triangle(p, s.vertices()[f[0]].cast<double>(), s.vertices()[f[1]].cast<double>(),
+                                      s.vertices()[f[2]].cast<double>()).distance < 1e-9)
+          return true;
+      return false;
+    };
     std::vector<std::uint8_t> in;
     const std::size_t count = count_inside(s, x.data(), y.data(), z.data(), x.size(), &in);
     std::size_t expected = 0;
@@ -384,6 +408,7 @@ TEST(Inside, RayParityAgreesWithTheWindingNumberAlsoForRaysThroughVertices) {
       const double w = winding(s, Vec3d(x[i], y[i], z[i]));
       if (std::fabs(w - std::round(w)) > 0.05) continue;  // on the surface, to rounding: either answer
       ASSERT_NEAR(w, w > 0.5 ? 1.0 : 0.0, 0.05) << "a closed, outward surface winds 0 or 1 times";
+      if ((in[i] != 0) != (w > 0.5) && on_surface(i)) continue;
       EXPECT_EQ(in[i] != 0, w > 0.5) << "point " << i << " (" << x[i] << ", " << y[i] << ", " << z[i] << "), winding " << w;
       expected += w > 0.5;
       ++checked;
