@@ -20,6 +20,7 @@ set(HEMO_TEST_SOURCES
   collision/test_response.cpp
   apps/test_cli.cpp
   apps/test_scene.cpp
+  apps/test_plane_cut.cpp
   apps/test_render.cpp
   surface/test_fluid_surface.cpp
 )

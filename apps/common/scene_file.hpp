@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "hemo/simulation.hpp"
+#include "plane_cut.hpp"
 
 namespace hemo::apps {
 
@@ -83,12 +84,6 @@ struct SceneFile {
   /// Cuts that take effect in (t0, t1]: the surface's topology changes.
   bool cut_between(double t0, double t1) const;
 };
-
-/// Splits a closed mesh by the plane through `point` with `normal`: each triangle goes to the side
-/// of its centroid, the vertices the two sides share are duplicated, and each side's boundary loops
-/// are capped by a fan from their centre, so that each piece is closed again and the pieces'
-/// volumes add up to the mesh's. `side` gets +1 or -1 per vertex of the result.
-SurfaceMesh cut_mesh(const SurfaceMesh& mesh, const Vec3f& point, const Vec3f& normal, std::vector<float>& side);
 
 /// Most particles a scene may ask for (blocks and nozzles together).
 constexpr std::size_t kMaxSceneParticles = 20'000'000;

@@ -40,6 +40,28 @@ double volume(const SurfaceMesh& m) {
   return v;
 }
 
+/// What an exact plane cut must give besides closed pieces: every vertex on its own side of the
+/// plane (within `tol`), and the caps (the triangles from caps_from on) in the plane, facing the
+/// other piece and none folded over: the upper piece's cap faces against the normal, the lower
+/// one's along it. Returns the caps' triangles.
+std::vector<Triangle> expect_flat_unfolded_caps(const SurfaceMesh& cut, const std::vector<float>& side, std::size_t caps_from,
+                                                const Vec3f& point, const Vec3f& normal, double tol, const std::string& what) {
+  const Vec3d n = normal.cast<double>().normalized();
+  auto height = [&](std::uint32_t v) { return (cut.vertices[v].cast<double>() - point.cast<double>()).dot(n); };
+  std::size_t wrong_side = 0, off_plane = 0, folded = 0;
+  for (std::size_t v = 0; v < cut.vertices.size(); ++v) wrong_side += side[v] * height(static_cast<std::uint32_t>(v)) < -tol;
+  const std::vector<Triangle> caps(cut.triangles.begin() + static_cast<std::ptrdiff_t>(caps_from), cut.triangles.end());
+  for (const Triangle& t : caps) {
+    off_plane += !(std::fabs(height(t[0])) <= tol && std::fabs(height(t[1])) <= tol && std::fabs(height(t[2])) <= tol);
+    const Vec3d a = cut.vertices[t[0]].cast<double>(), b = cut.vertices[t[1]].cast<double>(), c = cut.vertices[t[2]].cast<double>();
+    folded += (b - a).cross(c - a).dot(n) * side[t[0]] >= 0.0;
+  }
+  EXPECT_EQ(wrong_side, 0u) << what << ": vertices on the other piece's side of the plane";
+  EXPECT_EQ(off_plane, 0u) << what << ": cap triangles off the plane (of " << caps.size() << ")";
+  EXPECT_EQ(folded, 0u) << what << ": cap triangles facing their own piece (of " << caps.size() << ")";
+  return caps;
+}
+
 /// parse_scene's message for `text` (empty if it parsed).
 std::string parse_error(const std::string& text) {
   apps::SceneFile sc;
@@ -299,7 +321,9 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
   ASSERT_TRUE(load_mesh(data_mesh("liver_openhelp_2052.stl"), liver, {0.001f, true}).ok());
   ASSERT_TRUE(apps::is_closed(liver));
   std::vector<float> side;
-  const SurfaceMesh cut = apps::cut_mesh(liver, Vec3f(-0.04f, 0.07f, 0.12f), Vec3f(1, 0.3f, 0).normalized(), side);
+  std::size_t caps_from = 0;
+  const SurfaceMesh cut =
+      apps::cut_mesh(liver, Vec3f(-0.04f, 0.07f, 0.12f), Vec3f(1, 0.3f, 0).normalized(), side, &caps_from);
   ASSERT_EQ(side.size(), cut.vertices.size());
   EXPECT_TRUE(apps::is_closed(cut));  // each piece capped
   EXPECT_GT(std::count(side.begin(), side.end(), 1.0f), 100);
@@ -314,15 +338,17 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
       plus += volume_of(cut, t);
   EXPECT_GT(plus, 0.05 * volume(liver));
   EXPECT_LT(plus, 0.95 * volume(liver));
-  // The caps (the triangles after the organ's own) are made of well-shaped triangles about two rim
-  // edges long, not a fan of slivers as long as the cut is wide. Quality 4 sqrt(3) area / sum of
-  // squared edges: 1 for an equilateral triangle (on the 13,070-triangle liver a fan's median was
-  // 0.10, the rings' 0.70).
-  ASSERT_GT(cut.triangles.size(), liver.triangles.size());
+  // The caps lie in the plane, unfolded, and are made of well-shaped triangles about two rim edges
+  // long, not a fan of slivers as long as the cut is wide. Quality 4 sqrt(3) area / sum of squared
+  // edges: 1 for an equilateral triangle (on the 13,070-triangle liver a fan's median was 0.10,
+  // the rings' 0.70).
+  const std::vector<Triangle> caps = expect_flat_unfolded_caps(cut, side, caps_from, Vec3f(-0.04f, 0.07f, 0.12f),
+                                                               Vec3f(1, 0.3f, 0).normalized(), 1e-6, "the liver's cut");
+  ASSERT_GT(caps.size(), 100u);
   std::vector<double> quality, longest;
-  for (std::size_t t = liver.triangles.size(); t < cut.triangles.size(); ++t) {
-    const Vec3d a = cut.vertices[cut.triangles[t][0]].cast<double>(), b = cut.vertices[cut.triangles[t][1]].cast<double>(),
-                c = cut.vertices[cut.triangles[t][2]].cast<double>();
+  for (const Triangle& t : caps) {
+    const Vec3d a = cut.vertices[t[0]].cast<double>(), b = cut.vertices[t[1]].cast<double>(),
+                c = cut.vertices[t[2]].cast<double>();
     const double e2 = (b - a).squaredNorm() + (c - b).squaredNorm() + (a - c).squaredNorm();
     quality.push_back(4.0 * std::sqrt(3.0) * 0.5 * (b - a).cross(c - a).norm() / e2);
     longest.push_back(std::sqrt(std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()})));
@@ -346,8 +372,12 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
 }
 
 // Cuts anywhere through every organ mesh the project ships (planes of random direction through
-// random points of the organ's box): each result is closed, holds the organ's volume, and has no
-// triangle of zero area or with a non-finite corner, whatever shape the opening's rim takes. Among
+// random points of the organ's box): each result is closed, holds the organ's volume, has no
+// triangle of zero area or with a non-finite corner, and keeps each piece on its side of the plane
+// with its cap in the plane and facing the other piece, whatever shape the opening takes. (The
+// earlier caps, rings scaled towards the opening's centre on a rim that zigzagged along whole
+// triangles, had triangles facing their own piece in 156-183 of the ~180 cuts of each organ, and
+// away from the rim, where only a fold over a C-shaped or lobed section does that, in 35-130.) Among
 // these 1,000 cuts (5,000 with other seeds passed too): a rim through one vertex twice (the
 // 2,052-triangle liver's cut 7), which a single cap had made non-manifold, and loops that touch
 // (the gall bladder's cut 153), which the two sides had split into different simple loops, so
@@ -369,10 +399,13 @@ TEST(SceneFile, CutsAnywhereThroughEveryOrganLeaveClosedPiecesOfItsVolume) {
       Vec3f normal(n(rng), n(rng), n(rng));
       if (normal.norm() < 0.1f) continue;
       std::vector<float> side;
-      const SurfaceMesh cut = apps::cut_mesh(organ, point, normal.normalized(), side);
+      std::size_t caps_from = 0;
+      const SurfaceMesh cut = apps::cut_mesh(organ, point, normal.normalized(), side, &caps_from);
       ++cuts;
-      capped += cut.triangles.size() > organ.triangles.size();
       ASSERT_EQ(side.size(), cut.vertices.size());
+      capped += !expect_flat_unfolded_caps(cut, side, caps_from, point, normal.normalized(), 2e-6 * (box.hi - box.lo).norm(),
+                                           std::string(file) + " cut " + std::to_string(k))
+                     .empty();
       EXPECT_TRUE(apps::is_closed(cut)) << "cut " << k;
       EXPECT_NEAR(volume(cut), volume(organ), 1e-4 * volume(organ)) << "cut " << k;
       for (const Triangle& t : cut.triangles) {
