@@ -90,8 +90,10 @@ bool odd_crossings(const TissueSurface& s, const Grid2D& g, int axis, const Vec3
     // vertex counted as the point moved by (e, e^2) for an infinitesimal e would be: on edge
     // d = Q - P when d_v < 0, or d_v = 0 and d_u > 0. So a ray through an edge or vertex that two
     // triangles share is counted once where the surface crosses it and twice or not at all where
-    // it folds back (a silhouette). The signs are exact: the coordinates are floats, their
-    // differences and products exact in double, and a rounded difference keeps its sign and zero.
+    // it folds back (a silhouette). The signs are those of exact arithmetic: the coordinates are
+    // floats, their differences exact in double where they are of like size (always, near a
+    // surface a ray can meet), the products of two such exact too, and the rounded difference of
+    // two products keeps its sign and its zero.
     const double o = sum > 0.0 ? 1.0 : -1.0;
     auto claims = [o](double w, double du, double dv) {
       w *= o, du *= o, dv *= o;
