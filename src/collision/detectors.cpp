@@ -661,7 +661,10 @@ class ReusedDetector final : public DetectorBase {
     std::uint32_t blocks_near(const Vec3f& tlo, const Vec3f& thi) const {
       using namespace detail::simd;
       std::uint32_t m = 0;
-      for (int o = 0; o < kBlocks; o += 8) {
+      // Only the vectors of eight blocks that hold particles (a chunk's copy holds ~60 at 8,100 x
+      // 13,070: one vector of the four; callgrind: 1.1% fewer instructions per call).
+      const int used = static_cast<int>((count + 63u) / 64u) * 8;
+      for (int o = 0; o < used; o += 8) {
         const auto in = (load(bb[0] + o) <= splat(thi.x())) & (load(bb[3] + o) >= splat(tlo.x())) &
                         (load(bb[1] + o) <= splat(thi.y())) & (load(bb[4] + o) >= splat(tlo.y())) &
                         (load(bb[2] + o) <= splat(thi.z())) & (load(bb[5] + o) >= splat(tlo.z()));
