@@ -160,8 +160,11 @@ struct Collector {
 };
 
 /// Tests particle runs against one triangle in two phases. scan(): the cheap reject on blocks of
-/// eight lanes, branch-free, writing the surviving particles' indices into a small buffer;
-/// finish() (or a full buffer): the survivors regathered eight at a time, their outcome mostly
+/// eight lanes, branch-free, writing the surviving particles' indices and coordinates into small
+/// buffers (left-packed, eight lanes at a time: gathering the survivors' six coordinates back by
+/// index took 9% of a call's time at 8,100 x 13,070, and the packed copies made the call 1.5-2.5%
+/// faster on one thread and on two, also at 1M x 30,726);
+/// finish() (or a full buffer): the survivors loaded eight at a time, their outcome mostly
 /// decided in the same lanes (classify_static8: contacts recorded at once, clear pairs dropped),
 /// the rest by the exact test. Runs are short (a row of cells holds ~10 particles, a triangle's
 /// runs ~25 of which ~3 survive): deciding per block whether anything survived, and what, cost
@@ -206,10 +209,13 @@ class TriangleTester {
       const std::uint32_t len = std::min(kLanes, count_ - q);
       const unsigned lanes = (1u << len) - 1u;
       // Lanes past len are not read (their indices may be stale): they hold zeros.
-      using detail::simd::gather;
+      using detail::simd::f8;
+      using detail::simd::load;
       const std::uint32_t* at = pending_ + q;
-      const detail::Lanes L{gather(paths_.x0, at, len), gather(paths_.y0, at, len), gather(paths_.z0, at, len),
-                            gather(paths_.x1, at, len), gather(paths_.y1, at, len), gather(paths_.z1, at, len)};
+      const auto on = f8{0, 1, 2, 3, 4, 5, 6, 7} < static_cast<float>(len);
+      const detail::Lanes L{on ? load(coords_[0] + q) : f8{}, on ? load(coords_[1] + q) : f8{},
+                            on ? load(coords_[2] + q) : f8{}, on ? load(coords_[3] + q) : f8{},
+                            on ? load(coords_[4] + q) : f8{}, on ? load(coords_[5] + q) : f8{}};
       detail::PlaneDistances pd;  // the plane distances, as scan computed them
       (void)(pt_.moving ? detail::may_touch_moving8(planes_, L, pd) : detail::may_touch_static8(planes_, L, pd));
       decide(L, pd, lanes, at);
@@ -248,6 +254,13 @@ class TriangleTester {
       return;
     }
     // Branch-free append: every lane is written, only the candidates advance the cursor.
+    using detail::simd::compress_store;
+    compress_store(coords_[0] + count_, L.x0, cand);
+    compress_store(coords_[1] + count_, L.y0, cand);
+    compress_store(coords_[2] + count_, L.z0, cand);
+    compress_store(coords_[3] + count_, L.x1, cand);
+    compress_store(coords_[4] + count_, L.y1, cand);
+    compress_store(coords_[5] + count_, L.z1, cand);
     count_ = static_cast<std::uint32_t>(detail::simd::append_lanes(pending_ + count_, s0, cand) - pending_);
     if (count_ > kBuffer - kLanes) finish();
   }
@@ -306,6 +319,7 @@ class TriangleTester {
   std::size_t& capped_;
   bool buffered_;
   std::uint32_t pending_[kBuffer];
+  alignas(32) float coords_[6][kBuffer + 8];  // the candidates' x0, y0, z0, x1, y1, z1, as pending_
   std::uint32_t count_ = 0;
 };
 

@@ -31,20 +31,6 @@ inline f8 load_n(const float* p, std::uint32_t len) {
   std::memcpy(&v, p, len * sizeof(float));
   return v;
 }
-/// Lanes base[idx[k]] for k < len (1..8); the lanes from len on are zero and their idx entries
-/// are not read as indices.
-inline f8 gather(const float* base, const std::uint32_t* idx, std::uint32_t len) {
-#if defined(__AVX2__)
-  const __m256i vi = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx));
-  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256 on = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(len)), lane));
-  return reinterpret_cast<f8>(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, vi, on, 4));
-#else
-  f8 v{};
-  for (std::uint32_t k = 0; k < len; ++k) v[k] = base[idx[k]];
-  return v;
-#endif
-}
 inline f8 splat(float s) { return f8{s, s, s, s, s, s, s, s}; }
 inline f8 vmin(f8 a, f8 b) { return a < b ? a : b; }
 inline f8 vmax(f8 a, f8 b) { return a > b ? a : b; }
@@ -97,6 +83,20 @@ inline std::uint32_t* append_lanes(std::uint32_t* out, std::uint32_t base, unsig
     out += (lanes >> k) & 1u;
   }
   return out;
+#endif
+}
+
+/// Stores the lanes of v whose bits are set in `lanes` (8 bits), in order, from out on, without a
+/// branch per lane: all eight slots from `out` on may be written.
+inline void compress_store(float* out, f8 v, unsigned lanes) {
+#if defined(__AVX2__)
+  const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[lanes]));
+  _mm256_storeu_ps(out, _mm256_permutevar8x32_ps(reinterpret_cast<__m256>(v), perm));
+#else
+  for (std::uint32_t k = 0; k < 8; ++k) {
+    *out = v[k];
+    out += (lanes >> k) & 1u;
+  }
 #endif
 }
 

@@ -6,6 +6,8 @@
 #include "../../src/collision/simd.hpp"
 
 using hemo::detail::simd::append_lanes;
+using hemo::detail::simd::compress_store;
+using hemo::detail::simd::f8;
 
 // Every 8-bit mask: the set lanes' indices come out in order, left-packed, and the end advances
 // by their count; slots past the end may be written, nothing past the eighth.
@@ -32,4 +34,23 @@ TEST(Simd, AppendLanesPacksTheSetLanesInOrder) {
   end = append_lanes(end, 16u, 0b11000001u);
   const std::vector<std::uint32_t> got(buf.data(), end);
   EXPECT_EQ(got, (std::vector<std::uint32_t>{0, 2, 5, 7, 16, 22, 23}));
+}
+
+// The same for values: every 8-bit mask stores the set lanes' values in order from the output
+// on, nothing before it and nothing past its eighth slot.
+TEST(Simd, CompressStorePacksTheSetLanesValuesInOrder) {
+  const f8 v{10.5f, -1.0f, 3.25f, 7.0f, 0.0f, 1e30f, -2.5f, 42.0f};
+  for (unsigned mask = 0; mask < 256; ++mask) {
+    std::vector<float> buf(3 + 8 + 3, -777.0f);
+    compress_store(buf.data() + 3, v, mask);
+    std::size_t n = 0;
+    for (int k = 0; k < 8; ++k)
+      if (mask & (1u << k)) {
+        ASSERT_EQ(buf[3 + n++], v[k]) << "mask " << mask << ", lane " << k;
+      }
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(buf[k], -777.0f) << "written before the output, mask " << mask;
+      ASSERT_EQ(buf[11 + k], -777.0f) << "written past eight slots, mask " << mask;
+    }
+  }
 }
