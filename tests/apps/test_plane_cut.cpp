@@ -2,9 +2,12 @@
 
 #include <cmath>
 #include <map>
+#include <algorithm>
 #include <random>
 
 #include "plane_cut.hpp"
+#include "scene_file.hpp"
+#include "workloads.hpp"
 
 using namespace hemo;
 using Eigen::Vector2d;
@@ -174,4 +177,61 @@ TEST(RegionTriangulation, DegenerateInputGivesNoTriangleOrACountedFallback) {
   for (const auto& t : r.triangles)
     for (int k = 0; k < 3; ++k) ++used[{t[k], t[(k + 1) % 3]}];
   for (std::uint32_t i = 0; i < 4; ++i) EXPECT_EQ(used[std::make_pair(i, (i + 1) % 4)], 1) << "loop edge " << i;
+}
+
+namespace {
+
+/// A closed unit cube, outward, its faces split twice into four (vertices at quarter steps).
+SurfaceMesh cube() {
+  SurfaceMesh m;
+  for (int v = 0; v < 8; ++v) m.vertices.push_back(Vec3f(v & 1, (v >> 1) & 1, (v >> 2) & 1));
+  m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                 {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return apps::subdivide(apps::subdivide(m));
+}
+double volume(const SurfaceMesh& m) {
+  double v = 0.0;
+  for (const Triangle& t : m.triangles)
+    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+  return v;
+}
+
+}  // namespace
+
+// Planes through a layer of vertices (floats exactly on them: the plane's equation is met to
+// rounding), along a face, and past the mesh: no triangle is split where
+// the plane runs through vertices, a face in the plane stays with the piece it bounds, and a plane
+// that misses leaves the mesh as it was; every result closed and of the cube's volume.
+TEST(PlaneCut, PlanesThroughVerticesAlongFacesOrPastTheMeshCutCleanly) {
+  const SurfaceMesh box = cube();
+  ASSERT_TRUE(apps::is_closed(box));
+  ASSERT_NEAR(volume(box), 1.0, 1e-6);
+  struct Case {
+    const char* what;
+    Vec3f point, normal;
+    bool split;  // the cube falls into two pieces
+  };
+  for (const Case& c : {Case{"through the vertices at x = 0.5", {0.5f, 0.3f, 0.7f}, {1, 0, 0}, true},
+                        Case{"through the vertices at z = 0.25, normal down", {0.1f, 0.9f, 0.25f}, {0, 0, -1}, true},
+                        Case{"along the face x = 0", {0.0f, 0.5f, 0.5f}, {1, 0, 0}, false},
+                        Case{"along the face y = 1", {0.2f, 1.0f, 0.5f}, {0, -1, 0}, false},
+                        Case{"past the cube", {3.0f, 0.0f, 0.0f}, {1, 1, 0}, false}}) {
+    SCOPED_TRACE(c.what);
+    std::vector<float> side;
+    std::size_t caps_from = 0;
+    const SurfaceMesh cut = apps::cut_mesh(box, c.point, c.normal.normalized(), side, &caps_from);
+    ASSERT_EQ(side.size(), cut.vertices.size());
+    EXPECT_TRUE(apps::is_closed(cut));
+    EXPECT_NEAR(volume(cut), 1.0, 1e-6);
+    EXPECT_EQ(caps_from, box.triangles.size()) << "a triangle was split although the plane runs through vertices";
+    const std::size_t up = static_cast<std::size_t>(std::count(side.begin(), side.end(), 1.0f));
+    if (c.split) {
+      EXPECT_GT(cut.triangles.size(), caps_from) << "no cap";
+      EXPECT_GT(up, 0u);
+      EXPECT_LT(up, side.size());
+    } else {
+      EXPECT_EQ(cut.triangles.size(), box.triangles.size());
+      EXPECT_TRUE(up == 0 || up == side.size()) << "the whole cube on one side";
+    }
+  }
 }
