@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <random>
 
+#include "../mesh_volume.hpp"
 #include "plane_cut.hpp"
 #include "scene_file.hpp"
 #include "workloads.hpp"
 
 using namespace hemo;
+using hemo::test::volume;
 using Eigen::Vector2d;
 
 namespace {
@@ -188,12 +190,6 @@ SurfaceMesh cube() {
   m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
                  {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
   return apps::subdivide(apps::subdivide(m));
-}
-double volume(const SurfaceMesh& m) {
-  double v = 0.0;
-  for (const Triangle& t : m.triangles)
-    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-  return v;
 }
 
 }  // namespace

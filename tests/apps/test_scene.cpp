@@ -11,10 +11,13 @@
 #include "commands.hpp"
 #include "scene_file.hpp"
 #include "validation.hpp"
+#include "../mesh_volume.hpp"
 #include "../mutate.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
+using hemo::test::volume;
+using hemo::test::volume_of;
 namespace fs = std::filesystem;
 
 namespace {
@@ -28,17 +31,6 @@ fs::path write_scene(const std::string& name, const std::string& text) {
 }
 
 std::string data_mesh(const std::string& file) { return (fs::path(HEMO_DATA_DIR) / "meshes" / file).string(); }
-
-/// Triangle t's share of the volume its mesh encloses (the signed tetrahedron to the origin).
-double volume_of(const SurfaceMesh& m, const Triangle& t) {
-  return m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-}
-/// Volume enclosed by a closed, outward mesh.
-double volume(const SurfaceMesh& m) {
-  double v = 0.0;
-  for (const Triangle& t : m.triangles) v += volume_of(m, t);
-  return v;
-}
 
 /// What an exact plane cut must give besides closed pieces: every vertex on its own side of the
 /// plane (within `tol`), and the caps (the triangles from caps_from on) in the plane, facing the

@@ -10,10 +10,12 @@
 #include <sstream>
 
 #include "hemo/surface.hpp"
+#include "../mesh_volume.hpp"
 #include "../mutate.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
+using hemo::test::volume;
 namespace fs = std::filesystem;
 
 namespace {
@@ -34,12 +36,6 @@ bool closed_manifold(const SurfaceMesh& m) {
   return true;
 }
 
-double volume(const SurfaceMesh& m) {
-  double v = 0;
-  for (const Triangle& t : m.triangles)
-    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-  return v;
-}
 
 }  // namespace
 
