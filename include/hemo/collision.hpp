@@ -122,8 +122,11 @@ ResponseStats resolve_contacts(ParticleSet& particles, TissueSurface& surface,
 
 // ---- inside test (independent of the detectors) ----
 
-/// For a closed surface: 1 for each point inside, by ray parity along a fixed oblique direction,
-/// accelerated by a 2D grid of triangles; independent of the collision detectors.
+/// For a closed surface: the number of points inside (and 1 per point inside in `inside`), by ray
+/// parity along +x, +y and +z, the majority of the three, each ray counting a hit on an edge or a
+/// vertex as if the point were moved by an infinitesimal (so once where the surface crosses the
+/// ray), accelerated by a 2D grid of triangles per axis; independent of the collision detectors. A
+/// point on the surface itself may count either way; a far or non-finite one is outside.
 std::size_t count_inside(const TissueSurface& surface, const float* x, const float* y,
                          const float* z, std::size_t n, std::vector<std::uint8_t>* inside = nullptr);
 
