@@ -98,6 +98,16 @@ class Triangulation {
     tris.push_back({poly[prev[i]], poly[i], poly[next[i]]});
   }
 
+  /// Closes a loop that cannot be part of a region (a clockwise loop in no outer one, a hole no
+  /// bridge reaches) on its own: ear-clipped the other way round, its triangles then reversed so
+  /// that each loop edge is used in its direction. Counted as forced.
+  void close_on_its_own(const std::vector<std::uint32_t>& loop) {
+    ++forced;
+    const std::size_t before = tris.size();
+    ear_clip(std::vector<std::uint32_t>(loop.rbegin(), loop.rend()));
+    for (std::size_t t = before; t < tris.size(); ++t) std::swap(tris[t][0], tris[t][1]);
+  }
+
   /// Flips every interior edge that is not locally Delaunay, until none is.
   void make_delaunay() {
     index_edges();
@@ -297,34 +307,19 @@ RegionTriangulation triangulate_region(const std::vector<std::vector<Eigen::Vect
       if (probe == local[l].end() || !inside_polygon(*probe, ol)) continue;
       if (owner == loops.size() || area[o] < area[owner]) owner = o;
     }
-    if (owner < loops.size()) {
-      holes_of[owner].push_back(l);
-    } else {  // a clockwise loop in no outer one: closed on its own, the other way round
-      ++out.forced;
-      std::vector<std::uint32_t> rev(ids[l].rbegin(), ids[l].rend());
-      const std::size_t before = tri.tris.size();
-      tri.ear_clip(rev);
-      for (std::size_t t = before; t < tri.tris.size(); ++t) std::swap(tri.tris[t][0], tri.tris[t][1]);
-    }
+    if (owner < loops.size()) holes_of[owner].push_back(l);
+    else tri.close_on_its_own(ids[l]);
   }
+  // Each loop's rightmost x: holes are bridged from the rightmost on.
+  std::vector<double> right(loops.size(), -std::numeric_limits<double>::infinity());
+  for (std::size_t l = 0; l < loops.size(); ++l)
+    for (const Vec2& q : local[l]) right[l] = std::max(right[l], q.x());
   for (std::size_t o : outers) {
     std::vector<std::uint32_t> poly = ids[o];
-    // Holes from the rightmost on, each bridged to what is already joined.
     auto& hs = holes_of[o];
-    auto right = [&](std::size_t l) {
-      double x = -std::numeric_limits<double>::infinity();
-      for (const Vec2& q : local[l]) x = std::max(x, q.x());
-      return x;
-    };
-    std::sort(hs.begin(), hs.end(), [&](std::size_t a, std::size_t b) { return right(a) > right(b); });
+    std::sort(hs.begin(), hs.end(), [&](std::size_t a, std::size_t b) { return right[a] > right[b]; });
     for (std::size_t h : hs)
-      if (!bridge_hole(poly, ids[h], pts)) {
-        ++out.forced;
-        std::vector<std::uint32_t> rev(ids[h].rbegin(), ids[h].rend());
-        const std::size_t before = tri.tris.size();
-        tri.ear_clip(rev);
-        for (std::size_t t = before; t < tri.tris.size(); ++t) std::swap(tri.tris[t][0], tri.tris[t][1]);
-      }
+      if (!bridge_hole(poly, ids[h], pts)) tri.close_on_its_own(ids[h]);
     tri.ear_clip(poly);
   }
   tri.make_delaunay();
@@ -357,7 +352,7 @@ RegionTriangulation triangulate_region(const std::vector<std::vector<Eigen::Vect
       }
   }
   out.triangles = std::move(tri.tris);
-  out.forced += tri.forced;
+  out.forced = tri.forced;
   return out;
 }
 

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <random>
 
-#include "../mesh_volume.hpp"
+#include "../meshes.hpp"
 #include "plane_cut.hpp"
 #include "scene_file.hpp"
 #include "workloads.hpp"
@@ -181,25 +181,13 @@ TEST(RegionTriangulation, DegenerateInputGivesNoTriangleOrACountedFallback) {
   for (std::uint32_t i = 0; i < 4; ++i) EXPECT_EQ(used[std::make_pair(i, (i + 1) % 4)], 1) << "loop edge " << i;
 }
 
-namespace {
-
-/// A closed unit cube, outward, its faces split twice into four (vertices at quarter steps).
-SurfaceMesh cube() {
-  SurfaceMesh m;
-  for (int v = 0; v < 8; ++v) m.vertices.push_back(Vec3f(v & 1, (v >> 1) & 1, (v >> 2) & 1));
-  m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-                 {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  return apps::subdivide(apps::subdivide(m));
-}
-
-}  // namespace
-
 // Planes through a layer of vertices (floats exactly on them: the plane's equation is met to
 // rounding), along a face, and past the mesh: no triangle is split where
 // the plane runs through vertices, a face in the plane stays with the piece it bounds, and a plane
 // that misses leaves the mesh as it was; every result closed and of the cube's volume.
 TEST(PlaneCut, PlanesThroughVerticesAlongFacesOrPastTheMeshCutCleanly) {
-  const SurfaceMesh box = cube();
+  // A closed unit cube, its faces split twice into four (vertices at quarter steps).
+  const SurfaceMesh box = apps::subdivide(apps::subdivide(test::closed_box(Vec3f::Zero(), Vec3f::Ones())));
   ASSERT_TRUE(apps::is_closed(box));
   ASSERT_NEAR(volume(box), 1.0, 1e-6);
   struct Case {

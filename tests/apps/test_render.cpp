@@ -2,6 +2,7 @@
 
 #include <vector>
 
+#include "../meshes.hpp"
 #include "render.hpp"
 #include "validation.hpp"
 
@@ -11,18 +12,6 @@ using apps::Image;
 using apps::RenderMesh;
 
 namespace {
-
-/// The 12 triangles of the closed box [lo, hi].
-SurfaceMesh cube(const Vec3f& lo, const Vec3f& hi) {
-  SurfaceMesh m;
-  for (int k = 0; k < 8; ++k) m.vertices.push_back(Vec3f(k & 1 ? hi.x() : lo.x(), k & 2 ? hi.y() : lo.y(), k & 4 ? hi.z() : lo.z()));
-  const int faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-  for (const auto& f : faces) {
-    m.triangles.push_back({std::uint32_t(f[0]), std::uint32_t(f[1]), std::uint32_t(f[2])});
-    m.triangles.push_back({std::uint32_t(f[0]), std::uint32_t(f[2]), std::uint32_t(f[3])});
-  }
-  return m;
-}
 
 RenderMesh mesh_of(const SurfaceMesh& m, std::array<float, 3> color) { return RenderMesh{m.vertices, m.triangles, color, 0.0f}; }
 
@@ -36,8 +25,8 @@ TEST(Render, NearerSurfacesHideFartherOnesWhateverTheDrawingOrder) {
   cam.eye = Vec3f(0, -1, 0);
   cam.target = Vec3f(0, 0, 0);
   cam.width = 160, cam.height = 120;
-  const SurfaceMesh near_red = cube(Vec3f(-0.1f, -0.1f, -0.1f), Vec3f(0.1f, 0.0f, 0.1f));
-  const SurfaceMesh far_blue = cube(Vec3f(0.0f, 0.2f, -0.3f), Vec3f(0.5f, 0.3f, 0.3f));
+  const SurfaceMesh near_red = hemo::test::closed_box(Vec3f(-0.1f, -0.1f, -0.1f), Vec3f(0.1f, 0.0f, 0.1f));
+  const SurfaceMesh far_blue = hemo::test::closed_box(Vec3f(0.0f, 0.2f, -0.3f), Vec3f(0.5f, 0.3f, 0.3f));
   for (int order = 0; order < 2; ++order) {
     std::vector<RenderMesh> meshes = {mesh_of(near_red, {1, 0, 0}), mesh_of(far_blue, {0, 0, 1})};
     if (order) std::swap(meshes[0], meshes[1]);
@@ -55,7 +44,7 @@ TEST(Render, TheBoxCameraFramesTheBoxAndTheCutawayShowsWhatIsInside) {
   const Camera cam = apps::camera_for_box(Aabb{lo, hi}, Vec3f(0, 0, 1), 200, 150);
   const SurfaceMesh tray = apps::open_box(lo, hi);
   const Vec3f c = 0.5f * (lo + hi);
-  const SurfaceMesh organ = cube(c - Vec3f(0.03f, 0.03f, 0.03f), c + Vec3f(0.03f, 0.03f, 0.03f));
+  const SurfaceMesh organ = hemo::test::closed_box(c - Vec3f(0.03f, 0.03f, 0.03f), c + Vec3f(0.03f, 0.03f, 0.03f));
   RenderMesh walls = mesh_of(tray, {0.6f, 0.6f, 0.6f});
   const RenderMesh red = mesh_of(organ, {1, 0, 0});
   // Without the cut-away the near walls hide the organ; the whole box lies inside the picture.

@@ -11,7 +11,7 @@
 #include "commands.hpp"
 #include "scene_file.hpp"
 #include "validation.hpp"
-#include "../mesh_volume.hpp"
+#include "../meshes.hpp"
 #include "../mutate.hpp"
 #include "../scratch.hpp"
 
@@ -330,8 +330,8 @@ TEST(SceneFile, ACutSplitsTheOrganIntoClosedPiecesThatKeepItsVolume) {
       plus += volume_of(cut, t);
   EXPECT_GT(plus, 0.05 * volume(liver));
   EXPECT_LT(plus, 0.95 * volume(liver));
-  // The caps lie in the plane, unfolded, and are made of well-shaped triangles about two rim edges
-  // long, not a fan of slivers as long as the cut is wide. Quality 4 sqrt(3) area / sum of squared
+  // The caps lie in the plane, unfolded, and are made of well-shaped triangles about 1.5 of the
+  // organ's mean edge long, not a fan of slivers as long as the cut is wide. Quality 4 sqrt(3) area / sum of squared
   // edges: 1 for an equilateral triangle (on the 13,070-triangle liver a fan's median was 0.10,
   // the rings' 0.70).
   const std::vector<Triangle> caps = expect_flat_unfolded_caps(cut, side, caps_from, Vec3f(-0.04f, 0.07f, 0.12f),

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "hemo/fluid_surface.hpp"
+#include "../meshes.hpp"
 
 using namespace hemo;
 
@@ -38,13 +39,6 @@ bool closed_and_oriented(const SurfaceMesh& m) {
     if (it == directed.end() || it->second != count) return false;
   }
   return !m.triangles.empty();
-}
-
-double signed_volume(const SurfaceMesh& m) {
-  double v = 0.0;
-  for (const Triangle& t : m.triangles)
-    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
-  return v;
 }
 
 std::size_t components(const SurfaceMesh& m) {
@@ -89,7 +83,7 @@ TEST(FluidSurface, AnIsolatedParticleIsASphereOfItsRadius) {
   EXPECT_EQ(components(m), 1u);
   for (const Vec3f& v : m.vertices) EXPECT_NEAR((v - Vec3f(0.0123f, -0.02f, 0.3f)).norm(), r, 0.1f * r);
   const double sphere = 4.0 / 3.0 * M_PI * r * r * r;
-  EXPECT_NEAR(signed_volume(m), sphere, 0.1 * sphere);  // positive: the triangles face outwards
+  EXPECT_NEAR(test::volume(m), sphere, 0.1 * sphere);  // positive: the triangles face outwards
 }
 
 TEST(FluidSurface, ABallOfBloodIsOneClosedOutwardSurfaceAboutARadiusOutsideItsParticles) {
@@ -119,7 +113,7 @@ TEST(FluidSurface, ABallOfBloodIsOneClosedOutwardSurfaceAboutARadiusOutsideItsPa
   EXPECT_EQ(outward, m.triangles.size());
   // The blood's volume: a spacing cubed per particle.
   const double blood = static_cast<double>(p.size()) * d * d * d;
-  EXPECT_NEAR(signed_volume(m), blood, 0.15 * blood) << p.size() << " particles";
+  EXPECT_NEAR(test::volume(m), blood, 0.15 * blood) << p.size() << " particles";
 }
 
 TEST(FluidSurface, SeparateDropsStaySeparateAndThreadsDoNotChangeTheMesh) {
@@ -220,7 +214,7 @@ TEST(FluidSurface, RandomCloudsGiveClosedOrientedFiniteSurfaces) {
     ASSERT_FALSE(m.triangles.empty()) << "trial " << trial;
     EXPECT_TRUE(closed_and_oriented(m)) << "trial " << trial << " (kind " << kind << ", " << n << " particles)";
     for (const Vec3f& v : m.vertices) ASSERT_TRUE(v.allFinite()) << "trial " << trial;
-    EXPECT_GT(signed_volume(m), 0.0) << "trial " << trial << ": outward";
+    EXPECT_GT(test::volume(m), 0.0) << "trial " << trial << ": outward";
     triangles += m.triangles.size();
   }
   std::cout << "[ clouds ] 60 clouds, " << triangles << " triangles\n";

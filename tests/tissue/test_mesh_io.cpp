@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "hemo/surface.hpp"
-#include "../mesh_volume.hpp"
+#include "../meshes.hpp"
 #include "../mutate.hpp"
 #include "../scratch.hpp"
 
