@@ -218,7 +218,8 @@ class UniformGrid {
     if (!dense_) return true;
     i0 = std::max(i0, 0);
     i1 = std::min(i1, dims_.x() - 1);
-    if (i0 > i1 || j < 0 || k < 0 || j >= dims_.y() || k >= dims_.z() || occupied_.empty()) return false;
+    if (i0 > i1 || j < 0 || k < 0 || j >= dims_.y() || k >= dims_.z() || occupied_.empty() || !row_occupied(j, k))
+      return false;
     const std::int64_t row = linear(Vec3i(0, j, k));
     return cell_start_[row + i0] != cell_start_[row + i1 + 1];
   }
@@ -243,6 +244,12 @@ class UniformGrid {
     return c.x() + dims_.x() * (static_cast<std::int64_t>(c.y()) +
                                 static_cast<std::int64_t>(dims_.y()) * c.z());
   }
+  /// Dense mode, (j, k) inside the grid: whether row (·, j, k) holds particles. Only such rows'
+  /// cell starts (and the one after each row's last cell) are written by a build: the others
+  /// hold stale values and must not be read.
+  bool row_occupied(int j, int k) const {
+    return (row_bits_[static_cast<std::size_t>(k) * row_words_ + (static_cast<unsigned>(j) >> 6)] >> (j & 63)) & 1u;
+  }
   std::int64_t find_sparse(std::int64_t key) const;  // index into occupied_, or -1
   void build_dense(const float* x, const float* y, const float* z, std::size_t n, int threads);
   void build_sparse(const float* x, const float* y, const float* z, std::size_t n);
@@ -253,7 +260,7 @@ class UniformGrid {
   Vec3f origin_{Vec3f::Zero()};
   Vec3i dims_{Vec3i::Zero()};
   Aabb bounds_;
-  std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums
+  std::vector<std::uint32_t> cell_start_;  // dense: ncells + 1 prefix sums, valid in occupied rows (row_occupied)
   std::vector<OccupiedCell> occupied_;
   CellBlocks blocks_;                      // dense: the blocks of cells that hold particles
   std::vector<std::uint64_t> row_bits_;    // dense: bit j of slice k's words = row (j, k) occupied
@@ -289,6 +296,7 @@ void UniformGrid::for_each_cell_in_range(const Vec3i& a, const Vec3i& b, F&& f) 
   for (int k = a.z(); k <= b.z(); ++k)
     for (int j = a.y(); j <= b.y(); ++j) {
       if (dense_) {
+        if (!row_occupied(j, k)) continue;
         const std::int64_t row = linear(Vec3i(0, j, k));
         for (int i = a.x(); i <= b.x(); ++i) {
           const std::uint32_t s = cell_start_[row + i], e = cell_start_[row + i + 1];
@@ -309,6 +317,7 @@ void UniformGrid::for_each_run_in_row(int i0, int i1, int j, int k, F&& f) const
   i1 = std::min(i1, dims_.x() - 1);
   if (i0 > i1 || j < 0 || k < 0 || j >= dims_.y() || k >= dims_.z() || occupied_.empty()) return;
   if (dense_) {
+    if (!row_occupied(j, k)) return;
     const std::int64_t row = linear(Vec3i(0, j, k));
     const std::uint32_t s = cell_start_[row + i0], e = cell_start_[row + i1 + 1];
     if (s != e) f(ParticleRange{s, e});
@@ -329,6 +338,7 @@ void UniformGrid::for_each_neighbor_run(const Vec3i& c, int reach, F&& f) const 
   for (int k = k0; k <= k1; ++k)
     for (int j = j0; j <= j1; ++j) {
       if (dense_) {
+        if (!row_occupied(j, k)) continue;
         const std::int64_t row = linear(Vec3i(0, j, k));
         const std::uint32_t s = cell_start_[row + i0], e = cell_start_[row + i1 + 1];
         if (s != e) f(ParticleRange{s, e});

@@ -60,6 +60,7 @@ std::uint64_t mix(std::int64_t key) {
 ParticleRange UniformGrid::particles_of(const Vec3i& c) const {
   if (!inside(c) || occupied_.empty()) return {};
   if (dense_) {
+    if (!row_occupied(c.y(), c.z())) return {};
     const std::int64_t l = linear(c);
     return {cell_start_[l], cell_start_[l + 1]};
   }
@@ -208,13 +209,24 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       order_[i] = static_cast<std::uint32_t>(i);
     }
     detail::radix_sort(sort_keys_, order_, cell_id_, thread_hist_, detail::bits_for(ncells - 1));
+    // Only the rows that hold particles get their starts (each row's nx, and the one after its
+    // last cell, which a run ending there reads): every reader checks the row bits first. A pour
+    // into the liver's tray occupies ~2,200 of 196,608 cells in ~1/4 of the rows; writing every
+    // start (0.8 MB) was most of the build.
     cell_start_.resize(ncells + 1);
     occupied_.clear();
-    std::size_t next = 0;  // the first cell whose start is not yet written
+    std::size_t next = 0;       // the first cell of the current row whose start is not yet written
+    std::size_t row_end = 0;    // one past the current row's last cell (0: no row yet)
     for (std::size_t s = 0; s < n;) {
       const std::uint32_t c = sort_keys_[s];
       std::size_t e = s + 1;
       while (e < n && sort_keys_[e] == c) ++e;
+      if (c >= row_end) {  // a new row: the last one's rest and its end, then this one's start
+        const auto start = static_cast<std::uint32_t>(s);
+        if (row_end > 0) std::fill(cell_start_.begin() + next, cell_start_.begin() + row_end + 1, start);
+        next = c - c % nx;
+        row_end = next + nx;
+      }
       std::fill(cell_start_.begin() + next, cell_start_.begin() + c + 1, static_cast<std::uint32_t>(s));
       next = c + 1;
       const std::uint32_t i = c % nx, j = (c / nx) % ny, k = c / (nx * ny);
@@ -222,7 +234,7 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       blocks_.mark(occupied_.back().coords);
       s = e;
     }
-    std::fill(cell_start_.begin() + next, cell_start_.end(), static_cast<std::uint32_t>(n));
+    std::fill(cell_start_.begin() + next, cell_start_.begin() + row_end + 1, static_cast<std::uint32_t>(n));
     return;
   }
   // Counting sort, stable: each thread counts a contiguous block of particles in its own

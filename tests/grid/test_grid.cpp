@@ -207,10 +207,18 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
 // Every cell, row and neighbourhood query of a dense grid over c against particle counts by the
 // definition; `few`: the case must take the build for few particles in a large box (a radix sort
 // of the particles' cells, the cell starts filled run by run), else the counting sort over every
-// cell.
-static void expect_dense_queries_match_the_definition(const Cloud& c, bool few) {
+// cell. `prior`: a cloud the same grid is built over first, in the same frame, so that rows it
+// occupies and c does not keep stale cell starts (only occupied rows' starts are written).
+static void expect_dense_queries_match_the_definition(const Cloud& c, bool few, const Cloud* prior = nullptr) {
   UniformGrid g;
-  ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+  if (prior) {
+    ASSERT_TRUE(g.build(prior->x.data(), prior->y.data(), prior->z.data(), prior->size(), GridSettings{0.004f, 0, 0}).ok());
+    const Vec3i prior_dims = g.dims();
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+    ASSERT_EQ(g.dims(), prior_dims) << "the prior cloud must span the same frame";
+  } else {
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+  }
   ASSERT_TRUE(g.dense());
   const Vec3i d = g.dims();
   if (few) ASSERT_GT(static_cast<std::size_t>(d.prod()), 4 * c.size());
@@ -279,6 +287,12 @@ TEST(Grid, BothDenseBuildsAnswerEveryRowAndCellQuery) {
     for (int k = 0; k < 60; ++k) c.add(0.01f + 0.002f * u(rng), 0.01f + 0.002f * u(rng), 0.01f + 0.1f * u(rng));
     c.add(0.039f, 0.0f, 0.13f);
     expect_dense_queries_match_the_definition(c, pool == 300);
+    // The same grid built first over particles scattered through the whole frame (every few
+    // rows occupied, with other starts), then over the pool and stream.
+    Cloud prior = c;
+    for (int k = 0; k < 400; ++k) prior.add(0.039f * u(rng), 0.02f * u(rng), 0.13f * u(rng));
+    SCOPED_TRACE("rebuilt over a scattered cloud");
+    expect_dense_queries_match_the_definition(c, pool == 300, &prior);
   }
   // More than 64 rows along y (two words of row bits per slice): pools at rows 0-5, 40-45, 70-75.
   Cloud c;
