@@ -620,9 +620,12 @@ class ReusedDetector final : public DetectorBase {
     const float slow2 = fast_.slow * fast_.slow;
     float m = 0.0f;
     bool finite = true;  // std::max passes a NaN over: caught apart
+    // Both threads from a few thousand particles (the other thread would wait for this pass
+    // anyway): bench realtime's still liver, three alternating runs, collision 0.404-0.407 ms per
+    // step against 0.417-0.423 with this pass on one thread below 50,000 particles.
     const int threads = threads_for(s.threads, paths.count);
 #pragma omp parallel for num_threads(threads) reduction(max : m) reduction(&& : finite) schedule(static) \
-    if (paths.count > 50000)
+    if (paths.count > 4096)
     for (std::int64_t q = 0; q < nc; ++q) {
       float cm = 0.0f;
       for (std::uint32_t i = cells[q].particles.begin; i < cells[q].particles.end; ++i) {
