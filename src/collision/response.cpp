@@ -56,7 +56,10 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
   std::vector<Vec3f> dv(rs.accumulate_impulses ? groups : 0);
   std::size_t moved = 0, unresolved = 0, returned = 0;
 
-#pragma omp parallel for num_threads(threads_for(0, static_cast<std::size_t>(groups))) schedule(dynamic, 64) reduction(+ : moved, unresolved, returned)
+  // A particle's contacts cost ~100 ns (double precision, the crossing checks): both threads from
+  // ~64 particles in contact (bench realtime, still liver, ~300 a step: 0.036 ms against 0.040-0.041
+  // on one thread, three alternating runs).
+#pragma omp parallel for num_threads(threads_for(0, 16 * static_cast<std::size_t>(groups))) schedule(dynamic, 16) reduction(+ : moved, unresolved, returned)
   for (std::int64_t g = 0; g < groups; ++g) {
     const std::size_t c0 = starts[g], c1 = starts[g + 1];
     const std::uint32_t i = contacts[c0].particle;
