@@ -559,19 +559,23 @@ float FluidSolver::max_speed(const ParticleSet& ps) const {
 void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats) {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
-  ps.store_previous_positions();
   float *x = ps.data(Field::X), *y = ps.data(Field::Y), *z = ps.data(Field::Z);
+  // The start positions and the removal flags are written in the loop, each thread its own share
+  // (a serial copy and fill before it left the other thread's share in this thread's cache: its
+  // half of the loop took ~2x as long, and this thread waited for it).
+  float *px = ps.data(Field::PrevX), *py = ps.data(Field::PrevY), *pz = ps.data(Field::PrevZ);
   float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const bool xsph = settings_.xsph > 0.0f && xsph_dv_.size() == static_cast<std::size_t>(3 * n);
   const BoxDomain& dom = settings_.domain;
   const Vec3f lo = dom.box.lo + Vec3f::Constant(settings_.particle_radius);
   const Vec3f hi = dom.box.hi - Vec3f::Constant(settings_.particle_radius);
-  remove_flags_.assign(n, 0);
+  remove_flags_.resize(n);
   const bool kill = !settings_.kill_box.empty();
   std::size_t non_finite = 0, outside = 0;
   float vmax = 0.0f;
 #pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : non_finite, outside) reduction(max : vmax)
   for (std::int64_t i = 0; i < n; ++i) {
+    px[i] = x[i], py[i] = y[i], pz[i] = z[i];
     Vec3f v(vx[i], vy[i], vz[i]);
     Vec3f dx = v;
     if (xsph) dx += Vec3f(xsph_dv_[3 * i], xsph_dv_[3 * i + 1], xsph_dv_[3 * i + 2]);
@@ -603,10 +607,9 @@ void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats)
       vx[i] = vy[i] = vz[i] = 0.0f;
       continue;
     }
-    if (kill && !settings_.kill_box.contains(pos)) {
-      remove_flags_[i] = 1;
-      ++outside;
-    }
+    const bool out = kill && !settings_.kill_box.contains(pos);
+    remove_flags_[i] = out;
+    outside += out;
     x[i] = pos.x();
     y[i] = pos.y();
     z[i] = pos.z();
