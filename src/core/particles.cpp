@@ -1,6 +1,8 @@
 #include "hemo/particles.hpp"
 #include "hemo/parallel.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cassert>
 
@@ -37,28 +39,28 @@ void ParticleSet::clear() {
 
 void ParticleSet::permute(std::span<const std::uint32_t> order) {
   assert(order.size() == size_);
-  // Each field gathered into its spare, which becomes the field. Many particles: each field by
-  // all threads; few: the fields shared out among the threads (every SPH step permutes ~20
-  // fields of a few thousand particles: serial, that was ~2% of the step).
+  // Each field gathered into its spare, which becomes the field. Every thread gathers its share
+  // of the particles, in every field and the ids, in one parallel region: the same share as the
+  // static loops over particles that follow, so each thread's writes land in the cache that reads
+  // them next. (Fields shared out among the threads, each thread writing whole fields, left
+  // half of each field in the other core's cache.)
   const std::int64_t n = static_cast<std::int64_t>(size_);
   const int nf = static_cast<int>(fields_.size());
-  const int threads = resolve_threads(0);
-  auto gather = [&](int q, int inner_threads) {
-    std::vector<float>& f = fields_[q];
-    std::vector<float>& dst = spare_[q];
-    dst.resize(size_);
-#pragma omp parallel for num_threads(inner_threads) schedule(static) if (inner_threads > 1)
-    for (std::int64_t k = 0; k < n; ++k) dst[k] = f[order[k]];
-    f.swap(dst);
-  };
-  if (n > 50000) {
-    for (int q = 0; q < nf; ++q) gather(q, threads);
-  } else {
-#pragma omp parallel for num_threads(threads) schedule(static) if (n > 2000)
-    for (int q = 0; q < nf; ++q) gather(q, 1);
-  }
+  for (int q = 0; q < nf; ++q) spare_[q].resize(size_);
   scratch_ids_.resize(size_);
-  for (std::size_t k = 0; k < size_; ++k) scratch_ids_[k] = ids_[order[k]];
+#pragma omp parallel num_threads(threads_for(0, size_))
+  {
+    const int t = omp_get_thread_num(), T = omp_get_num_threads();
+    // The static schedule's share: contiguous, in thread order.
+    const std::int64_t b = n * t / T, e = n * (t + 1) / T;
+    for (int q = 0; q < nf; ++q) {
+      const float* src = fields_[q].data();
+      float* dst = spare_[q].data();
+      for (std::int64_t k = b; k < e; ++k) dst[k] = src[order[k]];
+    }
+    for (std::int64_t k = b; k < e; ++k) scratch_ids_[k] = ids_[order[k]];
+  }
+  for (int q = 0; q < nf; ++q) fields_[q].swap(spare_[q]);
   ids_.swap(scratch_ids_);
 }
 
