@@ -6,6 +6,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "../collision/simd.hpp"
 #include "../core/radix_sort.hpp"
 #include "hemo/parallel.hpp"
 
@@ -46,6 +47,26 @@ void CellBlocks::finish() {
 namespace {
 
 constexpr std::size_t kParallelBuildThreshold = 50000;
+
+/// Smallest and largest of v[0, n) (n > 0), and whether every value is finite, eight lanes at a
+/// time: the scalar loop with its finiteness test did not vectorise (0.019 ms of the liver pour's
+/// 0.1 ms serial build at 8,100 particles). A NaN makes `finite` false (its min / max are then
+/// meaningless, and the caller stops there).
+void bounds_of(const float* v, std::size_t n, float& lo, float& hi, bool& finite) {
+  using namespace detail::simd;
+  std::size_t i = 0;
+  f8 l = splat(v[0]), h = l, bad{};
+  for (; i + 8 <= n; i += 8) {
+    const f8 x = load(v + i);
+    l = vmin(l, x), h = vmax(h, x);
+    bad = (x - x == 0.0f) ? bad : splat(1.0f);  // x - x is NaN for an infinite or NaN x
+  }
+  float a = l[0], b = h[0];
+  bool ok = true;
+  for (int k = 0; k < 8; ++k) a = std::min(a, l[k]), b = std::max(b, h[k]), ok = ok && bad[k] == 0.0f;
+  for (; i < n; ++i) a = std::min(a, v[i]), b = std::max(b, v[i]), ok = ok && std::isfinite(v[i]);
+  lo = a, hi = b, finite = ok;
+}
 
 std::uint64_t mix(std::int64_t key) {
   std::uint64_t h = static_cast<std::uint64_t>(key);
@@ -105,20 +126,24 @@ Status UniformGrid::build(const float* x, const float* y, const float* z, std::s
   }
   const int threads = n < kParallelBuildThreshold ? 1 : resolve_threads(settings.threads);
 
-  // Bounds (and a NaN check: a NaN position would make every comparison false).
+  // Bounds (and a NaN check: a NaN position would make every comparison false), each thread
+  // over its share.
   float lo[3] = {x[0], y[0], z[0]}, hi[3] = {x[0], y[0], z[0]};
   bool finite = true;
   const float* c3[3] = {x, y, z};
   for (int a = 0; a < 3; ++a) {
     float l = lo[a], h = hi[a];
     bool ok = true;
-    const float* v = c3[a];
-    const std::int64_t nn = static_cast<std::int64_t>(n);
-#pragma omp parallel for num_threads(threads) reduction(min : l) reduction(max : h) reduction(&& : ok)
-    for (std::int64_t i = 0; i < nn; ++i) {
-      l = std::min(l, v[i]);
-      h = std::max(h, v[i]);
-      ok = ok && std::isfinite(v[i]);
+#pragma omp parallel num_threads(threads) reduction(min : l) reduction(max : h) reduction(&& : ok)
+    {
+      const std::size_t t = static_cast<std::size_t>(omp_get_thread_num()), T = static_cast<std::size_t>(omp_get_num_threads());
+      const std::size_t b = n * t / T, e = n * (t + 1) / T;
+      if (b < e) {
+        float tl, th;
+        bool tok;
+        bounds_of(c3[a] + b, e - b, tl, th, tok);
+        l = std::min(l, tl), h = std::max(h, th), ok = ok && tok;
+      }
     }
     lo[a] = l;
     hi[a] = h;

@@ -169,6 +169,41 @@ TEST(Grid, RejectsNonFiniteAndAbsurdInput) {
   EXPECT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), {0.1f}).ok());
 }
 
+// The bounds pass runs eight lanes at a time with a scalar tail, on each thread's share: a NaN or
+// an infinity in any coordinate at any place (first lane, last lane of a block, the tail) is an
+// error naming it, and the bounds of finite input are exactly its minimum and maximum.
+TEST(Grid, BoundsPassFindsEveryNonFiniteValueAndTheExactExtremes) {
+  // 50,003: enough particles for the build to run on two threads, whose shares meet at 25,001.
+  for (std::size_t n : {1u, 7u, 8u, 9u, 16u, 37u, 50003u}) {
+    for (int threads : {1, 2}) {
+      Cloud c = random_cloud(n, 0.05f, static_cast<unsigned>(n));
+      UniformGrid g;
+      GridSettings gs{0.004f, 0, threads};
+      ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), n, gs).ok());
+      float lo[3], hi[3];
+      const std::vector<float>* axes[3] = {&c.x, &c.y, &c.z};
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = *std::min_element(axes[a]->begin(), axes[a]->end());
+        hi[a] = *std::max_element(axes[a]->begin(), axes[a]->end());
+        EXPECT_EQ(g.particle_bounds().lo[a], lo[a]) << n << " particles, axis " << a;
+        EXPECT_EQ(g.particle_bounds().hi[a], hi[a]) << n << " particles, axis " << a;
+      }
+      for (std::size_t at : {std::size_t{0}, std::size_t{7}, std::size_t{8}, n / 2 - 1, n / 2, n / 2 + 1, n - 1})
+        for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                          -std::numeric_limits<float>::infinity()})
+          for (int a = 0; a < 3; ++a) {
+            if (at >= n) continue;
+            Cloud d = c;
+            std::vector<float>* v[3] = {&d.x, &d.y, &d.z};
+            (*v[a])[at] = bad;
+            const Status st = g.build(d.x.data(), d.y.data(), d.z.data(), n, gs);
+            EXPECT_FALSE(st.ok()) << n << " particles, " << bad << " at " << at << " axis " << a;
+            EXPECT_NE(st.message().find("NaN or infinite"), std::string::npos) << st.message();
+          }
+    }
+  }
+}
+
 TEST(Grid, CellQueriesMatchTheDefinition) {
   const Cloud c = random_cloud(3000, 0.04f, 21);
   for (std::uint64_t max_dense : {std::uint64_t{0}, std::uint64_t{10}}) {
