@@ -622,7 +622,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     // members, which the loops would otherwise load again at every block.)
     const float *sbx = bx_.data(), *sby = by_.data(), *sbz = bz_.data();
     std::uint8_t* used = used_.data();
-#pragma omp for schedule(dynamic, 64)
+    // Contiguous shares of the cells: each thread's lists and flags stay in its own cache (bench
+    // realtime, two and three alternating runs: boundary 0.383-0.395 ms per step on the still
+    // liver against 0.427-0.437 with chunks of 64 cells handed out dynamically, 1.80-1.83 against
+    // 1.86-1.87 on the squashed one; shares of equal particle counts instead: 0.423-0.430).
+#pragma omp for schedule(static)
     for (std::int64_t ci = 0; ci < nc; ++ci) {
       const OccupiedCell& cell = occupied[ci];
       const Vec3i c = cell.coords + Vec3i::Constant(pad_);
