@@ -244,15 +244,17 @@ TEST(Grid, CellQueriesMatchTheDefinition) {
 // of the particles' cells, the cell starts filled run by run), else the counting sort over every
 // cell. `prior`: a cloud the same grid is built over first, in the same frame, so that rows it
 // occupies and c does not keep stale cell starts (only occupied rows' starts are written).
-static void expect_dense_queries_match_the_definition(const Cloud& c, bool few, const Cloud* prior = nullptr) {
+static void expect_dense_queries_match_the_definition(const Cloud& c, bool few, const Cloud* prior = nullptr,
+                                                     int threads = 0) {
   UniformGrid g;
+  const GridSettings gs{0.004f, 0, threads};
   if (prior) {
-    ASSERT_TRUE(g.build(prior->x.data(), prior->y.data(), prior->z.data(), prior->size(), GridSettings{0.004f, 0, 0}).ok());
+    ASSERT_TRUE(g.build(prior->x.data(), prior->y.data(), prior->z.data(), prior->size(), gs).ok());
     const Vec3i prior_dims = g.dims();
-    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), gs).ok());
     ASSERT_EQ(g.dims(), prior_dims) << "the prior cloud must span the same frame";
   } else {
-    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, 0}).ok());
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), gs).ok());
   }
   ASSERT_TRUE(g.dense());
   const Vec3i d = g.dims();
@@ -335,6 +337,44 @@ TEST(Grid, BothDenseBuildsAnswerEveryRowAndCellQuery) {
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   for (int k = 0; k < 3000; ++k) c.add(0.02f * u(rng), 0.14f * (k % 3) + 0.02f * u(rng), 0.02f * u(rng));
   ASSERT_NO_FATAL_FAILURE(expect_dense_queries_match_the_definition(c, false));
+}
+
+// Few particles in a large box, thousands of them (a pool, a stream and spray): the same order
+// and cells for one, two and three threads, and every query as the definition says, also over a
+// grid built first over another cloud in the same frame (its rows left with stale starts).
+TEST(Grid, FewParticlesInALargeBoxGiveTheSameGridOnAnyThreadCount) {
+  Cloud c;
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int k = 0; k < 4000; ++k) c.add(0.04f * u(rng), 0.03f * u(rng), 0.006f * u(rng));  // a pool
+  for (int k = 0; k < 1000; ++k) c.add(0.01f + 0.003f * u(rng), 0.08f + 0.003f * u(rng), 0.2f * u(rng));  // a stream
+  for (int k = 0; k < 200; ++k) c.add(0.04f * u(rng), 0.2f * u(rng), 0.2f * u(rng));  // spray
+  c.add(0.0399f, 0.2f, 0.2f);
+  std::vector<std::uint32_t> order;
+  std::vector<OccupiedCell> cells;
+  for (int threads : {1, 2, 3}) {
+    SCOPED_TRACE(std::to_string(threads) + " threads");
+    UniformGrid g;
+    ASSERT_TRUE(g.build(c.x.data(), c.y.data(), c.z.data(), c.size(), GridSettings{0.004f, 0, threads}).ok());
+    ASSERT_GT(static_cast<std::size_t>(g.dims().prod()), 4 * c.size()) << "the case must take the build for few particles";
+    const std::vector<std::uint32_t> o(g.order().begin(), g.order().end());
+    const std::vector<OccupiedCell> oc(g.occupied_cells().begin(), g.occupied_cells().end());
+    if (threads == 1) {
+      order = o, cells = oc;
+    } else {
+      ASSERT_EQ(o, order);
+      ASSERT_EQ(oc.size(), cells.size());
+      for (std::size_t q = 0; q < oc.size(); ++q) {
+        ASSERT_EQ(oc[q].coords, cells[q].coords);
+        ASSERT_EQ(oc[q].particles.begin, cells[q].particles.begin);
+        ASSERT_EQ(oc[q].particles.end, cells[q].particles.end);
+      }
+    }
+    ASSERT_NO_FATAL_FAILURE(expect_dense_queries_match_the_definition(c, true, nullptr, threads));
+    Cloud prior = c;
+    for (int k = 0; k < 3000; ++k) prior.add(0.04f * u(rng), 0.2f * u(rng), 0.2f * u(rng));
+    ASSERT_NO_FATAL_FAILURE(expect_dense_queries_match_the_definition(c, true, &prior, threads));
+  }
 }
 
 // The coarse block summary: for every box of cells, true when one of its cells holds a particle
