@@ -240,8 +240,12 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
     // start (0.8 MB) was most of the build.
     cell_start_.resize(ncells + 1);
     occupied_.clear();
+    // The row's coordinates are divided out once per row, not per run (four divisions a cell
+    // were half of this loop).
     std::size_t next = 0;       // the first cell of the current row whose start is not yet written
     std::size_t row_end = 0;    // one past the current row's last cell (0: no row yet)
+    std::uint32_t row_start = 0;
+    int j = 0, k = 0;           // the current row's coordinates
     for (std::size_t s = 0; s < n;) {
       const std::uint32_t c = sort_keys_[s];
       std::size_t e = s + 1;
@@ -249,13 +253,17 @@ void UniformGrid::build_dense(const float* x, const float* y, const float* z, st
       if (c >= row_end) {  // a new row: the last one's rest and its end, then this one's start
         const auto start = static_cast<std::uint32_t>(s);
         if (row_end > 0) std::fill(cell_start_.begin() + next, cell_start_.begin() + row_end + 1, start);
-        next = c - c % nx;
+        const std::uint32_t row = c / nx;
+        k = static_cast<int>(row / ny);
+        j = static_cast<int>(row - static_cast<std::uint32_t>(k) * ny);
+        row_start = row * nx;
+        next = row_start;
         row_end = next + nx;
       }
-      std::fill(cell_start_.begin() + next, cell_start_.begin() + c + 1, static_cast<std::uint32_t>(s));
+      for (std::size_t q = next; q <= c; ++q) cell_start_[q] = static_cast<std::uint32_t>(s);
       next = c + 1;
-      const std::uint32_t i = c % nx, j = (c / nx) % ny, k = c / (nx * ny);
-      occupied_.push_back({Vec3i(i, j, k), {static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(e)}});
+      occupied_.push_back({Vec3i(static_cast<int>(c - row_start), j, k),
+                           {static_cast<std::uint32_t>(s), static_cast<std::uint32_t>(e)}});
       blocks_.mark(occupied_.back().coords);
       s = e;
     }
