@@ -10,12 +10,14 @@
 using namespace hemo;
 using namespace hemo::apps;
 
-TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
+// The dam break at 32 and 40 particles per a: within 10% of the experiment to T = 3 after a time
+// shift of at most 0.2, the finer run closer, every step's solve ending near its 0.1% tolerance.
+static void expect_dam_break_follows_the_experiment(SolverKind solver, BoundaryModel boundary, const char* label) {
   float previous = 1.0f;
   for (int per_a : {32, 40}) {
-    const DamBreakResult r = run_dam_break(SolverKind::Dfsph, 0.05f, per_a, 6, 3.1);
-    std::cout << "[ dam break dfsph ] " << per_a << " per a, " << r.cost.particles << " particles, " << r.cost.steps
-              << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations
+    const DamBreakResult r = run_dam_break(solver, 0.05f, per_a, 6, 3.1, 0, {}, boundary);
+    std::cout << "[ dam break " << label << " ] " << per_a << " per a, " << r.cost.particles << " particles, "
+              << r.cost.steps << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations
               << " iterations), shift " << r.shift << ", max rel error " << r.max_rel_error << ", mean "
               << r.mean_rel_error << ", wall " << r.cost.wall_s << " s\n";
     ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
@@ -27,24 +29,16 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
   }
 }
 
-// PBF's dam break with the short boundary model (calibrated to the fluid a wall replaces), at
-// two resolutions. With the akinci model its front leads the experiment by 20-24% early on since
-// the walls' long triangles are sampled by their area (b9190dd): 9.3% / 11.2% after the largest
-// shift, so that case is reported by `hemo validate` and not asserted here.
+TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
+  expect_dam_break_follows_the_experiment(SolverKind::Dfsph, BoundaryModel::Akinci, "dfsph");
+}
+
+// PBF's dam break with the short boundary model (calibrated to the fluid a wall replaces). With
+// the akinci model its front leads the experiment by 20-24% early on since the walls' long
+// triangles are sampled by their area (b9190dd): 9.3% / 11.2% after the largest shift, so that
+// case is reported by `hemo validate` and not asserted here.
 TEST(Validation, PbfDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
-  float previous = 1.0f;
-  for (int per_a : {32, 40}) {
-    const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, per_a, 6, 3.1, 0, {}, BoundaryModel::Short);
-    std::cout << "[ dam break pbf short ] " << per_a << " per a, " << r.cost.particles << " particles, " << r.cost.steps
-              << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations
-              << " iterations), shift " << r.shift << ", max rel error " << r.max_rel_error << ", mean "
-              << r.mean_rel_error << ", wall " << r.cost.wall_s << " s\n";
-    ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
-    EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
-    EXPECT_LT(r.max_rel_error, 0.10f) << per_a << " particles per a";
-    EXPECT_LT(r.max_rel_error, previous) << "the finer run must be closer";
-    previous = r.max_rel_error;
-  }
+  expect_dam_break_follows_the_experiment(SolverKind::Pbf, BoundaryModel::Short, "pbf short");
 }
 
 // A dam break whose walls are tiled at one spacing (one Akinci sample per half a spacing
