@@ -20,6 +20,10 @@ double signed_area(const std::vector<Vec2>& p) {
   for (std::size_t i = 0; i < p.size(); ++i) s += orient(Vec2::Zero(), p[i], p[(i + 1) % p.size()]);
   return 0.5 * s;
 }
+/// Whether q lies inside or on the counterclockwise triangle a, b, c.
+bool in_or_on(const Vec2& a, const Vec2& b, const Vec2& c, const Vec2& q) {
+  return orient(a, b, q) >= 0.0 && orient(b, c, q) >= 0.0 && orient(c, a, q) >= 0.0;
+}
 /// Positive when d lies inside the circle through the counterclockwise a, b, c.
 double in_circle(const Vec2& a, const Vec2& b, const Vec2& c, const Vec2& d) {
   const Vec2 p = a - d, q = b - d, r = c - d;
@@ -67,7 +71,7 @@ class Triangulation {
       for (int j = next[next[i]]; j != prev[i]; j = next[j]) {
         const Vec2& q = at(j);
         if (q == a || q == b || q == c) continue;  // the same point: a bridge's two ends, loops that touch
-        if (orient(a, b, q) >= 0.0 && orient(b, c, q) >= 0.0 && orient(c, a, q) >= 0.0) return false;
+        if (in_or_on(a, b, c, q)) return false;
       }
       return true;
     };
@@ -202,9 +206,7 @@ class Triangulation {
     }
     for (std::size_t s = 0; s < tris.size(); ++s) {
       const auto& v = tris[s];
-      if (orient(p_[v[0]], p_[v[1]], x) >= 0.0 && orient(p_[v[1]], p_[v[2]], x) >= 0.0 &&
-          orient(p_[v[2]], p_[v[0]], x) >= 0.0)
-        return s;
+      if (in_or_on(p_[v[0]], p_[v[1]], p_[v[2]], x)) return s;
     }
     return kNone;
   }

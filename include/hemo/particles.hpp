@@ -66,8 +66,6 @@ class ParticleSet {
   /// Returns how many were removed.
   std::size_t remove_flagged(std::span<const std::uint8_t> flags);
 
-  /// Copies Field::X..Z into Field::PrevX..PrevZ.
-  void store_previous_positions();
 
  private:
   void set3(Field first, std::size_t i, const Vec3f& v) {

@@ -82,10 +82,4 @@ std::size_t ParticleSet::remove_flagged(std::span<const std::uint8_t> flags) {
   return removed;
 }
 
-void ParticleSet::store_previous_positions() {
-  std::copy_n(data(Field::X), size_, data(Field::PrevX));
-  std::copy_n(data(Field::Y), size_, data(Field::PrevY));
-  std::copy_n(data(Field::Z), size_, data(Field::PrevZ));
-}
-
 }  // namespace hemo
