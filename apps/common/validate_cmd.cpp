@@ -99,6 +99,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
 
   // Dam break: the implicit solver at two resolutions, WCSPH beside it for the wall time.
   md << "## Dam break (Martin & Moyce 1952, square column, a = 5 cm, 6 particles deep between side walls)\n\n"
+        "The column is settled behind a gate first (30 PBF steps of 2 ms with the velocities set to zero after each, "
+        "the same start for every solver), then released at T = 0.\n\n"
         "| solver | boundary | particles per a | particles | steps | mean dt (ms) | wall (s) | shift | max rel. error (T <= 3) | mean | |\n"
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   {
@@ -123,16 +125,18 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   for (const auto& [k, per_a] : runs) {
     const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, implicit, bm);
     if (!db.cost.error.empty()) err << "dam break: " << db.cost.error << "\n";
-    bool ok = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
+    const bool within = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
+    bool closer = true;
     if (k != SolverKind::Wcsph) {  // the implicit solvers run at two resolutions: the finer closer
       float& previous = k == SolverKind::Dfsph ? previous_error : previous_pbf_error;
-      ok = ok && db.max_rel_error < previous;
+      closer = db.max_rel_error < previous;
       previous = db.max_rel_error;
     }
+    const bool ok = within && closer;
     all_ok = all_ok && ok;
     md << "| " << solver_name(k) << " | " << boundary_model_name(bm) << " | " << per_a << " | " << db.cost.particles << " | " << db.cost.steps << " | "
        << db.cost.mean_dt_ms << " | " << db.cost.wall_s << " | " << db.shift << " | " << 100 * db.max_rel_error
-       << "% | " << 100 * db.mean_rel_error << "% | " << verdict(ok) << " |\n";
+       << "% | " << 100 * db.mean_rel_error << "% | " << verdict(ok) << (within && !closer ? " (finer not closer)" : "") << " |\n";
     std::ofstream f(dir / ("dam_break_" + std::string(solver_name(k)) + "_" + std::string(boundary_model_name(bm)) + "_" +
                            std::to_string(per_a) + ".csv"));
     f << "T,Z\n";

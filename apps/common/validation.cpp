@@ -20,6 +20,7 @@ void add_quad(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c, co
   m.triangles.push_back({base, base + 2, base + 3});
 }
 
+
 /// Steps sim until time t_end, calling observe(sim) after every step; fills the cost figures.
 template <class F>
 Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& observe) {
@@ -72,6 +73,18 @@ void apply_overrides(FluidSettings& f, const ImplicitOverrides& o) {
 /// Quads along a box edge of length e split into tiles of at most `tile` (0: one).
 double quads_along(float e, float tile) { return tile > 0.0f ? std::max(1.0f, std::ceil(e / tile)) : 1.0f; }
 
+/// One face of a box: corner o, edge vectors eu and ev (facing eu x ev), split into quads of at
+/// most `tile` (0: one quad).
+void add_face(SurfaceMesh& m, const Vec3f& o, const Vec3f& eu, const Vec3f& ev, float tile) {
+  const int nu = static_cast<int>(quads_along(eu.norm(), tile)), nv = static_cast<int>(quads_along(ev.norm(), tile));
+  const Vec3f du = eu / float(nu), dv = ev / float(nv);
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      const Vec3f a = o + eu * (float(i) / nu) + ev * (float(j) / nv);
+      add_quad(m, a, a + du, a + du + dv, a + dv);
+    }
+}
+
 }  // namespace
 
 SimulationSettings tank_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
@@ -104,16 +117,7 @@ double open_box_triangles(const Vec3f& lo, const Vec3f& hi, float tile) {
 
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile) {
   SurfaceMesh m;
-  // One face: corner o, edge vectors eu and ev, split into nu x nv quads.
-  auto face = [&](const Vec3f& o, const Vec3f& eu, const Vec3f& ev) {
-    const int nu = static_cast<int>(quads_along(eu.norm(), tile)), nv = static_cast<int>(quads_along(ev.norm(), tile));
-    for (int j = 0; j < nv; ++j)
-      for (int i = 0; i < nu; ++i) {
-        const Vec3f a = o + eu * (float(i) / nu) + ev * (float(j) / nv);
-        const Vec3f du = eu / float(nu), dv = ev / float(nv);
-        add_quad(m, a, a + du, a + du + dv, a + dv);
-      }
-  };
+  auto face = [&](const Vec3f& o, const Vec3f& eu, const Vec3f& ev) { add_face(m, o, eu, ev, tile); };
   const float x0 = lo.x(), y0 = lo.y(), z0 = lo.z();
   const Vec3f ex(hi.x() - x0, 0, 0), ey(0, hi.y() - y0, 0), ez(0, 0, hi.z() - z0);
   face({x0, y0, z0}, ex, ey);               // floor
@@ -220,26 +224,91 @@ const std::vector<std::pair<float, float>>& martin_moyce_square() {
   return data;
 }
 
+namespace {
+
+/// The dam break's settings for `solver`: the tank's, with water (the experiment's fluid) and
+/// walls of water's own viscosity (no extra numerical friction: the experiment's tank was smooth).
+SimulationSettings dam_break_settings(SolverKind solver, float r, const Vec3f& lo, const Vec3f& hi, int threads,
+                                      ImplicitOverrides implicit, BoundaryModel boundary, DensitySolver density_solver) {
+  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, implicit, boundary);
+  s.fluid.density_solver = density_solver;
+  s.fluid.rest_density = 1000.0f;
+  s.fluid.dynamic_viscosity = 1e-3f;
+  s.fluid.boundary_viscosity = 1e-3f;
+  return s;
+}
+
+// Steps of the settling behind the gate, 2 ms each: the lattice's compressed wall layers are
+// worked off in ~5 (the mean compression then stays at ~0.13%, the cap's 100 projections each).
+constexpr int kSettleSteps = 30;
+
+/// The column of the dam break at rest: the lattice of spacing d filling [0, a] x [0, depth] x
+/// [0, a] one spacing from the walls, settled behind a gate at x = a + d (the experiment's
+/// diaphragm; the lattice's own distance from every wall) by PBF steps after each of which the
+/// velocities are set to zero. A lattice next to akinci walls starts with its wall layers 5-6%
+/// compressed, its edges 11% and its corners 14-16% (the one layer counts more than the fluid it
+/// replaces); released as it is, every solver turns that into a pressure pulse (PBF's and WCSPH's
+/// fronts led the experiment by 9-35%). The same start for every solver. Empty if a step fails.
+std::vector<Vec3f> settled_column(float a, float d, float depth, const Vec3f& hi, float wall_tile, BoundaryModel boundary,
+                                  int threads, std::string& error) {
+  const float r = 0.5f * d;
+  SimulationSettings s = dam_break_settings(SolverKind::Pbf, r, Vec3f::Zero(), hi, threads, {}, boundary, DensitySolver::Jacobi);
+  Simulation sim(s);
+  SurfaceMesh walls = open_box(Vec3f::Zero(), hi, wall_tile);
+  add_face(walls, Vec3f(a + d, 0.0f, 0.0f), Vec3f(0.0f, 0.0f, hi.z()), Vec3f(0.0f, depth, 0.0f), wall_tile);  // facing -x
+  std::vector<Vec3f> column;
+  if (Status st = sim.tissue().set_mesh(walls); !st) {
+    error = st.message();
+    return column;
+  }
+  add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+  ParticleSet& ps = sim.particles();
+  for (int k = 0; k < kSettleSteps; ++k) {
+    SimulationStepStats st;
+    if (Status e = sim.step(s.fluid.max_time_step, st); !e) {
+      error = "settling the column: " + e.message();
+      return column;
+    }
+    if (st.fluid.removed_non_finite > 0 || ps.size() != sim.particles().size()) {
+      error = "settling the column: a particle was lost";
+      return column;
+    }
+    for (Field f : {Field::VX, Field::VY, Field::VZ}) std::fill_n(ps.data(f), ps.size(), 0.0f);
+  }
+  for (std::size_t i = 0; i < ps.size(); ++i) column.push_back(ps.position(i));
+  return column;
+}
+
+}  // namespace
+
 DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_layers, double T_end, int threads,
-                              ImplicitOverrides implicit, BoundaryModel boundary, float wall_tile, DensitySolver density_solver) {
+                              ImplicitOverrides implicit, BoundaryModel boundary, float wall_tile, DensitySolver density_solver,
+                              DamBreakStart start) {
   DamBreakResult res;
   res.a = a;
   const float d = a / per_a, r = 0.5f * d, depth = (depth_layers + 1) * d;
   const Vec3f lo = Vec3f::Zero(), hi(6.0f * a, depth, 2.0f * a);
-  SimulationSettings s = tank_settings(solver, r, lo, hi, threads, implicit, boundary);
-  s.fluid.density_solver = density_solver;
-  // The experiment is water.
-  s.fluid.rest_density = 1000.0f;
-  s.fluid.dynamic_viscosity = 1e-3f;
-  // Walls with water's own viscosity (no extra numerical friction: the experiment's tank was
-  // smooth), and a small numerical viscosity in the bulk.
-  s.fluid.boundary_viscosity = 1e-3f;
+  const SimulationSettings s = dam_break_settings(solver, r, lo, hi, threads, implicit, boundary, density_solver);
   Simulation sim(s);
-  if (!sim.tissue().set_mesh(open_box(lo, hi, wall_tile)).ok()) return res;
-  add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+  if (Status st = sim.tissue().set_mesh(open_box(lo, hi, wall_tile)); !st) {
+    res.cost.error = st.message();
+    return res;
+  }
+  float front0 = a;  // the lattice's foremost particles stand at x = a
+  if (start == DamBreakStart::Settled) {
+    const std::vector<Vec3f> column = settled_column(a, d, depth, hi, wall_tile, boundary, threads, res.cost.error);
+    if (column.empty()) return res;
+    front0 = 0.0f;
+    for (const Vec3f& p : column) {
+      sim.particles().add(p, Vec3f::Zero(), s.fluid.particle_mass());
+      front0 = std::max(front0, p.x());
+    }
+  } else {
+    add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+  }
   const float tscale = std::sqrt(kG / a);
   res.T.push_back(0.0f);
-  res.Z.push_back(1.0f);
+  res.Z.push_back(front0 / a);
   auto front = [&](const Simulation& sm) {
     // The leading edge of the connected fluid: the foremost particle with a few neighbours
     // (a lone droplet thrown ahead is not the surge front the experiment filmed).
@@ -251,7 +320,7 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
     const float T = static_cast<float>(sm.time()) * tscale;
     if (T >= res.T.back() + 0.02f || sm.time() >= T_end / tscale - 1e-9) {
       res.T.push_back(T);
-      res.Z.push_back(x / a);  // the column's particles start at x = d .. a, one spacing off the wall
+      res.Z.push_back(x / a);
     }
   };
   if (!run(sim, T_end / tscale, s.fluid.max_time_step, res.cost, front).ok()) return res;

@@ -71,11 +71,16 @@ struct DamBreakResult {
 };
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
+/// How the column starts. Settled: at rest, settled behind a gate (as the experiment's column
+/// stood behind its diaphragm), the same positions for every solver. Lattice: on the lattice of
+/// spacing d one spacing from the walls, as placed: next to akinci walls its wall layers start
+/// 5-16% compressed (a test of how a solver copes with a compressed start).
+enum class DamBreakStart { Settled, Lattice };
 /// wall_tile > 0: the tank's faces split into quads of at most that size (finer boundary sampling
 /// than one quad per face; see open_box).
 DamBreakResult run_dam_break(SolverKind solver, float a, int particles_per_a, int depth_layers, double T_end, int threads = 0,
                               ImplicitOverrides implicit = {}, BoundaryModel boundary = BoundaryModel::Akinci, float wall_tile = 0.0f,
-                              DensitySolver density_solver = DensitySolver::Jacobi);
+                              DensitySolver density_solver = DensitySolver::Jacobi, DamBreakStart start = DamBreakStart::Settled);
 
 /// A drop on a plate tilted by angle_deg: how far it runs down and how much of it stays on.
 struct TiltedPlateResult {

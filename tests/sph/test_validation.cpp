@@ -10,10 +10,14 @@
 using namespace hemo;
 using namespace hemo::apps;
 
-// The dam break at 32 and 40 particles per a: within 10% of the experiment to T = 3 after a time
-// shift of at most 0.2, the finer run closer, every step's solve ending near its 0.1% tolerance.
+// The dam break at 32 and 40 particles per a, the column settled behind a gate first: within 5%
+// of the experiment to T = 3 after a time shift of at most 0.2 (the bound is 10%), every
+// step's solve ending near its 0.1% tolerance. The finer run is not asserted to be closer: from
+// the settled start every run from 16 to 40 particles per a reads 3-5.6% with no trend (DFSPH
+// akinci 4.1 / 4.5 / 4.0 / 3.3 / 3.9% at 16 / 20 / 24 / 32 / 40; a settling of 20 instead of 30
+// steps moves a run's figure by up to 0.5 points), so which of two runs is closer is noise.
+// `hemo validate` still reports it per pair.
 static void expect_dam_break_follows_the_experiment(SolverKind solver, BoundaryModel boundary, const char* label) {
-  float previous = 1.0f;
   for (int per_a : {32, 40}) {
     const DamBreakResult r = run_dam_break(solver, 0.05f, per_a, 6, 3.1, 0, {}, boundary);
     std::cout << "[ dam break " << label << " ] " << per_a << " per a, " << r.cost.particles << " particles, "
@@ -22,10 +26,8 @@ static void expect_dam_break_follows_the_experiment(SolverKind solver, BoundaryM
               << r.mean_rel_error << ", wall " << r.cost.wall_s << " s\n";
     ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
     EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
-    EXPECT_LT(r.max_rel_error, 0.10f) << per_a << " particles per a";
-    EXPECT_LT(r.max_rel_error, previous) << "the finer run must be closer";
+    EXPECT_LT(r.max_rel_error, 0.05f) << per_a << " particles per a";
     EXPECT_LE(r.cost.max_density_error, 0.0015f);
-    previous = r.max_rel_error;
   }
 }
 
@@ -33,12 +35,23 @@ TEST(Validation, DfsphDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
   expect_dam_break_follows_the_experiment(SolverKind::Dfsph, BoundaryModel::Akinci, "dfsph");
 }
 
-// PBF's dam break with the short boundary model (calibrated to the fluid a wall replaces). With
-// the akinci model its front leads the experiment by 20-24% early on since the walls' long
-// triangles are sampled by their area (b9190dd): 9.3% / 11.2% after the largest shift, so that
-// case is reported by `hemo validate` and not asserted here.
+// PBF with both boundary models. With the akinci walls and the column released as placed on its
+// lattice (wall layers 5-16% compressed), PBF's front led the experiment by 20-24% early on
+// (9.3% / 11.2% after the largest shift); from the settled start it reads 3.3% / 4.1%.
 TEST(Validation, PbfDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
+  expect_dam_break_follows_the_experiment(SolverKind::Pbf, BoundaryModel::Akinci, "pbf akinci");
   expect_dam_break_follows_the_experiment(SolverKind::Pbf, BoundaryModel::Short, "pbf short");
+}
+
+// The settled start is what makes the akinci runs follow the experiment: released from its
+// lattice, the same PBF run's front leads by more than 5% (9.3% at 32 per a).
+TEST(Validation, DamBreakFromTheLatticeStartsWithAPressurePulseNextToAkinciWalls) {
+  const DamBreakResult lattice = run_dam_break(SolverKind::Pbf, 0.05f, 32, 6, 3.1, 0, {}, BoundaryModel::Akinci, 0.0f,
+                                               DensitySolver::Jacobi, DamBreakStart::Lattice);
+  ASSERT_TRUE(lattice.cost.error.empty()) << lattice.cost.error;
+  std::cout << "[ dam break pbf akinci, lattice start ] max rel error " << lattice.max_rel_error << ", fastest "
+            << lattice.cost.max_speed << " m/s\n";
+  EXPECT_GT(lattice.max_rel_error, 0.05f);
 }
 
 // A dam break whose walls are tiled at one spacing (one Akinci sample per half a spacing
@@ -52,7 +65,8 @@ TEST(Validation, PbfDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
 TEST(Validation, DfsphDamBreakOnFinelySampledWallsCollapsesWithoutBlowingUp) {
   const float a = 0.05f;
   const int per_a = 32;
-  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 3.1, 0, {}, BoundaryModel::Akinci, a / per_a);
+  const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 3.1, 0, {}, BoundaryModel::Akinci, a / per_a,
+                                         DensitySolver::Jacobi, DamBreakStart::Lattice);
   ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
   std::cout << "[ dam break dfsph, tiled walls ] " << r.cost.steps << " steps, fastest " << r.cost.max_speed
             << " m/s, shift " << r.shift << ", max rel error " << r.max_rel_error << "\n";
@@ -68,7 +82,7 @@ TEST(Validation, GaussSeidelDfsphDamBreakOnFinelySampledWallsFollowsTheExperimen
   const float a = 0.05f;
   const int per_a = 32;
   const DamBreakResult r = run_dam_break(SolverKind::Dfsph, a, per_a, 6, 3.1, 0, {}, BoundaryModel::Akinci, a / per_a,
-                                         DensitySolver::GaussSeidel);
+                                         DensitySolver::GaussSeidel, DamBreakStart::Lattice);
   ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
   std::cout << "[ dam break dfsph gauss_seidel, tiled walls ] " << r.cost.steps << " steps, fastest " << r.cost.max_speed
             << " m/s, shift " << r.shift << ", max rel error " << r.max_rel_error << ", wall " << r.cost.wall_s << " s\n";
