@@ -67,6 +67,18 @@ struct BoundaryStats {
   double ms = 0.0;
 };
 
+/// For a solver that evaluates the boundary pairs at positions moved over the step (PBF: its
+/// projections at the predicted positions): fluid particle s (sorted index) lists the samples
+/// within h + extra[s] of its position shifted by (shift[3 s], shift[3 s + 1], shift[3 s + 2]),
+/// a sphere that holds every point within h of its path over the step (centred on the path's
+/// middle), with |shift_s| + extra[s] <= max. `max` is a constant per solver: the padded frame
+/// grows by it (a steady part binned at another max is binned again).
+struct BoundaryReach {
+  const float* shift = nullptr;  ///< 3 per sorted particle (m); nullptr: the lists reach h
+  const float* extra = nullptr;  ///< per sorted particle (m)
+  float max = 0.0f;              ///< bound on every |shift_s| + extra[s] (m)
+};
+
 class BoundarySamples {
  public:
   /// Relative change of any edge length of a triangle beyond which its samples' volumes are summed again.
@@ -106,7 +118,9 @@ class BoundarySamples {
   /// occupancy), binned every bind. A steady sample's exact volume is kept while its steady set
   /// is the same and no moving sample is or was within h of it (volumes_kept); the carry of the
   /// class comment applies to the others.
-  Status bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads, BoundaryStats& stats);
+  /// `reach` (BoundaryReach): the lists widened per particle.
+  Status bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads, BoundaryStats& stats,
+              BoundaryReach reach = {});
 
   std::size_t sample_count() const { return tri_.size(); }
   /// Per fluid particle (sorted index) s: boundary neighbours indices()[offsets()[s] .. offsets()[s+1]),

@@ -277,6 +277,11 @@ class FluidSolver {
   /// compute_non_pressure sums the fluid pairs' viscosity eight at a time where it can (PBF; the
   /// other solvers keep the scalar sums their validation figures were measured with).
   bool lanes_viscosity_ = false;
+  /// The boundary lists cover the step's motion (PBF, which evaluates the boundary pairs at the
+  /// predicted positions): build_neighborhoods lists for each particle the samples near its path
+  /// over the step (BoundaryReach; boundary_reach_: the shifts, then the extra radii).
+  bool boundary_lists_cover_motion_ = false;
+  std::vector<float> boundary_reach_;
   std::vector<float> normals_;  // surface tension: 3 per particle
   std::vector<std::uint8_t> remove_flags_;
   std::size_t pending_removals_ = 0;

@@ -350,7 +350,7 @@ void BoundarySamples::clear_last_volumes() {
 }
 
 Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& kernel, int threads_req,
-                             BoundaryStats& stats) {
+                             BoundaryStats& stats, BoundaryReach extra) {
   if (!error_.empty()) return Status::error(error_);
   const double t0 = omp_get_wtime();
   const std::size_t nf = grid.particle_count();
@@ -376,7 +376,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const int threads = threads_for(threads_req, nf);
   const float h = kernel.support(), h2 = h * h;
   const int reach = std::max(1, static_cast<int>(std::ceil(h / grid.cell_size() - 1e-4f)));
-  pad_ = 2 * reach;
+  // Lists reach up to h + extra.max; a listed sample's volume needs its neighbours within h.
+  const bool widened = extra.shift != nullptr && extra.extra != nullptr && extra.max > 0.0f;
+  const float max_extra = widened ? extra.max : 0.0f;
+  const int list_reach_max = std::max(reach, static_cast<int>(std::ceil((h + max_extra) / grid.cell_size() - 1e-4f)));
+  pad_ = reach + list_reach_max;
   const Vec3i dims = grid.dims();
   pad_dims_ = dims + Vec3i::Constant(2 * pad_);
   const Vec3f origin = grid.origin();
@@ -524,7 +528,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     const auto chunk_verts = surface_->chunk_vertices();
     constexpr std::int64_t kChunk = TissueSurface::kChunk;
     const std::int64_t chunks = (nt + kChunk - 1) / kChunk;
-    const Vec3f grow = Vec3f::Constant(2.0f * h * (1.0f + 1e-3f));
+    const Vec3f grow = Vec3f::Constant((2.0f * h + max_extra) * (1.0f + 1e-3f));
     near_tri_.assign(nt, 0);
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 16) if (nt > 4000) \
     reduction(min : vlo[:3]) reduction(max : vhi[:3])
@@ -632,11 +636,29 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       const Vec3i c = cell.coords + Vec3i::Constant(pad_);
       ranges.clear();
       std::size_t lanes = 0;  // lanes a particle of this cell writes at most
-      for (int k = c.z() - reach; k <= c.z() + reach; ++k)
-        for (int j = c.y() - reach; j <= c.y() + reach; ++j) {
+      // The cells that the lists of this cell's particles may reach: its neighbours within reach,
+      // or (widened) those that the particles' spheres overlap.
+      Vec3i ca = c - Vec3i::Constant(reach), cb = c + Vec3i::Constant(reach);
+      if (widened) {
+        Vec3f lo = Vec3f::Constant(kFloatMax), hi = Vec3f::Constant(-kFloatMax);
+        for (std::uint32_t p = cell.particles.begin; p < cell.particles.end; ++p) {
+          const Vec3f q(fx[p] + extra.shift[3 * p], fy[p] + extra.shift[3 * p + 1], fz[p] + extra.shift[3 * p + 2]);
+          const float rad = h + extra.extra[p];
+          lo = lo.cwiseMin(q - Vec3f::Constant(rad)), hi = hi.cwiseMax(q + Vec3f::Constant(rad));
+        }
+        for (int ax = 0; ax < 3; ++ax) {
+          // In padded cells, within the frame's padding (|shift| + extra <= max).
+          const float a = std::floor((lo[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+          const float b = std::floor((hi[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
+          ca[ax] = std::max(c[ax] - list_reach_max, static_cast<int>(std::max(a, -1.0f)));
+          cb[ax] = std::min(c[ax] + list_reach_max, static_cast<int>(std::min(b, static_cast<float>(pad_dims_[ax]))));
+        }
+      }
+      for (int k = ca.z(); k <= cb.z(); ++k)
+        for (int j = ca.y(); j <= cb.y(); ++j) {
           for (int part = 0; part < nparts; ++part) {
             std::uint32_t rs = 0, re = 0;
-            row(*parts[part], c.x() - reach, c.x() + reach, j, k, rs, re);
+            row(*parts[part], ca.x(), cb.x(), j, k, rs, re);
             if (rs < re) ranges.emplace_back(rs, re), lanes += (re - rs + 7) & ~7u;
           }
         }
@@ -646,7 +668,12 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
         if (out.size() < n + lanes) out.resize(std::max(2 * out.size(), n + lanes));
         std::uint32_t* o = out.data();
         using namespace detail::simd;
-        const f8 px = splat(fx[p]), py = splat(fy[p]), pz = splat(fz[p]), hh = splat(h2);
+        float rp = h, qx = fx[p], qy = fy[p], qz = fz[p];  // the list's sphere
+        if (widened) {
+          rp += extra.extra[p];
+          qx += extra.shift[3 * p], qy += extra.shift[3 * p + 1], qz += extra.shift[3 * p + 2];
+        }
+        const f8 px = splat(qx), py = splat(qy), pz = splat(qz), hh = splat(rp * rp);
         std::uint8_t* cn = cell_near.data();
         for (const auto& [rs, re] : ranges)
           for (std::uint32_t b = rs; b < re; b += 8, ++cn) {  // eight samples at a time, in binned order

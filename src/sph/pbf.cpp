@@ -48,7 +48,10 @@ constexpr float kMinDenominator = 1.0f;
 
 }  // namespace
 
-PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) { lanes_viscosity_ = true; }
+PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {
+  lanes_viscosity_ = true;
+  boundary_lists_cover_motion_ = true;
+}
 
 Status PbfSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
   if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;

@@ -356,6 +356,80 @@ TEST(Boundary, SkippingFarTrianglesLosesNoNeighbourAndNoVolume) {
   EXPECT_GT(pairs, 500u);
 }
 
+// Lists widened along each particle's path (BoundaryReach, PBF): particle s lists exactly the
+// samples within h + extra[s] of its position shifted by shift[s], on a still liver (every sample
+// of the frame binned) and on a moving one (the samples near the fluid binned: they must include
+// the widened lists' and their volumes' neighbours), against brute force over the samples a dense
+// cloud filling the liver's box binds; each listed sample's volume as that binding's. Random
+// shifts and extras up to |shift| + extra = h, from none (the plain lists) up.
+TEST(Boundary, ListsWidenedAlongEachParticlesPathHoldExactlyTheSamplesOfItsSphere) {
+  const float d = 0.002f, h = 2 * d;
+  SurfaceMesh mesh;
+  TissueSurface liver;
+  ASSERT_NO_FATAL_FAILURE(load_surface("liver_openhelp_2052.stl", mesh, liver));
+  for (bool moving : {false, true}) {
+    if (moving) {
+      std::vector<Vec3f> moved = mesh.vertices;
+      for (Vec3f& v : moved) v.z() += 1e-5f;
+      ASSERT_TRUE(liver.set_positions(moved).ok());
+    }
+    // Particles near the vertices in the middle of the liver's length only: its samples beyond
+    // the grid's frame are then many (a widened list reaches two cells past it, and those
+    // samples' volumes a third).
+    Aabb box;
+    for (const Vec3f& v : mesh.vertices) box.extend(v);
+    std::vector<Vec3f> few;
+    for (const Vec3f& p : points_near_vertices(mesh.vertices, 5, 1.5f * h, 5))
+      if (std::abs(p.x() - 0.5f * (box.lo.x() + box.hi.x())) < 0.2f * (box.hi.x() - box.lo.x())) few.push_back(p);
+    std::vector<Vec3f> all = few;
+    for (const Vec3f& p : random_points_in_box(mesh.vertices, 20000, 9)) all.push_back(p);
+    Bound wide, dense;
+    bind_samples(all, liver, d, h, dense);
+    GridSettings gs;
+    gs.cell_size = h;
+    ASSERT_NO_FATAL_FAILURE(build_grid(wide.grid, few, gs));
+    // Shifts and extras per sorted particle: every fourth none, the others random.
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<float> shift(3 * few.size()), extra(few.size());
+    for (std::size_t s = 0; s < few.size(); ++s) {
+      if (s % 4 == 0) continue;
+      const Vec3f dir = Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f).normalized();
+      const float len = h * u(rng), e = (h - len) * (s % 2 ? 0.999f : u(rng));  // half of them reaching ~2 h
+      for (int a = 0; a < 3; ++a) shift[3 * s + a] = len * dir[a];
+      extra[s] = e;
+    }
+    wide.samples.place(liver, d, 0.001f);
+    ASSERT_TRUE(wide.samples.bind(wide.grid, CubicSplineKernel(h), 0, wide.stats, {shift.data(), extra.data(), h}).ok());
+    // Akinci's volume 1 / sum_k W(x_b - x_k) over all the dense binding's samples (brute force).
+    const CubicSplineKernel W(h);
+    auto volume_at = [&](const Vec3f& x) {
+      double sum = 0.0;
+      for (std::size_t k = 0; k < dense.samples.binned_count(); ++k)
+        sum += W.value((Vec3f(dense.samples.x()[k], dense.samples.y()[k], dense.samples.z()[k]) - x).norm());
+      return static_cast<float>(1.0 / sum);
+    };
+    std::size_t pairs = 0, beyond_h = 0;
+    for (std::uint32_t s = 0; s < few.size(); ++s) {
+      const Vec3f p = few[wide.grid.order()[s]];
+      const Vec3f c = p + Vec3f(shift[3 * s], shift[3 * s + 1], shift[3 * s + 2]);
+      const float rad = h + extra[s];
+      std::vector<std::array<float, 4>> expected;
+      for (std::size_t q = 0; q < dense.samples.binned_count(); ++q) {
+        const Vec3f x(dense.samples.x()[q], dense.samples.y()[q], dense.samples.z()[q]);
+        if ((x - c).squaredNorm() < rad * rad) {
+          expected.push_back({x.x(), x.y(), x.z(), volume_at(x)});
+          beyond_h += (x - p).norm() >= h;
+        }
+      }
+      std::sort(expected.begin(), expected.end());
+      pairs += expect_same_samples(listed_samples(wide.samples, s), expected, s);
+    }
+    EXPECT_GT(pairs, 1000u) << (moving ? "moving" : "still");
+    EXPECT_GT(beyond_h, 500u) << "the widened lists must reach samples beyond h";
+  }
+}
+
 // On a still surface the binning is reused while the grid's frame stays the same (lattice-aligned
 // grids over a fluid that moved within its cells), and redone when the frame or the shape changes;
 // every bind gives exactly what a fresh BoundarySamples gives for the same grid.

@@ -248,8 +248,9 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
 // integrate's projection against the same Jacobi iterations summed directly in double: a
 // compressed block in an open box that slides and sinks over the step, both boundary models
 // (akinci: one kernel for both kinds of pair, so a block of eight lanes may hold fluid and
-// boundary pairs; short: a kernel of its own). The pairs are those within the support at the
-// step's start, evaluated at the moving positions; the samples stand at their end-of-step places.
+// boundary pairs; short: a kernel of its own). The fluid pairs are those within the support at
+// the step's start, the boundary pairs the particle's list (its path's samples), evaluated at the
+// moving positions; the samples stand at their end-of-step places.
 // Plain Jacobi and over-relaxed (every lambda scaled by w).
 TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
   for (BoundaryModel model : {BoundaryModel::Akinci, BoundaryModel::Short})
@@ -279,13 +280,15 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
       V[i] = ps.get(Field::Mass, i) / s.rest_density;
     }
     const CubicSplineKernel W(s.support()), Wb = solver.boundary_kernel();
-    const double h = s.support(), hb = Wb.support(), strength = solver.boundary_strength();
+    const double h = s.support(), strength = solver.boundary_strength();
     std::vector<std::vector<std::size_t>> nbr(n), bnb(n);
     for (std::size_t i = 0; i < n; ++i) {
       for (std::size_t j = 0; j < n; ++j)
         if (j != i && (x[i] - x[j]).squaredNorm() < h * h) nbr[i].push_back(j);
-      for (std::size_t b = 0; b < bd.binned_count(); ++b)
-        if ((x[i] - Vec3d(bd.x()[b], bd.y()[b], bd.z()[b])).squaredNorm() < hb * hb) bnb[i].push_back(b);
+      // The boundary pairs are the particle's boundary list: the samples near its path over the
+      // step (BoundaryReach; what the lists hold is Boundary.ListsWidened...'s to check), each
+      // evaluated at the moving positions (zero beyond the support).
+      for (std::uint32_t k = bd.offsets()[i]; k < bd.offsets()[i + 1]; ++k) bnb[i].push_back(bd.indices()[k]);
     }
     auto sample_end = [&](std::size_t b) {
       return Vec3d(bd.x()[b] + dt * bd.vx()[b], bd.y()[b] + dt * bd.vy()[b], bd.z()[b] + dt * bd.vz()[b]);

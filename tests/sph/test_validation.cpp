@@ -43,6 +43,28 @@ TEST(Validation, PbfDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
   expect_dam_break_follows_the_experiment(SolverKind::Pbf, BoundaryModel::Short, "pbf short");
 }
 
+// PBF at long steps (cfl 2: 2 ms, the dam break's longest): each particle's boundary list covers
+// the samples near its path over the step (BoundaryReach). With lists of the start positions
+// alone, particles running along the floor's edges met samples their lists did not hold, ended at
+// the collision distance from both walls and shot along the edges at up to 4.7 m/s: the front
+// led the experiment by 54% (short) and 27% (akinci). Measured with the path's lists: 4.5% / 4.2%,
+// fastest 1.17 / 1.20 m/s.
+TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
+  for (BoundaryModel boundary : {BoundaryModel::Short, BoundaryModel::Akinci}) {
+    ImplicitOverrides implicit;
+    implicit.cfl = 2.0f;
+    const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 32, 6, 3.1, 0, implicit, boundary);
+    ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+    std::cout << "[ dam break pbf cfl 2, " << boundary_model_name(boundary) << " ] " << r.cost.steps << " steps (dt "
+              << r.cost.mean_dt_ms << " ms), shift " << r.shift << ", max rel error " << r.max_rel_error << ", fastest "
+              << r.cost.max_speed << " m/s\n";
+    EXPECT_GT(r.cost.mean_dt_ms, 1.5) << "the case is about long steps";
+    EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+    EXPECT_LT(r.max_rel_error, 0.10f);
+    EXPECT_LT(r.cost.max_speed, 1.5f * std::sqrt(2.0f * 9.81f * 0.05f)) << "faster than a fall from the column's top";
+  }
+}
+
 // The settled start is what makes the akinci runs follow the experiment: released from its
 // lattice, the same PBF run's front leads by more than 5% (9.3% at 32 per a).
 TEST(Validation, DamBreakFromTheLatticeStartsWithAPressurePulseNextToAkinciWalls) {
