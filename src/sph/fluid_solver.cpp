@@ -199,18 +199,20 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   pair_factors_viscous_ = false;
   if (!boundary_) return {};
   if (!boundary_lists_cover_motion_) return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary);
-  // Where the step may move each particle: along x + t v for t up to the step's bound, the CFL
-  // bound cfl d / v_max (and max_time_step), plus what the accelerations add, a dt^2 <= h / 16 by
-  // the force bound (implicit_time_step_bound). Its list is the sphere about the middle of that
-  // path, radius h + half the path + h / 16, the path at most 15 h / 16 long (the lists reach 2 h
-  // at most). A pair that the list misses is missed by every projection of the step: a particle
-  // running along a wall at ~d per step met samples its list did not hold, ended at the
-  // collision distance, and the next step's compression sent it off at metres per second (the
-  // dam break at cfl 2, short model: front 54% ahead of the experiment; 4.5% with these lists).
-  const float h = kernel_.support(), slack_max = h / 16.0f, slack_min = h / 64.0f;
+  // Where the step may move each particle: to x + dt v + dt^2 a for dt up to the step's bound,
+  // the CFL bound cfl d / v_max (and max_time_step), with a the last step's acceleration (this
+  // step's is not known yet). Its list is the sphere about the middle of the chord from x to the
+  // bound's end, radius h + half the chord + the curve's bulge off it (dt^2 |a| / 4) + h / 64 for
+  // a change of the acceleration; the chord at most 15 h / 16 long (the lists reach 2 h at most).
+  // A pair that the list misses is missed by every projection of the step: a particle running
+  // along a wall at ~d per step met samples its list did not hold, ended at the collision
+  // distance, and the next step's compression sent it off at metres per second (the dam break at
+  // cfl 2, short model: front 54% ahead of the experiment; 4.5% with these lists).
+  const float h = kernel_.support(), chord_max = h * (15.0f / 16.0f), slack = h / 64.0f;
   const float vmax = max_speed(ps);
   float dt_bound = settings_.max_time_step;
   if (vmax > 0.0f) dt_bound = std::min(dt_bound, settings_.cfl * settings_.spacing() / vmax);
+  const float dt2 = dt_bound * dt_bound;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   boundary_reach_.resize(4 * static_cast<std::size_t>(n));
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
@@ -219,13 +221,16 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   float* extra = shift + 3 * n;
 #pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    const float speed = std::sqrt(vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
-    const float accel = std::sqrt(ax[i] * ax[i] + ay[i] * ay[i] + az[i] * az[i]);
-    const float slack = std::clamp(2.0f * dt_bound * dt_bound * accel, slack_min, slack_max);
-    const float path = std::min(dt_bound * speed, h - slack);
-    const float t = speed > 0.0f ? 0.5f * path / speed : 0.0f;  // to the path's middle
-    shift[3 * i] = t * vx[i], shift[3 * i + 1] = t * vy[i], shift[3 * i + 2] = t * vz[i];
-    extra[i] = 0.5f * path + slack;
+    const float a = std::min(std::sqrt(ax[i] * ax[i] + ay[i] * ay[i] + az[i] * az[i]), h / dt2);
+    const float bulge = std::min(0.25f * dt2 * a, 0.5f * (h - chord_max) - slack);
+    float cx = dt_bound * vx[i] + dt2 * ax[i], cy = dt_bound * vy[i] + dt2 * ay[i], cz = dt_bound * vz[i] + dt2 * az[i];
+    float chord = std::sqrt(cx * cx + cy * cy + cz * cz);
+    if (chord > chord_max) {
+      const float k = chord_max / chord;
+      cx *= k, cy *= k, cz *= k, chord = chord_max;
+    }
+    shift[3 * i] = 0.5f * cx, shift[3 * i + 1] = 0.5f * cy, shift[3 * i + 2] = 0.5f * cz;
+    extra[i] = 0.5f * chord + bulge + slack;
   }
   return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary, {shift, extra, h});
 }
