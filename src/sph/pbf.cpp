@@ -1,7 +1,11 @@
-// Position Based Fluids (Macklin & Mueller 2013) in volume-normalised form (V = m / rho0), on
-// the neighbour lists of the step's start (pairs are re-evaluated at the moved positions; a pair
-// that moves beyond h drops out, one that comes closer from beyond h is missed for this step:
-// the CFL bound keeps that to fast impacts).
+// Position Based Fluids (Macklin & Mueller 2013) in volume-normalised form (V = m / rho0). The
+// fluid pairs are the neighbour lists of the step's start, re-evaluated at the moved positions (a
+// pair that moves beyond h drops out, one that comes closer from beyond h is missed for this
+// step: the CFL bound keeps that to fast impacts). The boundary pairs are each particle's samples
+// near its path over the step (build_neighborhoods, BoundaryReach): a sample that the step brought
+// within h unlisted was missed by every projection, and at long steps particles running along a
+// wall ended at the collision distance and were shot off by the next step's compression (the dam
+// break at cfl 2: 23-63% off the experiment; 4-5% with the path's samples).
 //
 //   C_i = max(rho_i / rho0 - 1, 0),   rho_i / rho0 = sum_j V_j W_ij + sum_b s V_b W_b(p_i - x_b)
 //   grad_i C_i = sum_j V_j grad W_ij + sum_b s V_b grad W_b,   grad_j C_i = -V_j grad W_ij
