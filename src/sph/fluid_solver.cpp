@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "hemo/parallel.hpp"
@@ -180,7 +181,37 @@ std::unique_ptr<FluidSolver> FluidSolver::create(const FluidSettings& settings) 
   return std::make_unique<WcsphSolver>(settings);
 }
 
+namespace {
+
+/// An error naming the first particle (in the set's order) whose velocity is not finite or whose
+/// mass is not a finite positive number; ok if none. The grid's build checks the positions. A
+/// NaN velocity left in would reach every particle within a step (through the fastest speed and
+/// the time step: one such particle emptied a DFSPH or PBF tank of 729 in one step, reported only
+/// as removed_non_finite).
+Status check_particle_state(const ParticleSet& ps, int threads) {
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
+  const float* m = ps.data(Field::Mass);
+  std::int64_t first = n;
+#pragma omp parallel for num_threads(threads_for(threads, ps.size())) schedule(static) reduction(min : first)
+  for (std::int64_t i = 0; i < n; ++i)
+    if (!(std::isfinite(vx[i] + vy[i] + vz[i]) && m[i] > 0.0f && m[i] < std::numeric_limits<float>::infinity()))
+      first = std::min(first, i);
+  if (first == n) return {};
+  const auto i = static_cast<std::size_t>(first);
+  std::ostringstream msg;
+  msg << "particle " << i << " has " << (std::isfinite(vx[i] + vy[i] + vz[i]) ? "mass " : "velocity ");
+  if (std::isfinite(vx[i] + vy[i] + vz[i]))
+    msg << m[i] << " (must be finite and > 0)";
+  else
+    msg << "(" << vx[i] << ", " << vy[i] << ", " << vz[i] << ") m/s (must be finite)";
+  return Status::error(msg.str());
+}
+
+}  // namespace
+
 Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* boundary, StepStats& stats) {
+  if (Status s = check_particle_state(ps, settings_.threads); !s) return s;
   double t0 = omp_get_wtime();
   GridSettings gs;
   gs.cell_size = grid_cell_;

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
 
 #include "hemo/sph.hpp"
 #include "workloads.hpp"
@@ -97,6 +100,37 @@ ColumnRun run_column(double seconds, int threads) {
 }
 
 }  // namespace
+
+// A particle handed over with a NaN or infinite velocity, or a mass that is not a finite positive
+// number, stops every solver's step with a message naming the particle, before anything moves:
+// left in, one NaN velocity reached every particle of a DFSPH or PBF block within a step
+// (through the fastest speed and the time step) and all 729 were dropped as non-finite.
+TEST(Solvers, ANonFiniteVelocityOrABadMassIsRefusedWithTheParticleNamed) {
+  const float inf = std::numeric_limits<float>::infinity();
+  for (SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph, SolverKind::Pbf})
+    for (int bad = 0; bad < 4; ++bad) {
+      FluidSettings s;
+      s.solver = k;
+      s.particle_radius = 0.001f;
+      ParticleSet ps;
+      apps::add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(9 * s.spacing()));
+      const std::size_t n = ps.size(), victim = n / 2;
+      const char* what = bad < 3 ? "velocity" : "mass";
+      if (bad == 0) ps.data(Field::VY)[victim] = std::nanf("");
+      if (bad == 1) ps.data(Field::VZ)[victim] = -inf;
+      if (bad == 2) ps.data(Field::VX)[victim] = inf, ps.data(Field::VY)[victim] = -inf;
+      if (bad == 3) ps.data(Field::Mass)[victim] = 0.0f;
+      const ParticleSet before = ps;
+      std::unique_ptr<FluidSolver> solver = FluidSolver::create(s);
+      StepStats st;
+      const Status e = solver->step(ps, s.max_time_step, st);
+      ASSERT_FALSE(e.ok()) << solver_name(k) << ", case " << bad;
+      EXPECT_NE(e.message().find("particle " + std::to_string(victim)), std::string::npos) << e.message();
+      EXPECT_NE(e.message().find(what), std::string::npos) << e.message();
+      ASSERT_EQ(ps.size(), n) << "nothing dropped";
+      for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(ps.position(i), before.position(i)) << "nothing moved";
+    }
+}
 
 TEST(Wcsph, CollapsingColumnTwoSecondsStaysFiniteBoundedAndComplete) {
   ColumnRun r = run_column(2.0, 0);
