@@ -193,8 +193,9 @@ class FluidSolver {
 
   /// Grid, neighbours (and boundary neighbours, if a boundary is given: it must have been placed
   /// for this step and stay alive until integrate), density, and the accelerations known before
-  /// the time step. Reorders the particle set into grid order. Fails with a message if the grid
-  /// cannot be built (non-finite or far-out-of-range positions).
+  /// the time step. Reorders the particle set into grid order. Fails with a message, before
+  /// anything is reordered, for a particle with a non-finite velocity or a mass that is not finite
+  /// and positive, and if the grid cannot be built (non-finite or far-out-of-range positions).
   virtual Status compute_forces(ParticleSet& particles, StepStats& stats, BoundarySamples* boundary = nullptr) = 0;
   /// Largest stable time step for the state left by compute_forces.
   float stable_time_step(const ParticleSet& particles) const {
