@@ -193,7 +193,9 @@ Status check_particle_state(const ParticleSet& ps, int threads) {
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
   const float* m = ps.data(Field::Mass);
   std::int64_t first = n;
-#pragma omp parallel for num_threads(threads_for(threads, ps.size())) schedule(static) reduction(min : first)
+  // On one thread below 200,000 particles (a few microseconds for the benchmark's 8,100; as a
+  // parallel region of its own it made the step's projections ~5% slower, alternating runs).
+#pragma omp parallel for num_threads(threads_for(threads, ps.size())) schedule(static) reduction(min : first) if (n > 200000)
   for (std::int64_t i = 0; i < n; ++i)
     if (!(std::isfinite(vx[i] + vy[i] + vz[i]) && m[i] > 0.0f && m[i] < std::numeric_limits<float>::infinity()))
       first = std::min(first, i);
