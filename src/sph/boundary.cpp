@@ -650,8 +650,9 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
           // In padded cells, within the frame's padding (|shift| + extra <= max).
           const float a = std::floor((lo[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
           const float b = std::floor((hi[ax] - origin[ax]) * inv) + static_cast<float>(pad_);
-          ca[ax] = std::max(c[ax] - list_reach_max, static_cast<int>(std::max(a, -1.0f)));
-          cb[ax] = std::min(c[ax] + list_reach_max, static_cast<int>(std::min(b, static_cast<float>(pad_dims_[ax]))));
+          // (fmax / fmin: a NaN from a caller's non-finite sphere takes the whole reach.)
+          ca[ax] = std::max(c[ax] - list_reach_max, static_cast<int>(std::fmax(a, -1.0f)));
+          cb[ax] = std::min(c[ax] + list_reach_max, static_cast<int>(std::fmin(b, static_cast<float>(pad_dims_[ax]))));
         }
       }
       for (int k = ca.z(); k <= cb.z(); ++k)

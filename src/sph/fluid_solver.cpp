@@ -255,13 +255,14 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
 #pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     const float a = std::min(std::sqrt(ax[i] * ax[i] + ay[i] * ay[i] + az[i] * az[i]), h / dt2);
-    const float bulge = std::min(0.25f * dt2 * a, 0.5f * (h - chord_max) - slack);
+    float bulge = std::min(0.25f * dt2 * a, 0.5f * (h - chord_max) - slack);
     float cx = dt_bound * vx[i] + dt2 * ax[i], cy = dt_bound * vy[i] + dt2 * ay[i], cz = dt_bound * vz[i] + dt2 * az[i];
     float chord = std::sqrt(cx * cx + cy * cy + cz * cz);
     if (chord > chord_max) {
       const float k = chord_max / chord;
       cx *= k, cy *= k, cz *= k, chord = chord_max;
     }
+    if (!std::isfinite(chord + bulge)) cx = cy = cz = chord = bulge = 0.0f;  // a non-finite last acceleration
     shift[3 * i] = 0.5f * cx, shift[3 * i + 1] = 0.5f * cy, shift[3 * i + 2] = 0.5f * cz;
     extra[i] = 0.5f * chord + bulge + slack;
   }
