@@ -20,7 +20,6 @@ void add_quad(SurfaceMesh& m, const Vec3f& a, const Vec3f& b, const Vec3f& c, co
   m.triangles.push_back({base, base + 2, base + 3});
 }
 
-
 /// Steps sim until time t_end, calling observe(sim) after every step; fills the cost figures.
 template <class F>
 Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& observe) {
@@ -238,20 +237,25 @@ SimulationSettings dam_break_settings(SolverKind solver, float r, const Vec3f& l
   return s;
 }
 
+/// The dam break's column as placed: the lattice of spacing 2 r filling [0, a] x [0, depth] x
+/// [0, a] one spacing from the walls.
+void add_column(ParticleSet& ps, const FluidSettings& fluid, float a, float r, float depth) {
+  add_fluid_block(ps, fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+}
+
 // Steps of the settling behind the gate, 2 ms each: the lattice's compressed wall layers are
 // worked off in ~5 (the mean compression then stays at ~0.13%, the cap's 100 projections each).
 constexpr int kSettleSteps = 30;
 
-/// The column of the dam break at rest: the lattice of spacing d filling [0, a] x [0, depth] x
-/// [0, a] one spacing from the walls, settled behind a gate at x = a + d (the experiment's
-/// diaphragm; the lattice's own distance from every wall) by PBF steps after each of which the
-/// velocities are set to zero. A lattice next to akinci walls starts with its wall layers 5-6%
+/// The column of the dam break at rest in the tank [0, hi]: add_column's lattice settled behind a
+/// gate at x = a + d (the experiment's diaphragm; the lattice's own distance from every wall) by
+/// PBF steps after each of which the velocities are set to zero. A lattice next to akinci walls starts with its wall layers 5-6%
 /// compressed, its edges 11% and its corners 14-16% (the one layer counts more than the fluid it
 /// replaces); released as it is, every solver turns that into a pressure pulse (PBF's and WCSPH's
 /// fronts led the experiment by 9-35%). The same start for every solver. Empty if a step fails.
-std::vector<Vec3f> settled_column(float a, float d, float depth, const Vec3f& hi, float wall_tile, BoundaryModel boundary,
-                                  int threads, std::string& error) {
-  const float r = 0.5f * d;
+std::vector<Vec3f> settled_column(float a, float d, const Vec3f& hi, float wall_tile, BoundaryModel boundary, int threads,
+                                  std::string& error) {
+  const float r = 0.5f * d, depth = hi.y();
   SimulationSettings s = dam_break_settings(SolverKind::Pbf, r, Vec3f::Zero(), hi, threads, {}, boundary, DensitySolver::Jacobi);
   Simulation sim(s);
   SurfaceMesh walls = open_box(Vec3f::Zero(), hi, wall_tile);
@@ -261,7 +265,7 @@ std::vector<Vec3f> settled_column(float a, float d, float depth, const Vec3f& hi
     error = st.message();
     return column;
   }
-  add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+  add_column(sim.particles(), s.fluid, a, r, depth);
   ParticleSet& ps = sim.particles();
   for (int k = 0; k < kSettleSteps; ++k) {
     SimulationStepStats st;
@@ -296,7 +300,7 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
   }
   float front0 = a;  // the lattice's foremost particles stand at x = a
   if (start == DamBreakStart::Settled) {
-    const std::vector<Vec3f> column = settled_column(a, d, depth, hi, wall_tile, boundary, threads, res.cost.error);
+    const std::vector<Vec3f> column = settled_column(a, d, hi, wall_tile, boundary, threads, res.cost.error);
     if (column.empty()) return res;
     front0 = 0.0f;
     for (const Vec3f& p : column) {
@@ -304,7 +308,7 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
       front0 = std::max(front0, p.x());
     }
   } else {
-    add_fluid_block(sim.particles(), s.fluid, Vec3f::Constant(r), Vec3f(a + r, depth - r, a + r));
+    add_column(sim.particles(), s.fluid, a, r, depth);
   }
   const float tscale = std::sqrt(kG / a);
   res.T.push_back(0.0f);

@@ -280,7 +280,8 @@ class FluidSolver {
   bool lanes_viscosity_ = false;
   /// The boundary lists cover the step's motion (PBF, which evaluates the boundary pairs at the
   /// predicted positions): build_neighborhoods lists for each particle the samples near its path
-  /// over the step (BoundaryReach; boundary_reach_: the shifts, then the extra radii).
+  /// over the step (BoundaryReach; boundary_reach_: the shifts, then the extra radii), from
+  /// max_speed_, which such a solver sets from the start velocities before the call.
   bool boundary_lists_cover_motion_ = false;
   std::vector<float> boundary_reach_;
   std::vector<float> normals_;  // surface tension: 3 per particle

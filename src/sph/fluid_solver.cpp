@@ -202,11 +202,11 @@ Status check_particle_state(const ParticleSet& ps, int threads) {
   if (first == n) return {};
   const auto i = static_cast<std::size_t>(first);
   std::ostringstream msg;
-  msg << "particle " << i << " has " << (std::isfinite(vx[i] + vy[i] + vz[i]) ? "mass " : "velocity ");
+  msg << "particle " << i << " has ";
   if (std::isfinite(vx[i] + vy[i] + vz[i]))
-    msg << m[i] << " (must be finite and > 0)";
+    msg << "mass " << m[i] << " (must be finite and > 0)";
   else
-    msg << "(" << vx[i] << ", " << vy[i] << ", " << vz[i] << ") m/s (must be finite)";
+    msg << "velocity (" << vx[i] << ", " << vy[i] << ", " << vz[i] << ") m/s (must be finite)";
   return Status::error(msg.str());
 }
 
@@ -241,10 +241,10 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   // along a wall at ~d per step met samples its list did not hold, ended at the collision
   // distance, and the next step's compression sent it off at metres per second (the dam break at
   // cfl 2, short model: front 54% ahead of the experiment; 4.5% with these lists).
+  // (max_speed_: the step's start's, set by the solver before this call.)
   const float h = kernel_.support(), chord_max = h * (15.0f / 16.0f), slack = h / 64.0f;
-  const float vmax = max_speed(ps);
   float dt_bound = settings_.max_time_step;
-  if (vmax > 0.0f) dt_bound = std::min(dt_bound, settings_.cfl * settings_.spacing() / vmax);
+  if (max_speed_ > 0.0f) dt_bound = std::min(dt_bound, settings_.cfl * settings_.spacing() / max_speed_);
   const float dt2 = dt_bound * dt_bound;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   boundary_reach_.resize(4 * static_cast<std::size_t>(n));

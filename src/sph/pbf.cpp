@@ -58,12 +58,14 @@ PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {
 }
 
 Status PbfSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySamples* boundary) {
+  // Nothing below changes a velocity: the fastest speed is the step's start's, which the
+  // boundary's path lists (build_neighborhoods) read too.
+  max_speed_ = max_speed(ps);
   if (Status s = build_neighborhoods(ps, boundary, stats); !s) return s;
   const double t0 = omp_get_wtime();
   compute_density(ps, true);  // the gradients are read again by compute_non_pressure
   const double t1 = omp_get_wtime();
   compute_non_pressure(ps);
-  max_speed_ = max_speed(ps);
   stats.density_ms += 1e3 * (t1 - t0);
   stats.force_ms += 1e3 * (omp_get_wtime() - t1);
   return {};
