@@ -146,6 +146,7 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
                      {"divergence_iterations", f.divergence_iterations / steps},
                      {"density_error_max", f.density_error},
                      {"gauss_seidel_rescues", f.gauss_seidel_rescues},
+                     {"projection_rescues", f.projection_rescues},
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},

@@ -37,6 +37,8 @@ struct ValidateOptions {
   int threads = 0;
   float dfsph_cfl = 0.0f;  ///< > 0: the implicit solvers' (DFSPH, PBF) CFL number (else FluidSettings' default)
   float relaxation = 0.0f;  ///< > 0: PBF's FluidSettings::relaxation (else the default, 1)
+  float max_dt = 0.0f;      ///< > 0: the implicit solvers' FluidSettings::max_time_step (else 2 ms)
+  int iterations = 0;       ///< > 0: the implicit solvers' FluidSettings::max_iterations (else 100)
 };
 /// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <ostream>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "hemo/io.hpp"
@@ -24,18 +26,26 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     return 2;
   }
   const std::filesystem::path dir(o.out_dir);
-  const ImplicitOverrides implicit{o.dfsph_cfl, o.relaxation};
+  const ImplicitOverrides implicit{o.dfsph_cfl, o.relaxation, o.max_dt, o.iterations};
   std::ostringstream md;
   bool all_ok = true;
   md << "# Hemo validation report\n\nSolvers: WCSPH (Becker & Teschner 2007), DFSPH (Bender & Koschier 2017) and PBF "
         "(Macklin & Mueller 2013). "
         "Walls and plates are triangle meshes sampled as Akinci et al. (2012) boundary particles; the "
         "collision response stays as the guarantee.\n\n";
-  if (o.dfsph_cfl > 0.0f || o.relaxation > 0.0f) {
+  if (implicit.any()) {
+    std::vector<std::string> changed;
+    auto text = [](auto v) {
+      std::ostringstream t;
+      t << v;
+      return t.str();
+    };
+    if (o.dfsph_cfl > 0.0f) changed.push_back("CFL number " + text(o.dfsph_cfl) + " in every DFSPH and PBF run (`--dfsph-cfl`)");
+    if (o.relaxation > 0.0f) changed.push_back("over-relaxation " + text(o.relaxation) + " in every PBF run (`--relaxation`)");
+    if (o.max_dt > 0.0f) changed.push_back("steps of at most " + text(o.max_dt) + " s in every DFSPH and PBF run (`--max-dt`)");
+    if (o.iterations > 0) changed.push_back("at most " + text(o.iterations) + " density iterations in every DFSPH and PBF run (`--iterations`)");
     md << "Changed from the library's defaults:";
-    if (o.dfsph_cfl > 0.0f) md << " CFL number " << o.dfsph_cfl << " in every DFSPH and PBF run (`--dfsph-cfl`)";
-    if (o.dfsph_cfl > 0.0f && o.relaxation > 0.0f) md << ";";
-    if (o.relaxation > 0.0f) md << " over-relaxation " << o.relaxation << " in every PBF run (`--relaxation`)";
+    for (std::size_t k = 0; k < changed.size(); ++k) md << (k ? "; " : " ") << changed[k];
     md << ".\n\n";
   }
 

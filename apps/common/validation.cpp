@@ -63,10 +63,14 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
   return {};
 }
 
-/// The validation runs' --dfsph-cfl and --relaxation (see ImplicitOverrides).
+/// The validation runs' --dfsph-cfl, --relaxation, --max-dt and --iterations (see ImplicitOverrides).
 void apply_overrides(FluidSettings& f, const ImplicitOverrides& o) {
-  if (f.solver != SolverKind::Wcsph && o.cfl > 0.0f) f.cfl = o.cfl;
+  const bool implicit = f.solver != SolverKind::Wcsph;
+  if (implicit && o.cfl > 0.0f) f.cfl = o.cfl;
   if (f.solver == SolverKind::Pbf && o.relaxation > 0.0f) f.relaxation = o.relaxation;
+  if (implicit && o.max_time_step > 0.0f) f.max_time_step = o.max_time_step;
+  if (implicit && o.max_iterations > 0) f.max_iterations = o.max_iterations;
+  f.projection_rescue = o.projection_rescue;
 }
 
 /// Quads along a box edge of length e split into tiles of at most `tile` (0: one).

@@ -14,11 +14,16 @@ namespace hemo::apps {
 SurfaceMesh open_box(const Vec3f& lo, const Vec3f& hi, float tile = 0.0f);
 /// How many triangles open_box(lo, hi, tile) makes (as a double: absurd tiles do not overflow).
 double open_box_triangles(const Vec3f& lo, const Vec3f& hi, float tile);
-/// What `hemo validate --dfsph-cfl / --relaxation` change in the implicit solvers' runs (0: the
-/// library's default). WCSPH keeps its own CFL number; the relaxation is PBF's.
+/// What `hemo validate --dfsph-cfl / --relaxation / --max-dt / --iterations` change in the
+/// implicit solvers' runs (0: the library's default). WCSPH keeps its own time step; the
+/// relaxation is PBF's.
 struct ImplicitOverrides {
-  float cfl = 0.0f;         ///< > 0: FluidSettings::cfl of a DFSPH or PBF run
-  float relaxation = 0.0f;  ///< > 0: FluidSettings::relaxation of a PBF run
+  float cfl = 0.0f;            ///< > 0: FluidSettings::cfl of a DFSPH or PBF run
+  float relaxation = 0.0f;     ///< > 0: FluidSettings::relaxation of a PBF run
+  float max_time_step = 0.0f;  ///< > 0: FluidSettings::max_time_step of a DFSPH or PBF run
+  int max_iterations = 0;      ///< > 0: FluidSettings::max_iterations of a DFSPH or PBF run
+  bool projection_rescue = true;  ///< FluidSettings::projection_rescue of a PBF run
+  bool any() const { return cfl > 0.0f || relaxation > 0.0f || max_time_step > 0.0f || max_iterations > 0; }
 };
 
 /// Blood (the settings' defaults) of particle radius r in the box [lo, hi] whose walls are tissue

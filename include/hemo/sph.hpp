@@ -105,6 +105,11 @@ struct FluidSettings {
   /// Jacobi), 0 < w < 2. Successive over-relaxation as in Macklin et al. 2014 (section 4.2): the
   /// same constraints and stopping test, reached in fewer projections.
   float relaxation = 1.0f;
+  /// PBF: a step that ends its max_iterations with the mean compression above 5 tolerances
+  /// projects on to 2 tolerances (at most 100 projections in all), so that a cap set for speed
+  /// (the real-time setting's 4) does not let a pool build up compression and boil; false keeps
+  /// the cap hard. A film never triggers it (see pbf.cpp).
+  bool projection_rescue = true;
   /// jacobi (parallel) or gauss_seidel (serial; converges on deep columns, where Jacobi's noise
   /// keeps a tank at rest from settling: see the README's tank rows).
   DensitySolver density_solver = DensitySolver::Jacobi;
@@ -166,6 +171,9 @@ struct StepStats {
   /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
   /// inside the fluid started them compressed by over 20% (see dfsph.cpp).
   int gauss_seidel_rescues = 0;
+  /// PBF steps that went past their projection cap because it left the fluid over five times the
+  /// tolerance compressed (FluidSettings::projection_rescue).
+  int projection_rescues = 0;
   /// Steps by the bound that set their length (one entry per step; summed by accumulate).
   std::array<int, kStepLimits> limited_by{};
   BoundaryStats boundary;

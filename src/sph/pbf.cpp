@@ -50,6 +50,19 @@ namespace {
 // Smallest constraint-gradient denominator, in units of 1 / h^2 (as DFSPH's kMinDenominator).
 constexpr float kMinDenominator = 1.0f;
 
+// The rescue of a capped solve (integrate, FluidSettings::projection_rescue): a step that ends
+// its cap with the mean compression above kRescueAbove tolerances projects on until it is below
+// kRescueTo tolerances, up to kRescueCap projections in all. The real-time setting's cap of 4
+// holds a film but not a pool: Jacobi carries a correction about a neighbour per projection, so
+// a column of n layers needs ~n projections a step. Capped, the compression it leaves builds up
+// (a 20-layer tank at 1/240 s steps: 2% mean, particles at 1.2 m/s, median 90 mm/s) and PBF turns
+// it into velocity (v = displacement / dt): the dam break's 32-layer column blew up. Rescued, the
+// tank's median is 1 mm/s (57 projections a step) and the dam break follows the experiment
+// (docs/MEASUREMENTS.md). The real-time pour never reaches the trigger (worst mean 0.11%).
+constexpr float kRescueAbove = 5.0f;
+constexpr float kRescueTo = 2.0f;
+constexpr int kRescueCap = 100;
+
 }  // namespace
 
 PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {
@@ -332,6 +345,17 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
       if (e <= tol || it == settings_.max_iterations) break;
     }
     e = constraint_pass<true>(ps, /*all=*/false);
+  }
+  if (settings_.projection_rescue && it == settings_.max_iterations && it < kRescueCap && e > kRescueAbove * tol) {
+    ++stats.projection_rescues;
+    // The last pass may have been a stopping test without lambdas: a full one first (the
+    // particles it skips kept their positions and neighbours since their lambdas were made).
+    e = constraint_pass<true>(ps, /*all=*/false);
+    while (e > kRescueTo * tol && it < kRescueCap) {
+      projection_pass(ps);
+      ++it;
+      e = constraint_pass<true>(ps, /*all=*/false);
+    }
   }
   stats.pressure_iterations += it;
   stats.density_error = e;

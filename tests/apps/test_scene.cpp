@@ -83,7 +83,7 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
     "description": "mapping", "duration": 0.25, "fps": 48,
     "fluid": { "solver": "dfsph", "particle_radius": 0.0015, "rest_density": 1050,
                "viscosity_model": "carreau", "carreau": { "mu0": 0.05, "n": 0.4 },
-               "cfl": 1.5, "density_tolerance": 0.0005, "max_iterations": 40, "relaxation": 1.3, "adhesion": 2,
+               "cfl": 1.5, "density_tolerance": 0.0005, "max_iterations": 40, "relaxation": 1.3, "projection_rescue": false, "adhesion": 2,
                "boundary_model": "short", "density_solver": "gauss_seidel", "gravity": [0, -9.81, 0],
                "domain": { "min": [-1, -1, -1], "max": [1, 1, 1], "friction": 0.2 } },
     "blocks": [ { "min": [0, 0, 0], "max": [0.03, 0.03, 0.03], "velocity": [0.1, 0, 0] } ],
@@ -113,6 +113,7 @@ TEST(SceneFile, KeysMapOntoTheSettingsTheyName) {
   EXPECT_FLOAT_EQ(s.fluid.density_tolerance, 0.0005f);
   EXPECT_EQ(s.fluid.max_iterations, 40);
   EXPECT_FLOAT_EQ(s.fluid.relaxation, 1.3f);
+  EXPECT_FALSE(s.fluid.projection_rescue);
   EXPECT_FLOAT_EQ(s.fluid.adhesion, 2.0f);
   EXPECT_EQ(s.fluid.boundary_model, BoundaryModel::Short);
   EXPECT_EQ(s.fluid.density_solver, DensitySolver::GaussSeidel);

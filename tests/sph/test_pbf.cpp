@@ -260,6 +260,7 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
     s.relaxation = static_cast<float>(w);
     s.max_iterations = 2;
     s.density_tolerance = 1e-6f;  // both projections run
+    s.projection_rescue = false;  // and no more
     const float dt = 0.002f;
     TissueSurface box;
     ParticleSet ps;
@@ -410,6 +411,32 @@ TEST(Pbf, TankAtRestReadsTheHydrostaticPressure) {
   EXPECT_LT(std::abs(bottom), 0.05f);
   EXPECT_LT(t.profile_rms, 0.04f);
   EXPECT_LT(t.max_speed, 0.05f) << "settled: slower than 5 cm/s";
+}
+
+// The same tank at the real-time benchmark's settings (cfl 4, steps of 1/240 s, at most 4
+// projections, relaxation 1.2). Twelve layers need ~26 Jacobi projections a step: with the cap
+// kept hard the tank boils (measured: worst mean compression 11.7%, v_max 168 mm/s, median 58);
+// the rescue projects on where the cap leaves over five tolerances (measured: 0.20%, 6.2 mm/s,
+// median 1.3, bottom +1.9%).
+TEST(Pbf, ACappedSolveIsCarriedOnWhereItLeavesAPoolCompressed) {
+  ImplicitOverrides realtime{4.0f, 1.2f, 1.0f / 240.0f, 4};
+  const HydrostaticResult on = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, realtime, BoundaryModel::Short);
+  realtime.projection_rescue = false;
+  const HydrostaticResult off = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, realtime, BoundaryModel::Short);
+  ASSERT_TRUE(on.cost.error.empty()) << on.cost.error;
+  ASSERT_TRUE(off.cost.error.empty()) << off.cost.error;
+  for (const HydrostaticResult* t : {&on, &off})
+    std::cout << "[ tank 8 x 8 x 12 pbf real-time settings, rescue " << (t == &on ? "on" : "off") << " ] bottom "
+              << 100 * (t->bottom_pressure / t->rho_g_h - 1.0f) << "%, worst mean compression "
+              << 100 * t->cost.max_density_error << "%, v_max " << 1e3f * t->max_speed << " mm/s (median "
+              << 1e3f * t->median_speed << "), " << t->cost.mean_pressure_iterations << " projections\n";
+  EXPECT_GT(on.cost.mean_pressure_iterations, 4.0);
+  EXPECT_LE(on.cost.max_density_error, 2.0f * 1e-3f * 1.0001f) << "every step ends within two tolerances";
+  EXPECT_LT(std::abs(on.bottom_pressure / on.rho_g_h - 1.0f), 0.05f);
+  EXPECT_LT(on.max_speed, 0.05f) << "settled: slower than 5 cm/s";
+  EXPECT_LE(off.cost.mean_pressure_iterations, 4.0);
+  EXPECT_GT(off.cost.max_density_error, 5.0f * 1e-3f) << "the hard cap lets the compression build up";
+  EXPECT_GT(off.median_speed, 10.0f * on.median_speed);
 }
 
 TEST(Pbf, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {

@@ -65,6 +65,26 @@ TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
   }
 }
 
+// PBF at the real-time benchmark's settings (cfl 4, steps of at most 1/240 s, at most 4
+// projections, relaxation 1.2): the 32-layer column needs ~30 Jacobi projections a step, and the
+// cap let its compression build up until it blew up (4 km/s; 258% off the experiment). The
+// rescue (FluidSettings::projection_rescue) projects a step on where the cap left the fluid over
+// five tolerances compressed. Measured: 3.4% after a shift of 0.15, ~49 projections a step, the
+// worst step's mean compression 0.45% (a rescue that reached its 100 projections; 4.8% capped).
+TEST(Validation, PbfDamBreakAtTheRealTimeSettingsFollowsTheExperiment) {
+  ImplicitOverrides implicit{4.0f, 1.2f, 1.0f / 240.0f, 4};
+  const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 32, 6, 3.1, 0, implicit, BoundaryModel::Akinci);
+  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+  std::cout << "[ dam break pbf real-time settings, akinci ] " << r.cost.steps << " steps (dt " << r.cost.mean_dt_ms
+            << " ms, " << r.cost.mean_pressure_iterations << " projections), shift " << r.shift << ", max rel error "
+            << r.max_rel_error << ", worst mean compression " << r.cost.max_density_error << ", fastest "
+            << r.cost.max_speed << " m/s\n";
+  EXPECT_GT(r.cost.mean_pressure_iterations, 4.0) << "the column needs more than the cap";
+  EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+  EXPECT_LT(r.max_rel_error, 0.10f);
+  EXPECT_LT(r.cost.max_density_error, 0.01f) << "no step ends over 1% compressed";
+}
+
 // The settled start is what makes the akinci runs follow the experiment: released from its
 // lattice, the same PBF run's front leads by more than 5% (9.3% at 32 per a).
 TEST(Validation, DamBreakFromTheLatticeStartsWithAPressurePulseNextToAkinciWalls) {
