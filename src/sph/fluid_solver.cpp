@@ -236,13 +236,16 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
   // the CFL bound cfl d / v_max (and max_time_step), with a the last step's acceleration (this
   // step's is not known yet). Its list is the sphere about the middle of the chord from x to the
   // bound's end, radius h + half the chord + the curve's bulge off it (dt^2 |a| / 4) + h / 64 for
-  // a change of the acceleration; the chord at most 15 h / 16 long (the lists reach 2 h at most).
+  // a change of the acceleration; the chord at most 15 h / 8 long (the lists reach 3 h at most:
+  // at cfl 4 the fastest particle moves 4 d = 2 h a step; with the chord cut at 15 h / 16 until
+  // the twenty-seventh session, the dam break at the real-time settings, 40 per a, short model,
+  // led the experiment by 54%, 9% with these).
   // A pair that the list misses is missed by every projection of the step: a particle running
   // along a wall at ~d per step met samples its list did not hold, ended at the collision
   // distance, and the next step's compression sent it off at metres per second (the dam break at
   // cfl 2, short model: front 54% ahead of the experiment; 4.5% with these lists).
   // (max_speed_: the step's start's, set by the solver before this call.)
-  const float h = kernel_.support(), chord_max = h * (15.0f / 16.0f), slack = h / 64.0f;
+  const float h = kernel_.support(), reach_max = 2.0f * h, chord_max = reach_max * (15.0f / 16.0f), slack = h / 64.0f;
   float dt_bound = settings_.max_time_step;
   if (max_speed_ > 0.0f) dt_bound = std::min(dt_bound, settings_.cfl * settings_.spacing() / max_speed_);
   const float dt2 = dt_bound * dt_bound;
@@ -255,7 +258,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
 #pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     const float a = std::min(std::sqrt(ax[i] * ax[i] + ay[i] * ay[i] + az[i] * az[i]), h / dt2);
-    float bulge = std::min(0.25f * dt2 * a, 0.5f * (h - chord_max) - slack);
+    float bulge = std::min(0.25f * dt2 * a, 0.5f * (reach_max - chord_max) - slack);
     float cx = dt_bound * vx[i] + dt2 * ax[i], cy = dt_bound * vy[i] + dt2 * ay[i], cz = dt_bound * vz[i] + dt2 * az[i];
     float chord = std::sqrt(cx * cx + cy * cy + cz * cz);
     if (chord > chord_max) {
@@ -266,7 +269,7 @@ Status FluidSolver::build_neighborhoods(ParticleSet& ps, BoundarySamples* bounda
     shift[3 * i] = 0.5f * cx, shift[3 * i + 1] = 0.5f * cy, shift[3 * i + 2] = 0.5f * cz;
     extra[i] = 0.5f * chord + bulge + slack;
   }
-  return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary, {shift, extra, h});
+  return boundary_->bind(grid_, boundary_kernel_, settings_.threads, stats.boundary, {shift, extra, reach_max});
 }
 
 void FluidSolver::compute_density(ParticleSet& ps, bool store_gradients) {

@@ -439,6 +439,46 @@ TEST(Pbf, ACappedSolveIsCarriedOnWhereItLeavesAPoolCompressed) {
   EXPECT_GT(off.median_speed, 10.0f * on.median_speed);
 }
 
+// At the real-time setting's cfl 4 the fastest particle moves 4 d = 2 h in a step. Its boundary
+// list must hold the samples near the whole path: with the path's chord cut at 15/16 h (until
+// the twenty-seventh session) a list missed those near its second half, and the dam break at 40
+// per a (short model) led the experiment by 54%. Particles falling at 2 m/s onto a floor, their
+// lists against the samples within h of the point three quarters along the path.
+TEST(Pbf, AFastParticlesBoundaryListCoversItsPathAtCfl4) {
+  FluidSettings s;
+  s.solver = SolverKind::Pbf;
+  s.particle_radius = 0.001f;
+  s.cfl = 4.0f;
+  s.max_time_step = 1.0f / 240.0f;
+  const float d = s.spacing(), h = s.support(), v = 2.0f;
+  TissueSurface floor;
+  ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-20 * d, -20 * d, 0.0f), Vec3f(20 * d, 20 * d, 20 * d), 2 * d)).ok());
+  BoundarySamples bd;
+  bd.place(floor, s.effective_boundary_spacing(), s.max_time_step);
+  ParticleSet ps;
+  const Vec3f dir = Vec3f(0.3f, 0.0f, -1.0f).normalized();
+  // Three quarters along the path (6 mm: 5.75 mm down), half a support above the floor.
+  for (int k = 0; k < 5; ++k) ps.add(Vec3f(-4 * d + 2.5f * d * k, 0.3f * d * k, 0.5f * h + 5.75e-3f), v * dir, s.particle_mass());
+  PbfSolver solver(s);
+  StepStats st;
+  ASSERT_TRUE(solver.compute_forces(ps, st, &bd).ok());
+  const float dt = std::min(s.max_time_step, s.cfl * d / v);
+  ASSERT_GT(dt * v, 1.9f * h) << "the case is about a path of two supports";
+  std::size_t checked = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const Vec3f q = ps.position(i) + 0.75f * dt * ps.velocity(i);  // gravity adds 0.1 mm over the step
+    std::vector<std::uint32_t> listed(bd.indices().begin() + bd.offsets()[i], bd.indices().begin() + bd.offsets()[i + 1]);
+    std::sort(listed.begin(), listed.end());
+    for (std::size_t b = 0; b < bd.binned_count(); ++b) {
+      if ((Vec3f(bd.x()[b], bd.y()[b], bd.z()[b]) - q).norm() >= h) continue;
+      ++checked;
+      EXPECT_TRUE(std::binary_search(listed.begin(), listed.end(), static_cast<std::uint32_t>(b)))
+          << "particle " << i << " does not list sample " << b;
+    }
+  }
+  EXPECT_GT(checked, 50u) << "the path's end reaches the floor's samples";
+}
+
 TEST(Pbf, DropOnATiltedPlateClingsWithAdhesionAndSlidesFasterWithout) {
   TiltedPlateCase c;
   c.solver = SolverKind::Pbf;
