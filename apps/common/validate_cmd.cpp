@@ -51,7 +51,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
 
   // Hydrostatic tank, both solvers, both boundary models.
   md << "## Hydrostatic tank\n\n| solver | boundary | particles | settled (s) | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
-        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+        "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | speed goal met in the last fifth | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
   hydro_plot.x_max = 0.0f;
   // One tank: solver k (DFSPH's density solver ds), boundary bm, run for t_end.
@@ -69,8 +69,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
        << " | " << hs.height
        << " | " << hs.cost.steps << " | " << hs.cost.mean_dt_ms << " | " << hs.cost.wall_s << " | " << hs.bottom_pressure
        << " | " << hs.rho_g_h << " | " << 100 * hs.profile_rms << "% | " << hs.max_speed << " | " << hs.median_speed << " | "
-       << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | "
-       << verdict(ok) << " |\n";
+       << hs.speed_limit << " | " << hs.above_limit << " of " << hs.cost.particles << " | " << hs.speed_checks_met
+       << " of " << hs.speed_checks << " checks | " << verdict(ok) << " |\n";
     PlotSeries pts;
     pts.markers = true;
     const bool akinci = bm == BoundaryModel::Akinci;
@@ -92,9 +92,11 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       // the time; the others do not settle at any length tried (README) and keep the short run.
       tank_row(k, bm, DensitySolver::Jacobi, o.quick ? 1.5 : (k == SolverKind::Wcsph && bm == BoundaryModel::Short ? 12.0 : 2.5));
     }
-  // DFSPH with the Gauss-Seidel density solver: quiet where Jacobi jitters (full size at 5 s: median
-  // 0.10 mm/s against Jacobi's 1.1; its fastest few, at the free surface by the walls, 1.2-1.4 mm/s).
-  tank_row(SolverKind::Dfsph, BoundaryModel::Short, DensitySolver::GaussSeidel, o.quick ? 1.5 : 5.0);
+  // DFSPH with the Gauss-Seidel density solver: quiet where Jacobi jitters (full size: median
+  // 0.05 mm/s against Jacobi's 1.1). Sampled every 0.5 s from 4.6 s to 11.6 s (driver, 2026-12-24),
+  // every particle was below the limit at 10 of 15 instants; at the others bursts of 1-30 particles
+  // at 0.7-4 mm/s. 10 s, so that the checks column covers the two seconds after that settling.
+  tank_row(SolverKind::Dfsph, BoundaryModel::Short, DensitySolver::GaussSeidel, o.quick ? 1.5 : 10.0);
   // PBF, the real-time solver, at the tanks' default settings (cfl 0.4, steps of at most 2 ms, up
   // to 100 projections per step).
   tank_row(SolverKind::Pbf, BoundaryModel::Short, DensitySolver::Jacobi, o.quick ? 1.5 : 2.5);
@@ -102,7 +104,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
   if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
   md << "\nGoals: bottom pressure within 2% of rho g H, layer-mean profile RMS below 3% of rho g H, speeds below "
-        "1e-3 sqrt(g H). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
+        "1e-3 sqrt(g H) at the end (every particle; the checks column: at how many instants 0.1 s apart in the "
+        "last fifth of the run every particle was, a tank at rest having bursts of a few particles). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
         "kernel; short, samples 0.4 spacings apart with half the kernel support, calibrated to the fluid a wall "
         "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
         "third particle, WCSPH green, DFSPH blue, PBF orange (pale: akinci, dark: short); black line rho g depth.*\n\n";

@@ -152,11 +152,19 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   std::vector<double> p_sum(sim.particles().size(), 0.0);
   std::size_t samples = 0;
   const double window_start = 0.8 * t_end;
+  std::vector<float> window_speeds;  // the fastest particle at each check of the window
+  double next_check = window_start;
   auto gauge = [&](const Simulation& sm) {
     if (sm.time() < window_start) return;
     const ParticleSet& q = sm.particles();
     for (std::size_t i = 0; i < q.size(); ++i) p_sum[q.ids()[i]] += q.get(Field::Pressure, i);
     ++samples;
+    if (sm.time() >= next_check - 1e-9) {
+      next_check += 0.1;
+      float v = 0.0f;
+      for (std::size_t i = 0; i < q.size(); ++i) v = std::max(v, q.velocity(i).norm());
+      window_speeds.push_back(v);
+    }
   };
   if (!run(sim, t_end, s.fluid.max_time_step, res.cost, gauge).ok()) return res;
   const ParticleSet& ps = sim.particles();
@@ -216,6 +224,8 @@ HydrostaticResult run_hydrostatic(SolverKind solver, float r, int nx, int nz, do
   res.median_speed = n > 0 ? speeds[n / 2] : 0.0f;
   res.speed_limit = 1e-3f * std::sqrt(kG * res.height);
   for (std::size_t i = 0; i < n; ++i) res.above_limit += ps.velocity(i).norm() > res.speed_limit;
+  res.speed_checks = static_cast<int>(window_speeds.size());
+  for (float v : window_speeds) res.speed_checks_met += v < res.speed_limit;
   return res;
 }
 

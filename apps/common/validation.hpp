@@ -54,6 +54,10 @@ struct HydrostaticResult {
   float median_speed = 0.0f;     ///< at the end (m/s): how quiet the bulk is beside its fastest particle
   float speed_limit = 0.0f;      ///< 1e-3 sqrt(g H)
   std::size_t above_limit = 0;   ///< particles faster than speed_limit at the end
+  /// The speed goal checked at instants 0.1 s apart over the last fifth of the run (the pressure
+  /// gauge's window), against the end's speed_limit: at how many every particle was slower (a
+  /// tank at rest has bursts of a few particles, so one instant is a draw).
+  int speed_checks = 0, speed_checks_met = 0;
   float max_density_error = 0.0f;///< largest |rho / rho0 - 1| at the end, below the top layer
   std::vector<float> depth, pressure;  ///< per probed particle (farther than h from the side walls)
 };

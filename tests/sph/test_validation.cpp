@@ -153,6 +153,9 @@ TEST(Validation, TankFloorReadingDoesNotDependOnWhereTheRunEnds) {
   } else {
     EXPECT_LE(2 * a.above_limit, a.cost.particles + 1);
   }
+  // The window's speed checks: instants 0.1 s apart over the last fifth (0.64 and 0.74 s).
+  EXPECT_EQ(a.speed_checks, 2);
+  EXPECT_LE(a.speed_checks_met, a.speed_checks);
   // Ended 1.5 ms later the window is nearly the same: within 1% of rho g H. Ended 50 ms earlier
   // it starts 40 ms earlier, while the tank still settles: within 2% (the cascade read +37%).
   for (const auto& [t_end, tol] : {std::pair{0.8015, 0.01f}, std::pair{0.75, 0.02f}}) {
