@@ -222,7 +222,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     out << "  PBF              " << total.fluid.pressure_iterations / steps
         << " projections per step (cap " << fs.max_iterations << "); worst mean compression "
         << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%); "
-        << total.fluid.projection_rescues << " steps carried past the cap (over ten times the tolerance compressed)\n";
+        << total.fluid.projection_rescues << " steps carried past the cap (left over five tolerances compressed)\n";
   if (fs.solver == SolverKind::Dfsph)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
