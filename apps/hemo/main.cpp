@@ -114,8 +114,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.01, 1.999));
   val_cmd->add_option("--max-dt", val.max_dt, "Longest time step of every DFSPH and PBF run (s; default 0.002)")
       ->check(CLI::Range(1e-5, 0.1));
-  val_cmd->add_option("--iterations", val.iterations, "Cap of every DFSPH and PBF run's density solver (default 100)")
-      ->check(CLI::Range(1, 1000));
+  val_cmd->add_option("--iterations", val.iterations, "Cap of every DFSPH and PBF run's density solver (2..1000; default 100)")
+      ->check(CLI::Range(2, 1000));
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   CLI11_PARSE(app, argc, argv);
