@@ -330,32 +330,29 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   int it = 0;
   boundary_records(ps, dt);
   const float tol = settings_.density_tolerance;
+  int cap = settings_.max_iterations;
+  float target = tol;
   float e = constraint_pass<true>(ps, /*all=*/true), e_before = 0.0f;
-  while (e > tol && it < settings_.max_iterations) {
+  while (e > target && it < cap) {
     projection_pass(ps);
     ++it;
     // The pass after the last projection is a stopping test alone: at the cap, and where the
-    // last two errors' ratio predicts the tolerance met, it sums the compressions without the
+    // last two errors' ratio predicts the target met, it sums the compressions without the
     // lambdas (~40% of a pass). A wrong prediction costs that much again: the full pass follows
     // at the same positions, with the same compressions, so the flow does not depend on it.
-    const bool last = it == settings_.max_iterations || (e_before > 0.0f && e * (e / e_before) <= tol);
+    const bool last = it == cap || (e_before > 0.0f && e * (e / e_before) <= target);
     e_before = e;
     if (last) {
       e = constraint_pass<false>(ps, /*all=*/false);
-      if (e <= tol || it == settings_.max_iterations) break;
+      if (it == cap && settings_.projection_rescue && cap < kRescueCap && e > kRescueAbove * tol) {
+        // The rescue: the cap left the fluid over kRescueAbove tolerances compressed.
+        ++stats.projection_rescues;
+        cap = kRescueCap;
+        target = kRescueTo * tol;
+      }
+      if (e <= target || it == cap) break;
     }
     e = constraint_pass<true>(ps, /*all=*/false);
-  }
-  if (settings_.projection_rescue && it == settings_.max_iterations && it < kRescueCap && e > kRescueAbove * tol) {
-    ++stats.projection_rescues;
-    // The last pass may have been a stopping test without lambdas: a full one first (the
-    // particles it skips kept their positions and neighbours since their lambdas were made).
-    e = constraint_pass<true>(ps, /*all=*/false);
-    while (e > kRescueTo * tol && it < kRescueCap) {
-      projection_pass(ps);
-      ++it;
-      e = constraint_pass<true>(ps, /*all=*/false);
-    }
   }
   stats.pressure_iterations += it;
   stats.density_error = e;

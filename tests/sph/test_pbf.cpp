@@ -415,9 +415,9 @@ TEST(Pbf, TankAtRestReadsTheHydrostaticPressure) {
 
 // The same tank at the real-time benchmark's settings (cfl 4, steps of 1/240 s, at most 4
 // projections, relaxation 1.2). Twelve layers need ~26 Jacobi projections a step: with the cap
-// kept hard the tank boils (measured: worst mean compression 11.7%, v_max 168 mm/s, median 58);
-// the rescue projects on where the cap leaves over five tolerances (measured: 0.20%, 6.2 mm/s,
-// median 1.3, bottom +1.9%).
+// kept hard the tank boils (measured: worst mean compression 11.7%, v_max 139 mm/s, median 63);
+// the rescue projects on where the cap leaves over five tolerances (measured: 0.20%, 6.3 mm/s,
+// median 1.4, bottom +0.7%).
 TEST(Pbf, ACappedSolveIsCarriedOnWhereItLeavesAPoolCompressed) {
   ImplicitOverrides realtime{4.0f, 1.2f, 1.0f / 240.0f, 4};
   const HydrostaticResult on = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, realtime, BoundaryModel::Short);

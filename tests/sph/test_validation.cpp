@@ -69,7 +69,7 @@ TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
 // projections, relaxation 1.2): the 32-layer column needs ~30 Jacobi projections a step, and the
 // cap let its compression build up until it blew up (4 km/s; 258% off the experiment). The
 // rescue (FluidSettings::projection_rescue) projects a step on where the cap left the fluid over
-// five tolerances compressed. Measured: 3.4% after a shift of 0.15, ~49 projections a step, the
+// five tolerances compressed. Measured: 3.2% after a shift of 0.15, ~57 projections a step, the
 // worst step's mean compression 0.45% (a rescue that reached its 100 projections; 4.8% capped).
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsFollowsTheExperiment) {
   ImplicitOverrides implicit{4.0f, 1.2f, 1.0f / 240.0f, 4};
