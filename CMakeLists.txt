@@ -109,6 +109,7 @@ if(HEMO_BUILD_CLI)
   set_target_properties(hemo_cli PROPERTIES OUTPUT_NAME hemo)
   target_link_libraries(hemo_cli PRIVATE hemo_apps CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_options(hemo_cli PRIVATE -Wall -Wextra ${HEMO_ARCH_FLAG})
+  target_compile_definitions(hemo_cli PRIVATE HEMO_VERSION="${PROJECT_VERSION}")
 endif()
 
 if(HEMO_BUILD_TESTS)

@@ -39,3 +39,32 @@ add_executable(hemo_example_embed ${PROJECT_SOURCE_DIR}/examples/embed.cpp)
 target_link_libraries(hemo_example_embed PRIVATE hemo::hemo)
 add_test(NAME Example.Embed COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl)
 set_tests_properties(Example.Embed PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1 ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:PASSIVE)
+
+# The command line as a user meets it: the binary's own argument parsing (main.cpp), which the
+# in-process command tests (apps/test_cli.cpp) do not reach. Each runs hemo and checks its exit
+# status and message.
+if(TARGET hemo_cli)
+  function(hemo_cli_test name rc regex)
+    add_test(NAME Cli.${name}
+             COMMAND ${CMAKE_COMMAND} -DHEMO=$<TARGET_FILE:hemo_cli> "-DARGS=${ARGN}" -DRC=${rc} "-DREGEX=${regex}"
+                     -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_expect.cmake)
+  endfunction()
+  hemo_cli_test(NoArgumentsPrintsTheHelp zero "Usage: hemo .*demo.*bench.*detect.*run.*validate")
+  hemo_cli_test(VersionIsTheProjects zero "hemo ${PROJECT_VERSION}" --version)
+  hemo_cli_test(AnUnknownCommandIsNamedWithTheCommandsThereAre nonzero
+                "hemo: unknown command 'frobnicate' \\(demo, bench, detect, run, validate\\)" frobnicate)
+  hemo_cli_test(AnUnknownBenchmarkIsNamedWithTheBenchmarksThereAre nonzero
+                "hemo bench: unknown command 'foo' \\(nnps, collision, realtime\\)" bench foo)
+  hemo_cli_test(BenchAloneAsksWhichBenchmark nonzero "hemo bench: which one\\? \\(nnps, collision, realtime\\)" bench)
+  hemo_cli_test(DetectWithoutItsRequiredOptionsNamesTheFirstMissing nonzero "--mesh is required" detect)
+  hemo_cli_test(DetectRefusesARadiusThatIsNotANumber nonzero "Could not convert: --radius = abc"
+                detect --mesh m.stl --particles p.csv --radius abc)
+  hemo_cli_test(DetectRefusesANegativeRadius nonzero "--radius must be a positive length"
+                detect --mesh ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl --particles p.csv --radius -1)
+  hemo_cli_test(DetectNamesAMissingMeshFile nonzero "hemo detect: mesh 'no_such.stl': no such file"
+                detect --mesh no_such.stl --particles p.csv --radius 0.001)
+  hemo_cli_test(ValidateRefusesAnIterationCapOutsideItsRange nonzero "--iterations: Value 1 not in range 2 to 1000"
+                validate --iterations 1)
+  hemo_cli_test(RunNamesAMissingSceneFile nonzero "File does not exist: no_such_scene.json" run no_such_scene.json)
+  hemo_cli_test(AnUnexpectedOptionIsNamed nonzero "argument was not expected: --bogus" bench collision --bogus)
+endif()

@@ -5,8 +5,9 @@
 #include "commands.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"Hemo: real-time SPH bleeding simulation with blood-tissue collision detection"};
+  CLI::App app{"Hemo: real-time SPH bleeding simulation with blood-tissue collision detection", "hemo"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", "hemo " HEMO_VERSION);
 
   hemo::apps::DemoOptions demo;
   auto* demo_cmd = app.add_subcommand("demo", "Run the main demo and write ParaView frames");
@@ -118,7 +119,33 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(2, 1000));
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
-  CLI11_PARSE(app, argc, argv);
+  if (argc == 1) {  // no command at all: what there is to run
+    std::cout << app.help();
+    return 0;
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // A word that names no command (`hemo frobnicate`, `hemo bench foo`) is named as such, with
+    // the commands there are, instead of CLI11's "A subcommand is required".
+    // `hemo bench` alone names the benchmarks.
+    for (CLI::App* level : {&app, bench}) {
+      if (level == bench && !bench->parsed()) continue;
+      if (!level->get_subcommands().empty()) continue;  // one was chosen: the error is its own
+      const std::vector<std::string> rest = level->remaining();
+      const bool word = !rest.empty() && !rest.front().empty() && rest.front()[0] != '-';
+      if (!word && !(level == bench && rest.empty())) continue;
+      std::string names;
+      for (const CLI::App* c : level->get_subcommands([](CLI::App*) { return true; }))
+        names += (names.empty() ? "" : ", ") + c->get_name();
+      const std::string who = level == bench ? "hemo bench" : "hemo";
+      if (word) std::cerr << who << ": unknown command '" << rest.front() << "' (" << names << ")\n";
+      else std::cerr << who << ": which one? (" << names << ")\n";
+      std::cerr << "Run with --help for more information.\n";
+      return 2;
+    }
+    return app.exit(e);
+  }
   rt.boundary = !rt_no_boundary;
   if (rt_cmd->parsed()) return hemo::apps::bench_realtime(rt, std::cout, std::cerr);
   if (run_cmd->parsed()) return hemo::apps::run_scene_command(run, std::cout, std::cerr);
