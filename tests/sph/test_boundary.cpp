@@ -226,31 +226,66 @@ TEST(Boundary, AWallOneRadiusAwayGivesTheDensityOfTheFluidHalfSpaceItReplaces) {
         const Vec3d q((i + 0.5) * e, (j + 0.5) * e, -(k + 0.5) * e);
         missing += W.value(static_cast<float>((q - Vec3d(0, 0, r)).norm())) * e * e * e;
       }
-  TissueSurface floor;
-  ASSERT_TRUE(floor.set_mesh(apps::open_box(Vec3f(-0.03f, -0.03f, 0), Vec3f(0.03f, 0.03f, 0.03f))).ok());
-  std::vector<Vec3f> pts;
-  for (int i = 0; i < 10; ++i)
-    for (int j = 0; j < 10; ++j) pts.emplace_back(-0.01f + 0.00037f * i, -0.01f + 0.00041f * j, r);
-  Bound b;
-  FluidSettings f;
-  f.boundary_model = BoundaryModel::Short;
-  bind_samples(pts, floor, f.effective_boundary_spacing(), h, b, 0, Wb.support());
-  double lo = 1e30, hi = 0.0, mean = 0.0;
-  for (std::uint32_t q = 0; q < pts.size(); ++q) {
-    double sum = 0.0;
-    const Vec3f p = pts[b.grid.order()[q]];
-    for (std::uint32_t k = b.samples.offsets()[q]; k < b.samples.offsets()[q + 1]; ++k) {
-      const std::uint32_t t = b.samples.indices()[k];
-      sum += strength * b.samples.volume()[t] * Wb.value((Vec3f(b.samples.x()[t], b.samples.y()[t], b.samples.z()[t]) - p).norm());
-    }
-    lo = std::min(lo, sum), hi = std::max(hi, sum), mean += sum / pts.size();
-  }
-  std::cout << "[ wall ] strength " << strength << ", missing half-space density " << missing << ", wall " << mean
-            << " (" << lo << " .. " << hi << ")\n";
   EXPECT_GT(strength, 0.5f) << "order one: a sample stands for fluid of about its own volume";
   EXPECT_LT(strength, 1.5f);
-  EXPECT_NEAR(mean / missing, 1.0, 0.02) << "the wall stands for the missing fluid";
-  EXPECT_LT((hi - lo) / mean, 0.03) << "and is smooth along the wall (samples dense enough for its kernel)";
+  FluidSettings f;
+  f.boundary_model = BoundaryModel::Short;
+  // The floor of an open box [lo, hi], two triangles; particles one radius above it, spread over
+  // a patch at `from` with steps (dx, dy).
+  auto check_floor = [&](const char* name, const Vec3f& lo, const Vec3f& hi, const Vec3f& from, float dx, float dy) {
+    TissueSurface floor;
+    ASSERT_TRUE(floor.set_mesh(apps::open_box(lo, hi)).ok());
+    std::vector<Vec3f> pts;
+    for (int i = 0; i < 10; ++i)
+      for (int j = 0; j < 10; ++j) pts.emplace_back(from.x() + dx * i, from.y() + dy * j, r);
+    Bound b;
+    bind_samples(pts, floor, f.effective_boundary_spacing(), h, b, 0, Wb.support());
+    double lo_sum = 1e30, hi_sum = 0.0, mean = 0.0;
+    for (std::uint32_t q = 0; q < pts.size(); ++q) {
+      double sum = 0.0;
+      const Vec3f p = pts[b.grid.order()[q]];
+      for (std::uint32_t k = b.samples.offsets()[q]; k < b.samples.offsets()[q + 1]; ++k) {
+        const std::uint32_t t = b.samples.indices()[k];
+        sum += strength * b.samples.volume()[t] * Wb.value((Vec3f(b.samples.x()[t], b.samples.y()[t], b.samples.z()[t]) - p).norm());
+      }
+      lo_sum = std::min(lo_sum, sum), hi_sum = std::max(hi_sum, sum), mean += sum / pts.size();
+    }
+    std::cout << "[ wall ] " << name << ": strength " << strength << ", missing half-space density " << missing
+              << ", wall " << mean << " (" << lo_sum << " .. " << hi_sum << ")\n";
+    EXPECT_NEAR(mean / missing, 1.0, 0.02) << name << ": the wall stands for the missing fluid";
+    EXPECT_LT((hi_sum - lo_sum) / mean, 0.03) << name << ": and is smooth along the wall (samples dense enough for its kernel)";
+  };
+  check_floor("6 cm square floor", Vec3f(-0.03f, -0.03f, 0), Vec3f(0.03f, 0.03f, 0.03f), Vec3f(-0.01f, -0.01f, 0), 0.00037f, 0.00041f);
+  // A long, narrow floor (a dam break's tank): its two triangles' diagonals need ~1,500 samples
+  // along them. Sampled at most 256 along an edge (until the twenty-eighth session), its samples
+  // stood 2.3 mm apart along it, beyond the kernel's support (2 mm), and the wall had holes.
+  check_floor("60 cm x 8 mm floor", Vec3f(-0.3f, 0, 0), Vec3f(0.3f, 0.008f, 0.01f), Vec3f(-0.1f, 0.0035f, 0), 0.00213f, 0.0001f);
+}
+
+// A triangle that needs more samples along an edge than the sampler places (65,536) is refused
+// with a message naming it, instead of being sampled more thinly than the spacing asks.
+TEST(Boundary, ATriangleTooLongForItsSpacingIsRefusedNotThinned) {
+  SurfaceMesh strip;
+  strip.vertices = {Vec3f(0, 0, 0), Vec3f(40.0f, 0, 0), Vec3f(0, 0.001f, 0)};  // 40 m at 0.4 mm: 100,000 along
+  strip.triangles = {{0, 1, 2}};
+  TissueSurface surface;
+  ASSERT_TRUE(surface.set_mesh(strip).ok());
+  const std::vector<Vec3f> pts = {Vec3f(1.0f, 0.0005f, 0.001f), Vec3f(1.001f, 0.0005f, 0.001f)};
+  Bound b;
+  GridSettings gs;
+  gs.cell_size = 0.004f;
+  ASSERT_NO_FATAL_FAILURE(build_grid(b.grid, pts, gs));
+  b.samples.place(surface, 0.0004f, 0.001f);
+  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("need more than 65536 samples along an edge"), std::string::npos) << e.message();
+  EXPECT_NE(e.message().find("triangle 0: longest edge 40"), std::string::npos) << e.message();
+  EXPECT_EQ(b.samples.sample_count(), 0u);
+  // At a spacing that asks for fewer than the bound along it (40 m / 1 mm = 40,000), it is sampled.
+  b.samples.place(surface, 0.001f, 0.001f);
+  b.stats = {};
+  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats).ok());
+  EXPECT_GE(b.samples.sample_count(), 40000u);
 }
 
 TEST(Boundary, ModelsAreNamedAndSetTheirKernelStrengthAndSpacing) {

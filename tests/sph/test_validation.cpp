@@ -47,8 +47,8 @@ TEST(Validation, PbfDamBreakFollowsMartinAndMoyceAtTwoResolutions) {
 // the samples near its path over the step (BoundaryReach). With lists of the start positions
 // alone, particles running along the floor's edges met samples their lists did not hold, ended at
 // the collision distance from both walls and shot along the edges at up to 4.7 m/s: the front
-// led the experiment by 54% (short) and 27% (akinci). Measured with the path's lists: 4.5% / 4.2%,
-// fastest 1.17 / 1.20 m/s.
+// led the experiment by 54% (short) and 27% (akinci). Measured with the path's lists: 4.1% / 4.0%,
+// fastest 1.16 / 1.20 m/s (short: 4.5% before its floor was sampled at its spacing, see below).
 TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
   for (BoundaryModel boundary : {BoundaryModel::Short, BoundaryModel::Akinci}) {
     ImplicitOverrides implicit;
@@ -63,6 +63,26 @@ TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
     EXPECT_LT(r.max_rel_error, 0.10f);
     EXPECT_LT(r.cost.max_speed, 1.5f * std::sqrt(2.0f * 9.81f * 0.05f)) << "faster than a fall from the column's top";
   }
+}
+
+// The short walls at a finer resolution, 48 particles per a (r = 0.52 mm), PBF at 2 ms steps.
+// The tank's floor and long walls are single triangles 30 cm long; until the twenty-eighth session
+// the sampler placed at most 256 samples along an edge, 1.17 mm apart along the floor against the
+// short kernel's 1.04 mm support here: the fluid sank into the holes, 740 floor particles were
+// 10-130% compressed while the mean met the tolerance, and PBF shot them off along the floor at
+// up to 39 m/s (30% off the experiment; at 56 per a with the default cfl, 11 m/s). Measured since:
+// 3.3%, fastest 1.7 m/s.
+TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment) {
+  ImplicitOverrides implicit;
+  implicit.cfl = 2.0f;
+  const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 48, 6, 3.1, 0, implicit, BoundaryModel::Short);
+  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+  std::cout << "[ dam break pbf cfl 2, short, 48 per a ] " << r.cost.particles << " particles, " << r.cost.steps
+            << " steps (dt " << r.cost.mean_dt_ms << " ms), shift " << r.shift << ", max rel error " << r.max_rel_error
+            << ", fastest " << r.cost.max_speed << " m/s\n";
+  EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+  EXPECT_LT(r.max_rel_error, 0.05f);
+  EXPECT_LT(r.cost.max_speed, 2.0f * std::sqrt(2.0f * 9.81f * 0.05f)) << "no particle shot off the floor";
 }
 
 // PBF at the real-time benchmark's settings (cfl 4, steps of at most 1/240 s, at most 4
