@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <initializer_list>
 #include <iostream>
 #include <random>
 #include <span>
@@ -108,6 +109,26 @@ float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h)
   return sum;
 }
 
+// The samples of `surface` bound to a grid over pts: at spacing `bad` refused with a message
+// holding every one of `parts` and no sample placed, then at `good` bound. Returns the samples
+// placed at `good` (0 after a failed expectation).
+std::size_t expect_refused_then_bound(const TissueSurface& surface, const std::vector<Vec3f>& pts, float bad, float good,
+                                      std::initializer_list<const char*> parts, Bound& b) {
+  GridSettings gs;
+  gs.cell_size = 0.004f;
+  build_grid(b.grid, pts, gs);
+  b.samples.place(surface, bad, 0.001f);
+  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+  EXPECT_FALSE(e.ok());
+  for (const char* part : parts) EXPECT_NE(e.message().find(part), std::string::npos) << e.message();
+  EXPECT_EQ(b.samples.sample_count(), 0u);
+  b.samples.place(surface, good, 0.001f);
+  b.stats = {};
+  const Status ok = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+  EXPECT_TRUE(ok.ok()) << ok.message();
+  return ok.ok() ? b.samples.sample_count() : 0;
+}
+
 }  // namespace
 
 // A sample spacing far below the triangles' size (microns on a box of centimetre tiles, ~1e9
@@ -118,18 +139,7 @@ TEST(Boundary, ASpacingThatNeedsTooManySamplesIsRefusedWithAMessage) {
   ASSERT_TRUE(box.set_mesh(apps::open_box(Vec3f(0, 0, 0), Vec3f(0.4f, 0.4f, 0.2f), 0.02f)).ok());
   const std::vector<Vec3f> pts = {Vec3f(0.2f, 0.2f, 0.002f), Vec3f(0.21f, 0.2f, 0.002f)};
   Bound b;
-  GridSettings gs;
-  gs.cell_size = 0.004f;
-  ASSERT_NO_FATAL_FAILURE(build_grid(b.grid, pts, gs));
-  b.samples.place(box, 2e-6f, 0.001f);
-  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
-  ASSERT_FALSE(e.ok());
-  EXPECT_NE(e.message().find("samples; at most 20000000"), std::string::npos) << e.message();
-  EXPECT_EQ(b.samples.sample_count(), 0u);
-  b.samples.place(box, 0.002f, 0.001f);
-  b.stats = {};
-  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats).ok());
-  EXPECT_GT(b.samples.sample_count(), 0u);
+  EXPECT_GT(expect_refused_then_bound(box, pts, 2e-6f, 0.002f, {"samples; at most 20000000"}, b), 0u);
   EXPECT_GT(b.samples.indices().size(), 0u);  // the particles on the floor list samples
 }
 
@@ -272,20 +282,10 @@ TEST(Boundary, ATriangleTooLongForItsSpacingIsRefusedNotThinned) {
   ASSERT_TRUE(surface.set_mesh(strip).ok());
   const std::vector<Vec3f> pts = {Vec3f(1.0f, 0.0005f, 0.001f), Vec3f(1.001f, 0.0005f, 0.001f)};
   Bound b;
-  GridSettings gs;
-  gs.cell_size = 0.004f;
-  ASSERT_NO_FATAL_FAILURE(build_grid(b.grid, pts, gs));
-  b.samples.place(surface, 0.0004f, 0.001f);
-  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
-  ASSERT_FALSE(e.ok());
-  EXPECT_NE(e.message().find("need more than 65536 samples along an edge"), std::string::npos) << e.message();
-  EXPECT_NE(e.message().find("triangle 0: longest edge 40"), std::string::npos) << e.message();
-  EXPECT_EQ(b.samples.sample_count(), 0u);
-  // At a spacing that asks for fewer than the bound along it (40 m / 1 mm = 40,000), it is sampled.
-  b.samples.place(surface, 0.001f, 0.001f);
-  b.stats = {};
-  ASSERT_TRUE(b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats).ok());
-  EXPECT_GE(b.samples.sample_count(), 40000u);
+  // At 1 mm it asks for fewer than the bound along it (40,000) and is sampled.
+  EXPECT_GE(expect_refused_then_bound(surface, pts, 0.0004f, 0.001f,
+                                      {"need more than 65536 samples along an edge", "triangle 0: longest edge 40"}, b),
+            40000u);
 }
 
 TEST(Boundary, ModelsAreNamedAndSetTheirKernelStrengthAndSpacing) {
