@@ -63,6 +63,20 @@ constexpr float kRescueAbove = 5.0f;
 constexpr float kRescueTo = 2.0f;
 constexpr int kRescueCap = 100;
 
+// The fluid pairs of a long solve. The projections read the pairs listed at the step's start
+// (within h), and a solve of many projections moves particles by more than its lists hold: a
+// step that goes on past kRelistFrom projections lists the pairs again at the projected
+// positions, and again every kRelistEvery projections. Measured (dam break at the real-time
+// settings, driver): at 48 / 56 particles per a the rescued steps (~90 projections) saw at their
+// start thousands of particles 2-5x the rest density near the floor that their lists had not
+// held, and the runs went 7.6% (4.1 m/s) and 99% (11 m/s) off, 48 per a short non-finite; with
+// the pairs relisted every 5 projections 3.9% / 3.9% / 3.9% (1.1-2.0 m/s), every projection
+// relisted the same. Lists of 1.5 h at the start, or lists at the positions the velocities
+// predict, did not hold them (docs/MEASUREMENTS.md). A step of at most kRelistFrom projections
+// (the real-time pour's: 4 at most, the rescue never triggered) keeps the start's lists.
+constexpr int kRelistFrom = 4;
+constexpr int kRelistEvery = 5;
+
 }  // namespace
 
 PbfSolver::PbfSolver(const FluidSettings& settings) : FluidSolver(settings) {
@@ -96,8 +110,8 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float* rec = predicted_.data();  // x, y, z, V per particle
-  const std::uint32_t* off = neighbors_.offsets().data();
-  const std::uint32_t* nb = neighbors_.indices().data();
+  const std::uint32_t* off = pair_offsets();
+  const std::uint32_t* nb = pair_indices();
   const std::uint32_t* goff = gradient_offsets_.data();
   const std::uint8_t* moved = moved_.data();
   const SplineLanes W(kernel_), Wb(boundary_kernel_);
@@ -248,8 +262,8 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
   using namespace detail::simd;
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
-  const std::uint32_t* off = neighbors_.offsets().data();
-  const std::uint32_t* nb = neighbors_.indices().data();
+  const std::uint32_t* off = pair_offsets();
+  const std::uint32_t* nb = pair_indices();
   const std::uint32_t* goff = gradient_offsets_.data();
   const float* lam = lambda_.data();
   const float* G = boundary_ ? boundary_gradient_.data() : nullptr;
@@ -291,6 +305,49 @@ void PbfSolver::projection_pass(const ParticleSet& ps) {
   }
 }
 
+void PbfSolver::size_pair_slots(std::int64_t n) {
+  // Each particle's pair gradients start at a multiple of eight.
+  gradient_offsets_.resize(n + 1);
+  gradient_offsets_[0] = 0;
+  const std::uint32_t* off = pair_offsets();
+  for (std::int64_t i = 0; i < n; ++i)
+    gradient_offsets_[i + 1] = gradient_offsets_[i] + ((off[i + 1] - off[i] + 7u) & ~7u);
+  pair_factor_.resize(gradient_offsets_[n]);
+}
+
+void PbfSolver::relist_at_projected_positions(const ParticleSet& ps) {
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float* pred = predicted_.data();
+  const int threads = threads_for(settings_.threads, ps.size());
+  projected_x_.resize(n), projected_y_.resize(n), projected_z_.resize(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i)
+    projected_x_[i] = pred[4 * i], projected_y_[i] = pred[4 * i + 1], projected_z_[i] = pred[4 * i + 2];
+  GridSettings gs;
+  gs.cell_size = kernel_.support();
+  gs.threads = settings_.threads;
+  // (A build that fails, e.g. positions spread over more cells than the grid takes, keeps the
+  // lists the solve had: the step then runs as it would have without the relisting.)
+  if (!projected_grid_.build(projected_x_.data(), projected_y_.data(), projected_z_.data(), n, gs).ok()) return;
+  projected_slots_.build(projected_grid_, kernel_.support(), settings_.threads);
+  const auto order = projected_grid_.order();
+  slot_of_.resize(n);
+  for (std::int64_t s = 0; s < n; ++s) slot_of_[order[s]] = static_cast<std::uint32_t>(s);
+  const std::uint32_t* so = projected_slots_.offsets().data();
+  const std::uint32_t* si = projected_slots_.indices().data();
+  pair_offsets_.resize(n + 1);
+  pair_offsets_[0] = 0;
+  for (std::int64_t i = 0; i < n; ++i) pair_offsets_[i + 1] = pair_offsets_[i] + (so[slot_of_[i] + 1] - so[slot_of_[i]]);
+  pair_indices_.resize(pair_offsets_[n]);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::uint32_t* out = pair_indices_.data() + pair_offsets_[i];
+    for (std::uint32_t k = so[slot_of_[i]]; k < so[slot_of_[i] + 1]; ++k) *out++ = order[si[k]];
+  }
+  relisted_ = true;
+  size_pair_slots(n);
+}
+
 void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const double t0 = omp_get_wtime();
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
@@ -314,14 +371,8 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     pred[4 * i + 2] = z[i] + dt * vz[i];
     pred[4 * i + 3] = m[i] * inv_rho0;
   }
-  // Each particle's pair gradients start at a multiple of eight.
-  gradient_offsets_.resize(n + 1);
-  gradient_offsets_[0] = 0;
-  const std::uint32_t* off = neighbors_.offsets().data();
-  for (std::int64_t i = 0; i < n; ++i)
-    gradient_offsets_[i + 1] = gradient_offsets_[i] + ((off[i + 1] - off[i] + 7u) & ~7u);
-  const std::size_t slots = gradient_offsets_[n];
-  pair_factor_.resize(slots);
+  relisted_ = false;
+  size_pair_slots(n);
   boundary_gradient_.resize(boundary_ ? 3 * n : 0);  // written for every particle by the first constraint pass
   lambda_.resize(n);
   compression_.resize(n);
@@ -351,6 +402,13 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
         target = kRescueTo * tol;
       }
       if (e <= target || it == cap) break;
+    }
+    if (it >= kRelistFrom && (it - kRelistFrom) % kRelistEvery == 0) {
+      // A long solve: the pairs that its projections brought within h are listed (see kRelistFrom).
+      relist_at_projected_positions(ps);
+      e = constraint_pass<true>(ps, /*all=*/true);
+      e_before = 0.0f;
+      continue;
     }
     e = constraint_pass<true>(ps, /*all=*/false);
   }

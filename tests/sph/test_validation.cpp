@@ -85,11 +85,30 @@ TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment
   EXPECT_LT(r.cost.max_speed, 2.0f * std::sqrt(2.0f * 9.81f * 0.05f)) << "no particle shot off the floor";
 }
 
+// The real-time settings on a deeper, finer column: 48 particles per a. Its rescued steps run
+// ~90 projections, which move particles by more than the step's start lists hold; listed once
+// (until the twenty-eighth session), thousands of particles near the floor started steps 2-5x
+// the rest density and the run was 7.6% off with particles at 4.1 m/s (56 per a: 99%, 11 m/s;
+// 48 per a short: non-finite). A step past four projections lists its pairs again at the
+// projected positions every five (pbf.cpp, kRelistFrom): measured 3.8%, fastest 1.16 m/s.
+TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
+  ImplicitOverrides implicit{4.0f, 1.2f, 1.0f / 240.0f, 4};
+  const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 48, 6, 3.1, 0, implicit, BoundaryModel::Akinci);
+  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+  std::cout << "[ dam break pbf real-time settings, akinci, 48 per a ] " << r.cost.steps << " steps (dt "
+            << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations << " projections), shift " << r.shift
+            << ", max rel error " << r.max_rel_error << ", fastest " << r.cost.max_speed << " m/s\n";
+  EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
+  EXPECT_LT(r.max_rel_error, 0.05f);
+  EXPECT_LT(r.cost.max_speed, 2.0f * std::sqrt(2.0f * 9.81f * 0.05f)) << "no particle shot off";
+}
+
 // PBF at the real-time benchmark's settings (cfl 4, steps of at most 1/240 s, at most 4
 // projections, relaxation 1.2): the 32-layer column needs ~30 Jacobi projections a step, and the
 // cap let its compression build up until it blew up (4 km/s; 258% off the experiment). The
 // rescue (FluidSettings::projection_rescue) projects a step on where the cap left the fluid over
-// five tolerances compressed. Measured: 3.2% after a shift of 0.15, ~57 projections a step, the
+// five tolerances compressed. Measured: 3.2% after a shift of 0.15, ~63 projections a step (~57
+// before a long solve relisted its pairs), the
 // worst step's mean compression 0.45% (a rescue that reached its 100 projections; 4.8% capped).
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsFollowsTheExperiment) {
   ImplicitOverrides implicit{4.0f, 1.2f, 1.0f / 240.0f, 4};
