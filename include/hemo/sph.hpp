@@ -391,8 +391,9 @@ class PbfSolver final : public FluidSolver {
   std::vector<float> boundary_records_;   // x, y, z at the step's end and V per boundary pair
   std::vector<float> lambda_, lambda_sum_;
   std::vector<float> scratch_;  // the Jacobi displacements, 3 per particle
-  /// The rescue's fluid pairs: the neighbours within h at the projected positions (predicted_),
-  /// in particle order, in pair_offsets_ / pair_indices_ (then read instead of neighbors_).
+  /// A long solve's fluid pairs (pbf.cpp, kRelistFrom): the neighbours within h at the projected
+  /// positions (predicted_), in particle order, in pair_offsets_ / pair_indices_ (then read
+  /// instead of neighbors_ until the step ends).
   void relist_at_projected_positions(const ParticleSet& ps);
   /// gradient_offsets_ and pair_factor_ for the lists the projections read.
   void size_pair_slots(std::int64_t n);
@@ -400,7 +401,7 @@ class PbfSolver final : public FluidSolver {
   const std::uint32_t* pair_indices() const { return relisted_ ? pair_indices_.data() : neighbors_.indices().data(); }
   UniformGrid projected_grid_;
   NeighborList projected_slots_;  // in projected_grid_'s sorted order
-  std::vector<std::uint32_t> pair_offsets_, pair_indices_, slot_of_;
+  std::vector<std::uint32_t> pair_offsets_, pair_indices_;
   std::vector<float> projected_x_, projected_y_, projected_z_;
   bool relisted_ = false;
 };

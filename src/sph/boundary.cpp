@@ -31,11 +31,11 @@ namespace {
 constexpr int kMaxSamplesPerEdge = 1 << 16;
 /// ceil(x) as a count in 1..kMaxSamplesPerEdge, bounded before the conversion: 1e20 m over a
 /// millimetre is beyond an int, and a triangle of 1e30 m coordinates has an area of inf - inf.
-/// Sets `capped` where x is beyond the bound (or infinite).
-int samples_along(float x, bool& capped) {
+/// Sets *capped where x is beyond the bound (or infinite).
+int samples_along(float x, bool* capped = nullptr) {
   if (!(x > 1.0f)) return 1;  // also NaN
   if (!(x <= static_cast<float>(kMaxSamplesPerEdge))) {
-    capped = true;
+    if (capped) *capped = true;
     return kMaxSamplesPerEdge;
   }
   return static_cast<int>(std::ceil(x));
@@ -61,7 +61,7 @@ class TriangleSampling {
     for (int k = 0; k < 3; ++k)
       if (const float e = (v_[(k + 1) % 3] - v_[k]).norm(); e > longest) longest = e, k_ = k;
     const float want = std::max(std::sqrt(area) / spacing, 0.5f * longest / spacing);
-    n_ = samples_along(want, capped_);
+    n_ = samples_along(want, &capped_);
     // The columns' frame: the longest edge from B = v_[k_] to C = v_[k_ + 1] (length L), A opposite
     // it, its foot at a along BC (inside [0, L]: BC is the longest edge).
     const Vec3f& B = v_[k_];
@@ -70,7 +70,7 @@ class TriangleSampling {
     foot_ = longest > 0.0f ? std::clamp((v_[(k_ + 2) % 3] - B).dot(e) / longest, 0.0f, longest) : 0.0f;
     height_ = longest > 0.0f ? 2.0f * area / longest : 0.0f;
     spacing_ = spacing;
-    columns_ = samples_along(longest / spacing, capped_);
+    columns_ = samples_along(longest / spacing, &capped_);
     std::size_t in_columns = 0;
     if (!capped_)  // (a capped triangle is refused; its columns need not be counted)
       for (int i = 0; i < columns_; ++i) in_columns += column_samples(column_x(i));
@@ -80,6 +80,7 @@ class TriangleSampling {
   std::size_t count() const { return count_; }
   /// Whether the triangle needs more than kMaxSamplesPerEdge samples along an edge or a column.
   bool capped() const { return capped_; }
+  float longest_edge() const { return length_; }
 
   /// f(w) for every sample: w its weights of the corners (a, b, c).
   template <class F>
@@ -123,10 +124,8 @@ class TriangleSampling {
   }
   /// Column i's place along BC, and how many samples its height there needs.
   float column_x(int i) const { return (i + 0.5f) * length_ / columns_; }
-  int column_samples(float x) const {
-    bool capped = false;  // (the height is at most the longest edge, whose count was not capped)
-    return samples_along(thickness(x) * height_ / spacing_, capped);
-  }
+  /// (A column's height is at most the longest edge, whose count was not capped.)
+  int column_samples(float x) const { return samples_along(thickness(x) * height_ / spacing_); }
   Vec3f v_[3];
   int k_ = 0;  // the longest edge: v_[k_] -> v_[k_ + 1]
   int n_ = 1, columns_ = 1;
@@ -166,21 +165,19 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   // Counted before anything is placed: a spacing far below the triangles' size asks for billions.
   double total = 0.0;
   std::size_t capped = 0, first_capped = 0;
+  float capped_edge = 0.0f;  // the first capped triangle's longest edge
   for (std::size_t t = 0; t < tris.size(); ++t) {
     if (surface.degenerate(t)) continue;
     const TriangleSampling ts(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
     total += static_cast<double>(ts.count());
-    if (ts.capped() && capped++ == 0) first_capped = t;
+    if (ts.capped() && capped++ == 0) first_capped = t, capped_edge = ts.longest_edge();
   }
   error_.clear();
   if (capped > 0) {
     std::ostringstream m;
-    const auto& f = tris[first_capped];
-    const float longest = std::max({(verts[f[1]] - verts[f[0]]).norm(), (verts[f[2]] - verts[f[1]]).norm(),
-                                    (verts[f[0]] - verts[f[2]]).norm()});
     m << "boundary samples: " << capped << " triangle(s) need more than " << kMaxSamplesPerEdge
       << " samples along an edge at a sample spacing of " << spacing << " m (triangle " << first_capped
-      << ": longest edge " << longest << " m); split them, or use a larger particle radius or boundary_spacing";
+      << ": longest edge " << capped_edge << " m); split them, or use a larger particle radius or boundary_spacing";
     error_ = m.str();
   } else if (total > static_cast<double>(kMaxSamples)) {
     std::ostringstream m;

@@ -330,19 +330,18 @@ void PbfSolver::relist_at_projected_positions(const ParticleSet& ps) {
   // lists the solve had: the step then runs as it would have without the relisting.)
   if (!projected_grid_.build(projected_x_.data(), projected_y_.data(), projected_z_.data(), n, gs).ok()) return;
   projected_slots_.build(projected_grid_, kernel_.support(), settings_.threads);
+  // The lists are the grid's sorted slots': slot s is particle order[s], and so are its entries.
   const auto order = projected_grid_.order();
-  slot_of_.resize(n);
-  for (std::int64_t s = 0; s < n; ++s) slot_of_[order[s]] = static_cast<std::uint32_t>(s);
   const std::uint32_t* so = projected_slots_.offsets().data();
   const std::uint32_t* si = projected_slots_.indices().data();
-  pair_offsets_.resize(n + 1);
-  pair_offsets_[0] = 0;
-  for (std::int64_t i = 0; i < n; ++i) pair_offsets_[i + 1] = pair_offsets_[i] + (so[slot_of_[i] + 1] - so[slot_of_[i]]);
+  pair_offsets_.assign(n + 1, 0);
+  for (std::int64_t s = 0; s < n; ++s) pair_offsets_[order[s] + 1] = so[s + 1] - so[s];
+  for (std::int64_t i = 0; i < n; ++i) pair_offsets_[i + 1] += pair_offsets_[i];
   pair_indices_.resize(pair_offsets_[n]);
 #pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    std::uint32_t* out = pair_indices_.data() + pair_offsets_[i];
-    for (std::uint32_t k = so[slot_of_[i]]; k < so[slot_of_[i] + 1]; ++k) *out++ = order[si[k]];
+  for (std::int64_t s = 0; s < n; ++s) {
+    std::uint32_t* out = pair_indices_.data() + pair_offsets_[order[s]];
+    for (std::uint32_t k = so[s]; k < so[s + 1]; ++k) *out++ = order[si[k]];
   }
   relisted_ = true;
   size_pair_slots(n);
