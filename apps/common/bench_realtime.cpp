@@ -147,6 +147,7 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
                      {"density_error_max", f.density_error},
                      {"gauss_seidel_rescues", f.gauss_seidel_rescues},
                      {"projection_rescues", f.projection_rescues},
+                     {"pair_relistings", f.pair_relistings},
                      {"boundary_samples_active", f.boundary.active},
                      {"boundary_samples_binned", f.boundary.binned},
                      {"boundary_samples", f.boundary.samples},

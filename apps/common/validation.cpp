@@ -49,6 +49,7 @@ Status run(Simulation& sim, double t_end, float max_dt, RunCost& cost, F&& obser
     dt_sum += st.fluid.dt;
     it_sum += st.fluid.pressure_iterations;
     cost.max_density_error = std::max(cost.max_density_error, st.fluid.density_error);
+    cost.pair_relistings += st.fluid.pair_relistings;
     cost.max_speed = std::max(cost.max_speed, st.fluid.max_speed);
     if (st.fluid.removed_non_finite > 0) {
       cost.error = "a particle's state became non-finite at t = " + std::to_string(sim.time());

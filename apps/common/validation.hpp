@@ -40,6 +40,7 @@ struct RunCost {
   double mean_pressure_iterations = 0.0;  ///< DFSPH density solver, per step
   float max_density_error = 0.0f;         ///< DFSPH: largest mean compression a solve ended with
   float max_speed = 0.0f;                 ///< fastest particle after any step (m/s)
+  int pair_relistings = 0;                ///< PBF: StepStats::pair_relistings summed
   std::string error;                      ///< why the run stopped early; empty if it ran to the end
 };
 

@@ -174,6 +174,9 @@ struct StepStats {
   /// PBF steps that went past their projection cap because it left the fluid over five times the
   /// tolerance compressed (FluidSettings::projection_rescue).
   int projection_rescues = 0;
+  /// PBF: times a long solve listed its fluid pairs again at the projected positions (pbf.cpp,
+  /// kRelistFrom: past four projections, once some particle is h / 10 from where it was listed).
+  int pair_relistings = 0;
   /// Steps by the bound that set their length (one entry per step; summed by accumulate).
   std::array<int, kStepLimits> limited_by{};
   BoundaryStats boundary;
@@ -395,6 +398,8 @@ class PbfSolver final : public FluidSolver {
   /// positions (predicted_), in particle order, in pair_offsets_ / pair_indices_ (then read
   /// instead of neighbors_ until the step ends).
   void relist_at_projected_positions(const ParticleSet& ps);
+  /// The farthest any particle's projected position is from where its pairs were listed.
+  float max_listed_displacement(const ParticleSet& ps) const;
   /// gradient_offsets_ and pair_factor_ for the lists the projections read.
   void size_pair_slots(std::int64_t n);
   const std::uint32_t* pair_offsets() const { return relisted_ ? pair_offsets_.data() : neighbors_.offsets().data(); }

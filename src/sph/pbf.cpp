@@ -74,8 +74,15 @@ constexpr int kRescueCap = 100;
 // relisted the same. Lists of 1.5 h at the start, or lists at the positions the velocities
 // predict, did not hold them (docs/MEASUREMENTS.md). A step of at most kRelistFrom projections
 // (the real-time pour's: 4 at most, the rescue never triggered) keeps the start's lists.
+// The relisting waits until some particle is kRelistMoved h from where its pairs were listed: a
+// pair then missed is still 0.8 h apart, where the cubic spline is below 2% of its peak. A deep
+// pool at rest moves far less (the full PBF tank at the defaults, 75 projections a step: under
+// 0.04 h a step once settled) and keeps its lists: relisted every 5 projections its median
+// speed was 2.9 mm/s against 0.37-0.42 (4,157 / 1,051 of 4,732 particles above the limit). The
+// dam breaks above read the same with any wait from 0.1 h to 0.5 h.
 constexpr int kRelistFrom = 4;
 constexpr int kRelistEvery = 5;
+constexpr float kRelistMoved = 0.1f;
 
 }  // namespace
 
@@ -347,6 +354,21 @@ void PbfSolver::relist_at_projected_positions(const ParticleSet& ps) {
   size_pair_slots(n);
 }
 
+float PbfSolver::max_listed_displacement(const ParticleSet& ps) const {
+  const std::int64_t n = static_cast<std::int64_t>(ps.size());
+  const float* pred = predicted_.data();
+  const float* x = relisted_ ? projected_x_.data() : ps.data(Field::X);
+  const float* y = relisted_ ? projected_y_.data() : ps.data(Field::Y);
+  const float* z = relisted_ ? projected_z_.data() : ps.data(Field::Z);
+  float d2 = 0.0f;
+#pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static) reduction(max : d2)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const float dx = pred[4 * i] - x[i], dy = pred[4 * i + 1] - y[i], dz = pred[4 * i + 2] - z[i];
+    d2 = std::max(d2, dx * dx + dy * dy + dz * dz);
+  }
+  return std::sqrt(d2);
+}
+
 void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   const double t0 = omp_get_wtime();
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
@@ -402,9 +424,11 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
       }
       if (e <= target || it == cap) break;
     }
-    if (it >= kRelistFrom && (it - kRelistFrom) % kRelistEvery == 0) {
+    if (it >= kRelistFrom && (it - kRelistFrom) % kRelistEvery == 0 &&
+        max_listed_displacement(ps) > kRelistMoved * kernel_.support()) {
       // A long solve: the pairs that its projections brought within h are listed (see kRelistFrom).
       relist_at_projected_positions(ps);
+      ++stats.pair_relistings;
       e = constraint_pass<true>(ps, /*all=*/true);
       e_before = 0.0f;
       continue;

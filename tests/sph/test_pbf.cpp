@@ -39,11 +39,11 @@ void block_in_sliding_box(const FluidSettings& s, float L, float dt, TissueSurfa
   add_fluid_block(ps, s, Vec3f(0, 0, 0.25f * d), Vec3f(L, L, 0.25f * d + L));
 }
 
-/// The block of block_in_sliding_box (side 6 spacings) squeezed to 0.93 of its size towards the
-/// floor's centre (~20% compressed), with the box's boundary samples placed; jitter: positions
-/// moved by up to 0.05 d and small random velocities (fixed seed).
+/// The block of block_in_sliding_box (side 6 spacings) squeezed to `squeeze` of its size towards
+/// the floor's centre (0.93: ~20% compressed), with the box's boundary samples placed; jitter:
+/// positions moved by up to 0.05 d and small random velocities (fixed seed).
 void squeezed_block(const FluidSettings& s, float dt, bool jitter, TissueSurface& box, ParticleSet& ps,
-                    BoundarySamples& bd) {
+                    BoundarySamples& bd, float squeeze = 0.93f) {
   const float d = s.spacing(), L = 6 * d;
   block_in_sliding_box(s, L, dt, box, ps);
   if (::testing::Test::HasFatalFailure()) return;
@@ -51,7 +51,7 @@ void squeezed_block(const FluidSettings& s, float dt, bool jitter, TissueSurface
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   const Vec3f centre(0.5f * L, 0.5f * L, 0.25f * d);
   for (std::size_t i = 0; i < ps.size(); ++i) {
-    Vec3f p = centre + 0.93f * (ps.position(i) - centre);
+    Vec3f p = centre + squeeze * (ps.position(i) - centre);
     if (jitter) {
       p += 0.05f * d * Vec3f(u(rng), u(rng), u(rng));
       ps.set_velocity(i, 0.02f * Vec3f(u(rng), u(rng), u(rng)));
@@ -179,7 +179,7 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
     s.dynamic_viscosity = 0.05f;
     s.adhesion = 5.0f;
     s.boundary_model = model;
-    const float d = s.spacing(), L = 8 * d;
+    const float d = s.spacing(), L = 16 * d;
     // An open box around it (floor 10 x 10 spacings), sliding along x and sinking a little over
     // the step.
     const float dt = 0.002f;
@@ -396,6 +396,42 @@ TEST(Pbf, OverRelaxationMeetsTheToleranceInFewerProjections) {
   const Status v = bad.validate();
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.message().find("relaxation"), std::string::npos) << v.message();
+}
+
+// A solve past four projections lists its fluid pairs again at the projected positions once some
+// particle is h / 10 from where it was listed (pbf.cpp, kRelistFrom), and not before: relisted
+// every five projections whatever the motion (the twenty-eighth session), the full PBF tank at
+// the defaults, 75 projections a step and under 0.04 h of motion, had its median speed go from
+// 0.42 to 2.9 mm/s. A free block of 16 spacings squeezed to `squeeze` of its size springs back in
+// its solve: squeezed to 0.85 its edges sit 1.2 d = 0.6 h inside where they were, squeezed to
+// 0.995 at most 0.02 h. Both solves run past four projections to a tolerance of 1e-5 and meet it
+// (measured: 21 projections, 3 relistings; 18 projections, none).
+TEST(Pbf, ALongSolveRelistsItsPairsOnceParticlesMovedFarFromTheirLists) {
+  int relistings[2] = {0, 0}, projections[2] = {0, 0}, slot = 0;
+  for (const float squeeze : {0.85f, 0.995f}) {
+    FluidSettings s = weightless_pbf();
+    s.max_iterations = 200;
+    s.density_tolerance = 1e-5f;
+    const float d = s.spacing(), L = 16 * d;
+    ParticleSet ps;
+    add_fluid_block(ps, s, Vec3f::Zero(), Vec3f(L, L, L));
+    const Vec3f centre(0.5f * L, 0.5f * L, 0.5f * L);
+    for (std::size_t i = 0; i < ps.size(); ++i) ps.set_position(i, centre + squeeze * (ps.position(i) - centre));
+    PbfSolver solver(s);
+    StepStats st;
+    ASSERT_TRUE(solver.compute_forces(ps, st, nullptr).ok());
+    solver.integrate(ps, 0.002f, st);
+    EXPECT_LE(st.density_error, s.density_tolerance) << "squeeze " << squeeze << ": the tolerance must be met";
+    for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_TRUE(ps.position(i).allFinite()) << "squeeze " << squeeze;
+    relistings[slot] = st.pair_relistings;
+    projections[slot++] = st.pressure_iterations;
+  }
+  std::cout << "[ pbf relisting ] squeeze 0.85: " << projections[0] << " projections, " << relistings[0]
+            << " relistings; 0.995: " << projections[1] << " projections, " << relistings[1] << " relistings\n";
+  EXPECT_GT(projections[0], 4);
+  EXPECT_GT(projections[1], 4) << "the case is a long solve that moves little";
+  EXPECT_GE(relistings[0], 1) << "the spring-back moves particles past h / 10";
+  EXPECT_EQ(relistings[1], 0) << "nothing moved h / 10: the start's lists hold";
 }
 
 // The small tank at rest of the DFSPH tests (8 x 8 x 12 spacings, short boundary, 0.8 s) with

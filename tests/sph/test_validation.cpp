@@ -74,16 +74,17 @@ TEST(Validation, PbfDamBreakAtLongStepsFollowsTheExperiment) {
 // 3.3%, fastest 1.7 m/s (1.13 m/s since a long solve relists its pairs, pbf.cpp).
 // PBF's dam break at 48 particles per a with `implicit` and `boundary`: within 5% of the
 // experiment, and no particle faster than twice a fall from the column's top.
-static void expect_finer_pbf_dam_break_follows_the_experiment(ImplicitOverrides implicit, BoundaryModel boundary,
-                                                              const char* label) {
+static DamBreakResult expect_finer_pbf_dam_break_follows_the_experiment(ImplicitOverrides implicit,
+                                                                        BoundaryModel boundary, const char* label) {
   const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 48, 6, 3.1, 0, implicit, boundary);
-  ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
+  EXPECT_TRUE(r.cost.error.empty()) << r.cost.error;
   std::cout << "[ dam break pbf " << label << ", 48 per a ] " << r.cost.particles << " particles, " << r.cost.steps
-            << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations << " projections), shift "
-            << r.shift << ", max rel error " << r.max_rel_error << ", fastest " << r.cost.max_speed << " m/s\n";
+            << " steps (dt " << r.cost.mean_dt_ms << " ms, " << r.cost.mean_pressure_iterations << " projections, "
+            << r.cost.pair_relistings << " relistings), shift " << r.shift << ", max rel error " << r.max_rel_error << ", fastest " << r.cost.max_speed << " m/s\n";
   EXPECT_LE(std::abs(r.shift), 0.2f + 1e-6f);
   EXPECT_LT(r.max_rel_error, 0.05f);
   EXPECT_LT(r.cost.max_speed, 2.0f * std::sqrt(2.0f * 9.81f * 0.05f)) << "no particle shot off";
+  return r;
 }
 
 TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment) {
@@ -99,8 +100,9 @@ TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment
 // 48 per a short: non-finite). A step past four projections lists its pairs again at the
 // projected positions every five (pbf.cpp, kRelistFrom): measured 3.8%, fastest 1.16 m/s.
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
-  expect_finer_pbf_dam_break_follows_the_experiment({4.0f, 1.2f, 1.0f / 240.0f, 4}, BoundaryModel::Akinci,
-                                                    "real-time settings, akinci");
+  const DamBreakResult r = expect_finer_pbf_dam_break_follows_the_experiment(
+      {4.0f, 1.2f, 1.0f / 240.0f, 4}, BoundaryModel::Akinci, "real-time settings, akinci");
+  EXPECT_GT(r.cost.pair_relistings, 0) << "its long solves move particles past h / 10 and relist";
 }
 
 // PBF at the real-time benchmark's settings (cfl 4, steps of at most 1/240 s, at most 4
