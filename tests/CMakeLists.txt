@@ -55,6 +55,9 @@ if(TARGET hemo_cli)
                 "hemo: unknown command 'frobnicate' \\(demo, bench, detect, run, validate\\)" frobnicate)
   hemo_cli_test(AnUnknownBenchmarkIsNamedWithTheBenchmarksThereAre nonzero
                 "hemo bench: unknown command 'foo' \\(nnps, collision, realtime\\)" bench foo)
+  hemo_cli_test(AnOptionBeforeTheCommandIsSaidToBeACommands nonzero
+                "hemo: option '--threads' before a command: options follow the command they are for \\(demo, bench, detect, run, validate\\)"
+                --threads 2)
   hemo_cli_test(BenchAloneAsksWhichBenchmark nonzero "hemo bench: which one\\? \\(nnps, collision, realtime\\)" bench)
   hemo_cli_test(DetectWithoutItsRequiredOptionsNamesTheFirstMissing nonzero "--mesh is required" detect)
   hemo_cli_test(DetectRefusesARadiusThatIsNotANumber nonzero "Could not convert: --radius = abc"

@@ -128,18 +128,23 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     // A word that names no command (`hemo frobnicate`, `hemo bench foo`) is named as such, with
     // the commands there are, instead of CLI11's "A subcommand is required".
-    // `hemo bench` alone names the benchmarks.
+    // `hemo bench` alone names the benchmarks; an option before any command (`hemo --threads 2`)
+    // is said to be a command's.
     for (CLI::App* level : {&app, bench}) {
       if (level == bench && !bench->parsed()) continue;
       if (!level->get_subcommands().empty()) continue;  // one was chosen: the error is its own
       const std::vector<std::string> rest = level->remaining();
       const bool word = !rest.empty() && !rest.front().empty() && rest.front()[0] != '-';
-      if (!word && !(level == bench && rest.empty())) continue;
+      const bool option = !rest.empty() && !word;
+      if (!word && !option && !(level == bench && rest.empty())) continue;
       std::string names;
       for (const CLI::App* c : level->get_subcommands([](CLI::App*) { return true; }))
         names += (names.empty() ? "" : ", ") + c->get_name();
       const std::string who = level == bench ? "hemo bench" : "hemo";
       if (word) std::cerr << who << ": unknown command '" << rest.front() << "' (" << names << ")\n";
+      else if (option)
+        std::cerr << who << ": option '" << rest.front() << "' before a command: options follow the command they are for ("
+                  << names << ")\n";
       else std::cerr << who << ": which one? (" << names << ")\n";
       std::cerr << "Run with --help for more information.\n";
       return 2;
