@@ -145,6 +145,7 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
                      {"pressure_iterations", f.pressure_iterations / steps},
                      {"divergence_iterations", f.divergence_iterations / steps},
                      {"density_error_max", f.density_error},
+                     {"particle_compression_max", f.max_compression},
                      {"gauss_seidel_rescues", f.gauss_seidel_rescues},
                      {"projection_rescues", f.projection_rescues},
                      {"pair_relistings", f.pair_relistings},
@@ -218,7 +219,9 @@ int bench_realtime(const RealtimeBenchOptions& o, std::ostream& out, std::ostrea
       << ms("grid_ms") << " | " << ms("neighbor_ms") << " | " << ms("boundary_ms") << " | " << ms("density_ms") << " | "
       << ms("force_ms") << " | " << ms("pressure_ms") << " | " << ms("integrate_ms") << " | " << ms("collision_ms")
       << " | " << ms("response_ms") << " | " << ms("pressure_iterations") << " | " << row["inside_at_end"] << " | " << row["lost"] << " |\n"
-      << "\nmax speed " << ms("max_speed") << " m/s, boundary model " << o.boundary_model << ", samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
+      << "\nmax speed " << ms("max_speed") << " m/s, worst mean compression at a solve's end "
+      << 100.0 * ms("density_error_max") << "%, worst particle's " << 100.0 * ms("particle_compression_max")
+      << "%, boundary model " << o.boundary_model << ", samples: " << row["boundary_samples"] << ", binned " << row["boundary_samples_binned"]
       << ", active " << row["boundary_samples_active"] << " (largest per step); binning reused in "
       << row["boundary_binnings_reused"] << " of " << row["steps"] << " steps; volumes per step: "
       << ms("boundary_volumes_summed_per_step") << " summed, " << ms("boundary_volumes_scaled_per_step")

@@ -221,8 +221,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   if (fs.solver == SolverKind::Pbf)
     out << "  PBF              " << total.fluid.pressure_iterations / steps
         << " projections per step (cap " << fs.max_iterations << "); worst mean compression "
-        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%); "
-        << total.fluid.projection_rescues << " steps carried past the cap (left over five tolerances compressed); "
+        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%), worst particle "
+        << 100.0 * total.fluid.max_compression << "%; " << total.fluid.projection_rescues << " steps carried past the cap (left over five tolerances compressed); "
         << total.fluid.pair_relistings << " pair relistings in long solves\n";
   if (fs.solver == SolverKind::Dfsph)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
@@ -290,6 +290,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     js["gauss_seidel_rescues"] = total.fluid.gauss_seidel_rescues;
     js["projection_rescues"] = total.fluid.projection_rescues;
     js["pair_relistings"] = total.fluid.pair_relistings;
+    js["particle_compression_max"] = total.fluid.max_compression;
   }
   nlohmann::json inside_js = nlohmann::json::array();
   for (std::size_t c = 0; c < inside.part.size(); ++c)

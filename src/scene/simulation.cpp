@@ -71,6 +71,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.pair_relistings += o.fluid.pair_relistings;
   for (int k = 0; k < kStepLimits; ++k) fluid.limited_by[k] += o.fluid.limited_by[k];
   fluid.density_error = std::max(fluid.density_error, o.fluid.density_error);
+  fluid.max_compression = std::max(fluid.max_compression, o.fluid.max_compression);
   fluid.divergence_error = std::max(fluid.divergence_error, o.fluid.divergence_error);
   fluid.boundary.ms += o.fluid.boundary.ms;
   fluid.boundary.samples = o.fluid.boundary.samples;

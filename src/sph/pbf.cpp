@@ -437,6 +437,12 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   }
   stats.pressure_iterations += it;
   stats.density_error = e;
+  // (compression_ is the last pass's for every particle: a pass that skips a particle leaves
+  // the compression it had, at positions that have not moved since.)
+  float worst = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : worst)
+  for (std::int64_t i = 0; i < n; ++i) worst = std::max(worst, compression_[i]);
+  stats.max_compression = worst;
   // The velocity that carries the particle to its projected position; advance_positions then
   // moves it there (plus the XSPH offset) and applies the domain and sinks.
   const float inv_dt = 1.0f / dt;

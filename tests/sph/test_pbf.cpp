@@ -334,19 +334,22 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
     for (std::size_t i = 0; i < n; ++i) with_boundary += !bnb[i].empty() && nbr[i].size() % 8 != 0;
     // The mean compression at the projected positions: the error reported, which the solver's
     // pass after the capped last projection sums without the lambdas.
-    double compressed = 0.0;
+    double compressed = 0.0, most = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       double rho = V[i] * W.value(0.0f);
       for (std::size_t j : nbr[i]) rho += V[j] * W.value(static_cast<float>((p[i] - p[j]).norm()));
       for (std::size_t b : bnb[i])
         rho += strength * bd.volume()[b] * Wb.value(static_cast<float>((p[i] - sample_end(b)).norm()));
       compressed += std::max(rho - 1.0, 0.0);
+      most = std::max(most, rho - 1.0);
     }
     compressed /= static_cast<double>(n);
     solver.integrate(ps, dt, st);
     ASSERT_EQ(st.pressure_iterations, 2);
     ASSERT_GT(compressed, 1e-4) << "still compressed after two projections";
     EXPECT_NEAR(st.density_error, compressed, 1e-6 + 1e-3 * compressed) << "w " << w << ": the mean compression reported";
+    ASSERT_GT(most, 2.0 * compressed) << "a particle far over the mean";
+    EXPECT_NEAR(st.max_compression, most, 1e-6 + 1e-3 * most) << "w " << w << ": the worst particle's compression reported";
     // The projection's displacements as the scale: the largest, and the error against it.
     double worst = 0.0, scale = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
