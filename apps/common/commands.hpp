@@ -39,6 +39,7 @@ struct ValidateOptions {
   float relaxation = 0.0f;  ///< > 0: PBF's FluidSettings::relaxation (else the default, 1)
   float max_dt = 0.0f;      ///< > 0: the implicit solvers' FluidSettings::max_time_step (else 2 ms)
   int iterations = 0;       ///< > 0: the implicit solvers' FluidSettings::max_iterations (else 100)
+  bool pairs_at_start = false;  ///< PBF's projections read the pairs listed at the step's start (bench realtime's)
 };
 /// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);

@@ -176,6 +176,7 @@ void read_fluid(Reader& r, FluidSettings& f) {
   r.number("max_iterations", f.max_iterations, 2, 100000);
   r.number("relaxation", f.relaxation, 1e-3, 1.999);
   r.boolean("projection_rescue", f.projection_rescue);
+  r.boolean("pairs_at_prediction", f.pairs_at_prediction);
   r.choice("density_solver", f.density_solver, parse_density_solver, "jacobi or gauss_seidel");
   r.number("numerical_viscosity", f.numerical_viscosity, -1.0, 10.0);
   r.number("boundary_viscosity", f.boundary_viscosity, -1.0, 1e3);

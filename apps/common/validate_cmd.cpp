@@ -26,7 +26,8 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     return 2;
   }
   const std::filesystem::path dir(o.out_dir);
-  const ImplicitOverrides implicit{o.dfsph_cfl, o.relaxation, o.max_dt, o.iterations};
+  ImplicitOverrides implicit{o.dfsph_cfl, o.relaxation, o.max_dt, o.iterations};
+  implicit.pairs_at_prediction = !o.pairs_at_start;
   std::ostringstream md;
   bool all_ok = true;
   md << "# Hemo validation report\n\nSolvers: WCSPH (Becker & Teschner 2007), DFSPH (Bender & Koschier 2017) and PBF "
@@ -43,6 +44,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     if (o.dfsph_cfl > 0.0f) changed.push_back("CFL number " + text(o.dfsph_cfl) + " in every DFSPH and PBF run (`--dfsph-cfl`)");
     if (o.relaxation > 0.0f) changed.push_back("over-relaxation " + text(o.relaxation) + " in every PBF run (`--relaxation`)");
     if (o.max_dt > 0.0f) changed.push_back("steps of at most " + text(o.max_dt) + " s in every DFSPH and PBF run (`--max-dt`)");
+    if (o.pairs_at_start) changed.push_back("every PBF run's projections read the pairs listed at the step's start (`--pairs-at-start`)");
     if (o.iterations > 0) changed.push_back("at most " + text(o.iterations) + " density iterations in every DFSPH and PBF run (`--iterations`)");
     md << "Changed from the library's defaults:";
     for (std::size_t k = 0; k < changed.size(); ++k) md << (k ? "; " : " ") << changed[k];

@@ -72,7 +72,21 @@ void apply_overrides(FluidSettings& f, const ImplicitOverrides& o) {
   if (implicit && o.max_time_step > 0.0f) f.max_time_step = o.max_time_step;
   if (implicit && o.max_iterations > 0) f.max_iterations = o.max_iterations;
   f.projection_rescue = o.projection_rescue;
+  f.pairs_at_prediction = o.pairs_at_prediction;
 }
+
+}  // namespace
+
+ImplicitOverrides realtime_pbf_overrides() {
+  FluidSettings f;
+  set_realtime_pbf(f);
+  ImplicitOverrides o{f.cfl, f.relaxation, f.max_time_step, f.max_iterations};
+  o.projection_rescue = f.projection_rescue;
+  o.pairs_at_prediction = f.pairs_at_prediction;
+  return o;
+}
+
+namespace {
 
 /// Quads along a box edge of length e split into tiles of at most `tile` (0: one).
 double quads_along(float e, float tile) { return tile > 0.0f ? std::max(1.0f, std::ceil(e / tile)) : 1.0f; }

@@ -23,8 +23,14 @@ struct ImplicitOverrides {
   float max_time_step = 0.0f;  ///< > 0: FluidSettings::max_time_step of a DFSPH or PBF run
   int max_iterations = 0;      ///< > 0: FluidSettings::max_iterations of a DFSPH or PBF run
   bool projection_rescue = true;  ///< FluidSettings::projection_rescue of a PBF run
-  bool any() const { return cfl > 0.0f || relaxation > 0.0f || max_time_step > 0.0f || max_iterations > 0; }
+  bool pairs_at_prediction = true;  ///< FluidSettings::pairs_at_prediction of a PBF run
+  bool any() const {
+    return cfl > 0.0f || relaxation > 0.0f || max_time_step > 0.0f || max_iterations > 0 || !pairs_at_prediction;
+  }
 };
+/// The real-time benchmark's PBF settings (set_realtime_pbf) as overrides: cfl 4, steps of at
+/// most 1/240 s, at most 4 projections, relaxation 1.2, the pairs listed at the step's start.
+ImplicitOverrides realtime_pbf_overrides();
 
 /// Blood (the settings' defaults) of particle radius r in the box [lo, hi] whose walls are tissue
 /// (an open_box, as SPH boundary; no friction): the settings of the tank and the dam break.

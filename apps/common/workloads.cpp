@@ -247,6 +247,7 @@ void set_realtime_pbf(FluidSettings& f) {
   f.max_time_step = 1.0f / 240.0f;
   f.max_iterations = 4;
   f.relaxation = 1.2f;
+  f.pairs_at_prediction = false;
 }
 
 }  // namespace hemo::apps

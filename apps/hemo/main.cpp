@@ -117,6 +117,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-5, 0.1));
   val_cmd->add_option("--iterations", val.iterations, "Cap of every DFSPH and PBF run's density solver (2..1000; default 100)")
       ->check(CLI::Range(2, 1000));
+  val_cmd->add_flag("--pairs-at-start", val.pairs_at_start,
+                    "Every PBF run's projections read the pairs listed at the step's start, as bench realtime's (default: at the predicted positions)");
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   if (argc == 1) {  // no command at all: what there is to run

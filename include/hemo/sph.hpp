@@ -110,6 +110,12 @@ struct FluidSettings {
   /// (the real-time setting's 4) does not let a pool build up compression and boil; false keeps
   /// the cap hard. A film never triggers it (see pbf.cpp).
   bool projection_rescue = true;
+  /// PBF: the projections read the fluid pairs within h at the predicted positions (Macklin &
+  /// Muller 2013), listed on a grid of their own each step; false: the pairs listed at the
+  /// step's start, which the forces read too (no second grid: -15% step time in the real-time
+  /// pour, `set_realtime_pbf`), but which miss the pairs that come within h during the step
+  /// (blood landing on blood: a few particles a step end it 1.2-1.9 rest densities compressed).
+  bool pairs_at_prediction = true;
   /// jacobi (parallel) or gauss_seidel (serial; converges on deep columns, where Jacobi's noise
   /// keeps a tank at rest from settling: see the README's tank rows).
   DensitySolver density_solver = DensitySolver::Jacobi;

@@ -393,7 +393,8 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
     pred[4 * i + 3] = m[i] * inv_rho0;
   }
   relisted_ = false;
-  size_pair_slots(n);
+  if (settings_.pairs_at_prediction) relist_at_projected_positions(ps);  // sizes the pair slots
+  if (!relisted_) size_pair_slots(n);  // (also where that grid could not be built)
   boundary_gradient_.resize(boundary_ ? 3 * n : 0);  // written for every particle by the first constraint pass
   lambda_.resize(n);
   compression_.resize(n);

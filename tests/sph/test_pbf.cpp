@@ -249,13 +249,16 @@ TEST(Pbf, BoundaryFrictionAndAdhesionEqualTheirTermsSummedDirectly) {
 // compressed block in an open box that slides and sinks over the step, both boundary models
 // (akinci: one kernel for both kinds of pair, so a block of eight lanes may hold fluid and
 // boundary pairs; short: a kernel of its own). The fluid pairs are those within the support at
-// the step's start, the boundary pairs the particle's list (its path's samples), evaluated at the
-// moving positions; the samples stand at their end-of-step places.
+// the predicted positions (FluidSettings::pairs_at_prediction) or at the step's start, the
+// boundary pairs the particle's list (its path's samples), evaluated at the moving positions;
+// the samples stand at their end-of-step places.
 // Plain Jacobi and over-relaxed (every lambda scaled by w).
 TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
+  for (const bool at_prediction : {true, false})
   for (BoundaryModel model : {BoundaryModel::Akinci, BoundaryModel::Short})
   for (const double w : {1.0, 1.3}) {
     FluidSettings s = weightless_pbf();
+    s.pairs_at_prediction = at_prediction;
     s.boundary_model = model;
     s.relaxation = static_cast<float>(w);
     s.max_iterations = 2;
@@ -283,9 +286,13 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
     const CubicSplineKernel W(s.support()), Wb = solver.boundary_kernel();
     const double h = s.support(), strength = solver.boundary_strength();
     std::vector<std::vector<std::size_t>> nbr(n), bnb(n);
+    const std::vector<Vec3d>& listed = at_prediction ? p : x;
+    std::size_t differ = 0;  // particles whose pairs at the prediction are not those at the start
     for (std::size_t i = 0; i < n; ++i) {
-      for (std::size_t j = 0; j < n; ++j)
-        if (j != i && (x[i] - x[j]).squaredNorm() < h * h) nbr[i].push_back(j);
+      for (std::size_t j = 0; j < n; ++j) {
+        if (j != i && (listed[i] - listed[j]).squaredNorm() < h * h) nbr[i].push_back(j);
+        differ += j != i && ((p[i] - p[j]).squaredNorm() < h * h) != ((x[i] - x[j]).squaredNorm() < h * h);
+      }
       // The boundary pairs are the particle's boundary list: the samples near its path over the
       // step (BoundaryReach; what the lists hold is Boundary.ListsWidened...'s to check), each
       // evaluated at the moving positions (zero beyond the support).
@@ -357,10 +364,12 @@ TEST(Pbf, ProjectionEqualsTheJacobiIterationsSummedDirectly) {
       scale = std::max(scale, (p[i] - predicted[i]).norm());
     }
     const char* name = model == BoundaryModel::Akinci ? "akinci" : "short";
+    ASSERT_GT(differ, 0u) << "the case must tell the two lists apart";
     ASSERT_GT(with_boundary, 20u) << name << ": particles with boundary pairs beside a partial block of fluid pairs";
     EXPECT_LT(worst, 1e-4 * scale) << name << ", w " << w << ": largest difference " << worst
                                    << " m of a displacement of " << scale;
-    std::cout << "[ pbf projection ] " << name << ", w " << w << ": largest difference " << worst << " m of "
+    std::cout << "[ pbf projection ] " << name << (at_prediction ? ", pairs at the prediction" : ", pairs at the start")
+              << ", w " << w << ": largest difference " << worst << " m of "
               << scale << " m, " << with_boundary << " particles with boundary pairs beside a partial fluid block; "
               << "mean compression " << st.density_error << " against " << compressed << "\n";
   }
@@ -399,6 +408,49 @@ TEST(Pbf, OverRelaxationMeetsTheToleranceInFewerProjections) {
   const Status v = bad.validate();
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.message().find("relaxation"), std::string::npos) << v.message();
+}
+
+// A block of blood (8 spacings d a side, h = 2 d) whose velocities squeeze it along x by 40%
+// over the step: pairs 2 d apart along x at the step's start (not within h) come to 1.2 d.
+// Lists made at the start miss them, and the solve meets its tolerance on densities that leave
+// them out; listed at the predicted positions (pairs_at_prediction, the default) they are in
+// the solve. The compression that every pair within h at the step's end gives, summed here
+// directly, tells the two apart (measured: 0% with the prediction's pairs, 3 projections;
+// 0.42% with the start's, 4 projections, each solve meeting the 0.1% tolerance on its own).
+TEST(Pbf, PairsThatComeWithinTheSupportDuringTheStepAreProjected) {
+  double left_over[2] = {0.0, 0.0};
+  int projections[2] = {0, 0};
+  for (const bool at_prediction : {true, false}) {
+    FluidSettings s = weightless_pbf();
+    s.pairs_at_prediction = at_prediction;
+    const float d = s.spacing(), L = 8 * d, dt = 0.002f, k = 0.4f / dt;
+    ParticleSet ps;
+    add_fluid_block(ps, s, Vec3f::Zero(), Vec3f(L, L, L));
+    float cx = 0.0f;
+    for (std::size_t i = 0; i < ps.size(); ++i) cx += ps.position(i).x() / static_cast<float>(ps.size());
+    for (std::size_t i = 0; i < ps.size(); ++i) ps.set_velocity(i, Vec3f(-k * (ps.position(i).x() - cx), 0, 0));
+    PbfSolver solver(s);
+    StepStats st;
+    ASSERT_TRUE(solver.compute_forces(ps, st, nullptr).ok());
+    solver.integrate(ps, dt, st);
+    EXPECT_LE(st.density_error, s.density_tolerance) << "the solve meets its tolerance on its own pairs";
+    const CubicSplineKernel W(s.support());
+    const double V = s.particle_mass() / s.rest_density;
+    double total = 0.0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      double rho = V * W.value(0.0f);
+      for (std::size_t j = 0; j < ps.size(); ++j)
+        if (j != i) rho += V * W.value((ps.position(i) - ps.position(j)).norm());
+      total += std::max(rho - 1.0, 0.0);
+    }
+    left_over[!at_prediction] = total / static_cast<double>(ps.size());
+    projections[!at_prediction] = st.pressure_iterations;
+  }
+  std::cout << "[ pbf squeezed block ] mean compression of every pair at the step's end: " << 100 * left_over[0]
+            << "% with the pairs at the prediction (" << projections[0] << " projections), " << 100 * left_over[1]
+            << "% with the start's (" << projections[1] << ")\n";
+  EXPECT_LE(left_over[0], 1e-3) << "the prediction's pairs: within the tolerance";
+  EXPECT_GT(left_over[1], 2e-3) << "the start's lists leave the new pairs' compression";
 }
 
 // A solve past four projections lists its fluid pairs again at the projected positions once some
@@ -458,7 +510,7 @@ TEST(Pbf, TankAtRestReadsTheHydrostaticPressure) {
 // the rescue projects on where the cap leaves over five tolerances (measured: 0.20%, 6.3 mm/s,
 // median 1.4, bottom +0.7%).
 TEST(Pbf, ACappedSolveIsCarriedOnWhereItLeavesAPoolCompressed) {
-  ImplicitOverrides realtime{4.0f, 1.2f, 1.0f / 240.0f, 4};
+  ImplicitOverrides realtime = realtime_pbf_overrides();
   const HydrostaticResult on = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, realtime, BoundaryModel::Short);
   realtime.projection_rescue = false;
   const HydrostaticResult off = run_hydrostatic(SolverKind::Pbf, 0.001f, 8, 12, 0.8, -1.0f, 0, realtime, BoundaryModel::Short);

@@ -101,7 +101,7 @@ TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment
 // projected positions every five (pbf.cpp, kRelistFrom): measured 3.8%, fastest 1.16 m/s.
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
   const DamBreakResult r = expect_finer_pbf_dam_break_follows_the_experiment(
-      {4.0f, 1.2f, 1.0f / 240.0f, 4}, BoundaryModel::Akinci, "real-time settings, akinci");
+      realtime_pbf_overrides(), BoundaryModel::Akinci, "real-time settings, akinci");
   EXPECT_GT(r.cost.pair_relistings, 0) << "its long solves move particles past h / 10 and relist";
 }
 
@@ -113,7 +113,7 @@ TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
 // before a long solve relisted its pairs), the
 // worst step's mean compression 0.45% (a rescue that reached its 100 projections; 4.8% capped).
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsFollowsTheExperiment) {
-  ImplicitOverrides implicit{4.0f, 1.2f, 1.0f / 240.0f, 4};
+  const ImplicitOverrides implicit = realtime_pbf_overrides();
   const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 32, 6, 3.1, 0, implicit, BoundaryModel::Akinci);
   ASSERT_TRUE(r.cost.error.empty()) << r.cost.error;
   std::cout << "[ dam break pbf real-time settings, akinci ] " << r.cost.steps << " steps (dt " << r.cost.mean_dt_ms
