@@ -404,9 +404,10 @@ class PbfSolver final : public FluidSolver {
   std::vector<float> boundary_records_;   // x, y, z at the step's end and V per boundary pair
   std::vector<float> lambda_, lambda_sum_;
   std::vector<float> scratch_;  // the Jacobi displacements, 3 per particle
-  /// A long solve's fluid pairs (pbf.cpp, kRelistFrom): the neighbours within h at the projected
-  /// positions (predicted_), in particle order, in pair_offsets_ / pair_indices_ (then read
-  /// instead of neighbors_ until the step ends).
+  /// The fluid pairs at the predicted positions (FluidSettings::pairs_at_prediction) or a long
+  /// solve's (pbf.cpp, kRelistFrom): the neighbours within h at the projected positions
+  /// (predicted_), in particle order, in pair_offsets_ / pair_indices_ (then read instead of
+  /// neighbors_ until the step ends).
   void relist_at_projected_positions(const ParticleSet& ps);
   /// The farthest any particle's projected position is from where its pairs were listed.
   float max_listed_displacement(const ParticleSet& ps) const;

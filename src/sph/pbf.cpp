@@ -63,17 +63,19 @@ constexpr float kRescueAbove = 5.0f;
 constexpr float kRescueTo = 2.0f;
 constexpr int kRescueCap = 100;
 
-// The fluid pairs of a long solve. The projections read the pairs listed at the step's start
-// (within h), and a solve of many projections moves particles by more than its lists hold: a
+// The fluid pairs of a long solve. The projections read the pairs listed when the step began
+// its solve (within h, at the predicted positions, or with pairs_at_prediction off at the step's
+// start), and a solve of many projections moves particles by more than its lists hold: a
 // step that goes on past kRelistFrom projections lists the pairs again at the projected
 // positions, and again every kRelistEvery projections. Measured (dam break at the real-time
 // settings, driver): at 48 / 56 particles per a the rescued steps (~90 projections) saw at their
 // start thousands of particles 2-5x the rest density near the floor that their lists had not
 // held, and the runs went 7.6% (4.1 m/s) and 99% (11 m/s) off, 48 per a short non-finite; with
 // the pairs relisted every 5 projections 3.9% / 3.9% / 3.9% (1.1-2.0 m/s), every projection
-// relisted the same. Lists of 1.5 h at the start, or lists at the positions the velocities
-// predict, did not hold them (docs/MEASUREMENTS.md). A step of at most kRelistFrom projections
-// (the real-time pour's: 4 at most, the rescue never triggered) keeps the start's lists.
+// relisted the same (these with the start's lists). Lists of 1.5 h at the start, or lists at
+// the predicted positions alone, did not hold them (docs/MEASUREMENTS.md). A step of at most
+// kRelistFrom projections (the real-time pour's: 4 at most, the rescue never triggered) keeps
+// the lists it began with.
 // The relisting waits until some particle is kRelistMoved h from where its pairs were listed: a
 // pair then missed is still 0.8 h apart, where the cubic spline is below 2% of its peak. A deep
 // pool at rest moves far less (the full PBF tank at the defaults, 75 projections a step: under
