@@ -227,7 +227,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   if (fs.solver == SolverKind::Dfsph)
     out << "  DFSPH            " << total.fluid.pressure_iterations / steps << " density and "
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
-        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%); "
+        << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%), worst particle "
+        << 100.0 * total.fluid.max_compression << "% (predicted); "
         << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed)\n";
   if (sc.settings.tissue_boundary) {
     const BoundaryStats& b = total.fluid.boundary;

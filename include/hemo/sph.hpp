@@ -174,9 +174,9 @@ struct StepStats {
   // divergence: relative density change over the step).
   int pressure_iterations = 0, divergence_iterations = 0;
   float density_error = 0.0f, divergence_error = 0.0f;
-  /// PBF: the largest compression rho / rho0 - 1 of one particle (its listed fluid and boundary
-  /// pairs) that the step's solve ended with, beside the mean in density_error, which hides a
-  /// few particles far over the tolerance.
+  /// The largest compression rho / rho0 - 1 of one particle (its listed fluid and boundary pairs)
+  /// that the step's density solve ended with (DFSPH: the predicted one), beside the mean in
+  /// density_error, which hides a few particles far over the tolerance.
   float max_compression = 0.0f;
   /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
   /// inside the fluid started them compressed by over 20% (see dfsph.cpp).

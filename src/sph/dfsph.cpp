@@ -344,6 +344,7 @@ void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   }
   stats.pressure_iterations += it;
   stats.density_error = e;
+  stats.max_compression = err_.empty() ? 0.0f : *std::max_element(err_.begin(), err_.end());  // the last prediction's
   // Pressure (Pa) that the corrections of this step amount to: an impulse rho0 k per unit mass
   // spread over dt (divergence and density solver together), for output and validation.
   float* p = ps.data(Field::Pressure);

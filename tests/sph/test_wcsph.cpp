@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iostream>
 #include <limits>
 #include <memory>
 #include <string>
@@ -130,6 +131,40 @@ TEST(Solvers, ANonFiniteVelocityOrABadMassIsRefusedWithTheParticleNamed) {
       ASSERT_EQ(ps.size(), n) << "nothing dropped";
       for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(ps.position(i), before.position(i)) << "nothing moved";
     }
+}
+
+// The implicit solvers report the worst particle's compression at the end of their density
+// solve beside the mean: a free block squeezed to 0.97 of its size (~10% compressed inside, its
+// faces under-dense), one step capped at two iterations and then solved to 0.01%. The worst
+// particle reads far over the mean, and the longer solve brings it down.
+TEST(Solvers, TheWorstParticlesCompressionIsReportedBesideTheMean) {
+  for (SolverKind k : {SolverKind::Dfsph, SolverKind::Pbf}) {
+    float worst[2] = {0.0f, 0.0f}, mean[2] = {0.0f, 0.0f};
+    for (int solve = 0; solve < 2; ++solve) {
+      FluidSettings s;
+      s.solver = k;
+      s.particle_radius = 0.001f;
+      s.gravity = Vec3f::Zero();
+      s.max_iterations = solve == 0 ? 2 : 200;
+      s.density_tolerance = solve == 0 ? 1e-6f : 1e-4f;
+      s.projection_rescue = false;
+      ParticleSet ps;
+      const float L = 12 * s.spacing();
+      apps::add_fluid_block(ps, s, Vec3f::Zero(), Vec3f::Constant(L));
+      const Vec3f centre = Vec3f::Constant(0.5f * L);
+      for (std::size_t i = 0; i < ps.size(); ++i) ps.set_position(i, centre + 0.97f * (ps.position(i) - centre));
+      std::unique_ptr<FluidSolver> solver = FluidSolver::create(s);
+      StepStats st;
+      ASSERT_TRUE(solver->step(ps, 0.002f, st).ok()) << solver_name(k);
+      worst[solve] = st.max_compression;
+      mean[solve] = st.density_error;
+    }
+    std::cout << "[ worst particle ] " << solver_name(k) << ": capped at 2, mean " << mean[0] << ", worst " << worst[0]
+              << "; solved to 1e-4, mean " << mean[1] << ", worst " << worst[1] << "\n";
+    EXPECT_GT(worst[0], 2.0f * mean[0]) << solver_name(k) << ": a particle far over the mean";
+    EXPECT_GE(worst[1], mean[1]) << solver_name(k);
+    EXPECT_LT(worst[1], 0.5f * worst[0]) << solver_name(k) << ": the longer solve brings the worst down";
+  }
 }
 
 TEST(Wcsph, CollapsingColumnTwoSecondsStaysFiniteBoundedAndComplete) {
