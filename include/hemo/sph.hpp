@@ -420,6 +420,9 @@ class PbfSolver final : public FluidSolver {
   std::vector<std::uint32_t> pair_offsets_, pair_indices_;
   std::vector<float> projected_x_, projected_y_, projected_z_;
   bool relisted_ = false;
+  /// The largest compression of the last constraint pass, over every particle (a particle that
+  /// pass skipped keeps the compression it had, at positions that have not moved since).
+  float worst_compression_ = 0.0f;
 };
 
 }  // namespace hemo

@@ -139,7 +139,8 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
   float* compression = compression_.data();
   float* factors = pair_factor_.data();
   double total = 0.0;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
+  float worst = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total) reduction(max : worst)
   for (std::int64_t i = 0; i < n; ++i) {
     if (!all) {
       // Neither the particle nor any neighbour moved in the last projection: its density,
@@ -149,6 +150,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
       for (std::uint32_t k = off[i]; k < off[i + 1] && !dirty; ++k) dirty = moved[nb[k]] != 0;
       if (!dirty) {
         total += compression[i];
+        worst = std::max(worst, compression[i]);
         continue;
       }
     }
@@ -232,6 +234,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
     const float C = std::max(density - 1.0f, 0.0f);
     compression[i] = C;
     total += C;
+    worst = std::max(worst, C);
     if constexpr (!kLambdas) continue;
     const float bsx = sums[5], bsy = sums[6], bsz = sums[7];
     if (bd) {
@@ -243,6 +246,7 @@ float PbfSolver::constraint_pass(const ParticleSet& ps, bool all) {
     const float denom = std::max(tx * tx + ty * ty + tz * tz + sums[4], kMinDenominator / (h * h));
     lam[i] = -relax * C / denom;
   }
+  worst_compression_ = worst;
   return n > 0 ? static_cast<float>(total / static_cast<double>(n)) : 0.0f;
 }
 
@@ -440,12 +444,7 @@ void PbfSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   }
   stats.pressure_iterations += it;
   stats.density_error = e;
-  // (compression_ is the last pass's for every particle: a pass that skips a particle leaves
-  // the compression it had, at positions that have not moved since.)
-  float worst = 0.0f;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(max : worst)
-  for (std::int64_t i = 0; i < n; ++i) worst = std::max(worst, compression_[i]);
-  stats.max_compression = worst;
+  stats.max_compression = worst_compression_;
   // The velocity that carries the particle to its projected position; advance_positions then
   // moves it there (plus the XSPH offset) and applies the domain and sinks.
   const float inv_dt = 1.0f / dt;

@@ -98,7 +98,8 @@ TEST(Validation, PbfDamBreakWithShortWallsAtAFinerResolutionFollowsTheExperiment
 // (until the twenty-eighth session), thousands of particles near the floor started steps 2-5x
 // the rest density and the run was 7.6% off with particles at 4.1 m/s (56 per a: 99%, 11 m/s;
 // 48 per a short: non-finite). A step past four projections lists its pairs again at the
-// projected positions every five (pbf.cpp, kRelistFrom): measured 3.8%, fastest 1.16 m/s.
+// projected positions, every five once some particle has moved h / 10 from its lists (pbf.cpp,
+// kRelistFrom): measured 3.8%, fastest 1.15 m/s.
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
   const DamBreakResult r = expect_finer_pbf_dam_break_follows_the_experiment(
       realtime_pbf_overrides(), BoundaryModel::Akinci, "real-time settings, akinci");
@@ -110,8 +111,8 @@ TEST(Validation, PbfDamBreakAtTheRealTimeSettingsHoldsAFinerColumn) {
 // cap let its compression build up until it blew up (4 km/s; 258% off the experiment). The
 // rescue (FluidSettings::projection_rescue) projects a step on where the cap left the fluid over
 // five tolerances compressed. Measured: 3.2% after a shift of 0.15, ~63 projections a step (~57
-// before a long solve relisted its pairs), the
-// worst step's mean compression 0.45% (a rescue that reached its 100 projections; 4.8% capped).
+// before a long solve relisted its pairs), the worst step's mean compression 0.45% (a rescue
+// that reached its 100 projections; 4.8% capped).
 TEST(Validation, PbfDamBreakAtTheRealTimeSettingsFollowsTheExperiment) {
   const ImplicitOverrides implicit = realtime_pbf_overrides();
   const DamBreakResult r = run_dam_break(SolverKind::Pbf, 0.05f, 32, 6, 3.1, 0, implicit, BoundaryModel::Akinci);
