@@ -68,6 +68,10 @@ if(TARGET hemo_cli)
                 detect --mesh no_such.stl --particles p.csv --radius 0.001)
   hemo_cli_test(ValidateRefusesAnIterationCapOutsideItsRange nonzero "--iterations: Value 1 not in range 2 to 1000"
                 validate --iterations 1)
+  hemo_cli_test(ValidateNamesAResolutionListThatDoesNotIncrease nonzero
+                "hemo validate: --dam-resolutions must increase \\(40 then 32\\)" validate --dam-resolutions 40,32)
+  hemo_cli_test(ValidateNamesAnUnknownCase nonzero "hemo validate: unknown case 'tanks' \\(tank, dam_break, plate\\)"
+                validate --cases tanks)
   hemo_cli_test(RunNamesAMissingSceneFile nonzero "File does not exist: no_such_scene.json" run no_such_scene.json)
   hemo_cli_test(AnUnexpectedOptionIsNamed nonzero "argument was not expected: --bogus" bench collision --bogus)
 endif()

@@ -40,7 +40,16 @@ struct ValidateOptions {
   float max_dt = 0.0f;      ///< > 0: the implicit solvers' FluidSettings::max_time_step (else 2 ms)
   int iterations = 0;       ///< > 0: the implicit solvers' FluidSettings::max_iterations (else 100)
   bool pairs_at_start = false;  ///< PBF's projections read the pairs listed at the step's start (bench realtime's)
+  /// Which case groups run: "tank", "dam_break", "plate" (the drop, the underside films and the
+  /// Carreau drop); empty: all. The exit status is that of the checks run.
+  std::vector<std::string> cases;
+  /// The dam break's resolutions (particles per column width a), increasing: the implicit solvers
+  /// run at each, WCSPH at the first; each run after the first is checked closer to the
+  /// experiment than the one before it.
+  std::vector<int> dam_resolutions{32, 40};
 };
+/// Why `o`'s case list or dam break resolutions are not valid, or empty.
+std::string validate_options_problem(const ValidateOptions& o);
 /// Runs the validation cases, writes report.md and CSV series; exit 0 only if every check passes.
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err);
 

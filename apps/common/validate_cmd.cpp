@@ -1,5 +1,6 @@
 // `hemo validate`: the physical validation cases with their pass/fail figures, as a markdown
 // report and CSV series in an output folder.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <fstream>
@@ -18,9 +19,52 @@ namespace {
 
 const char* verdict(bool ok) { return ok ? "pass" : "FAIL"; }
 
+constexpr const char* kCases[] = {"tank", "dam_break", "plate"};
+constexpr int kMinPerA = 8, kMaxPerA = 96;
+
+bool runs_case(const ValidateOptions& o, const std::string& name) {
+  return o.cases.empty() || std::find(o.cases.begin(), o.cases.end(), name) != o.cases.end();
+}
+
+/// A dam break curve's colour: the solver's hue, darker at each finer resolution (q of count),
+/// pale for the akinci boundary.
+std::array<unsigned char, 3> dam_color(SolverKind k, std::size_t q, std::size_t count, bool akinci) {
+  const std::array<float, 3> base = k == SolverKind::Dfsph ? std::array<float, 3>{40, 90, 230}
+                                    : k == SolverKind::Pbf ? std::array<float, 3>{230, 130, 0}
+                                                           : std::array<float, 3>{0, 150, 0};
+  const float dark = count > 1 ? 1.0f - 0.55f * static_cast<float>(q) / static_cast<float>(count - 1) : 1.0f;
+  std::array<unsigned char, 3> c{};
+  for (int i = 0; i < 3; ++i) {
+    float v = base[i] * dark;
+    if (akinci) v += 0.5f * (255.0f - v);
+    c[i] = static_cast<unsigned char>(std::clamp(v, 0.0f, 255.0f));
+  }
+  return c;
+}
+
 }  // namespace
 
+std::string validate_options_problem(const ValidateOptions& o) {
+  for (const std::string& c : o.cases)
+    if (std::find(std::begin(kCases), std::end(kCases), c) == std::end(kCases))
+      return "unknown case '" + c + "' (tank, dam_break, plate)";
+  if (o.dam_resolutions.empty()) return "--dam-resolutions needs at least one resolution";
+  for (std::size_t q = 0; q < o.dam_resolutions.size(); ++q) {
+    const int n = o.dam_resolutions[q];
+    if (n < kMinPerA || n > kMaxPerA)
+      return "--dam-resolutions: " + std::to_string(n) + " particles per column width is outside " +
+             std::to_string(kMinPerA) + ".." + std::to_string(kMaxPerA);
+    if (q > 0 && n <= o.dam_resolutions[q - 1])
+      return "--dam-resolutions must increase (" + std::to_string(o.dam_resolutions[q - 1]) + " then " + std::to_string(n) + ")";
+  }
+  return {};
+}
+
 int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& err) {
+  if (const std::string problem = validate_options_problem(o); !problem.empty()) {
+    err << "hemo validate: " << problem << "\n";
+    return 2;
+  }
   if (Status s = prepare_output_dir(o.out_dir, o.overwrite); !s) {
     err << "hemo validate: " << s.message() << "\n";
     return 2;
@@ -34,6 +78,11 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "(Macklin & Mueller 2013). "
         "Walls and plates are triangle meshes sampled as Akinci et al. (2012) boundary particles; the "
         "collision response stays as the guarantee.\n\n";
+  if (!o.cases.empty()) {
+    md << "Cases run (`--cases`):";
+    for (std::size_t k = 0; k < o.cases.size(); ++k) md << (k ? ", " : " ") << o.cases[k];
+    md << "; the others were not run.\n\n";
+  }
   if (implicit.any()) {
     std::vector<std::string> changed;
     auto text = [](auto v) {
@@ -52,6 +101,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   }
 
   // Hydrostatic tank, both solvers, both boundary models.
+  if (runs_case(o, "tank")) {
   md << "## Hydrostatic tank\n\n| solver | boundary | particles | settled (s) | H (m) | steps | mean dt (ms) | wall (s) | bottom p (Pa) | "
         "rho g H (Pa) | profile RMS | max speed (m/s) | median speed (m/s) | limit | above limit | speed goal met in the last fifth | |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
   Plot hydro_plot;
@@ -111,8 +161,10 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         "kernel; short, samples 0.4 spacings apart with half the kernel support, calibrated to the fluid a wall "
         "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
         "third particle, WCSPH green, DFSPH blue, PBF orange (pale: akinci, dark: short); black line rho g depth.*\n\n";
+  }
 
-  // Dam break: the implicit solver at two resolutions, WCSPH beside it for the wall time.
+  // Dam break: the implicit solvers at each resolution, WCSPH at the first beside them for the wall time.
+  if (runs_case(o, "dam_break")) {
   md << "## Dam break (Martin & Moyce 1952, square column, a = 5 cm, 6 particles deep between side walls)\n\n"
         "The column is settled behind a gate first (30 PBF steps of 2 ms with the velocities set to zero after each, "
         "the same start for every solver), then released at T = 0.\n\n"
@@ -130,19 +182,24 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   PlotSeries experiment;
   experiment.markers = true;
   for (const auto& [T, Z] : martin_moyce_square()) experiment.points.emplace_back(T, Z);
-  const std::array<unsigned char, 3> colors[] = {{150, 170, 230}, {230, 150, 150}, {150, 200, 150}, {240, 200, 140}, {240, 170, 90},
-                                                  {0, 70, 220},    {220, 30, 30},   {0, 150, 0},     {200, 120, 0},   {150, 80, 0}};
-  int run_index = 0;
-  const std::pair<SolverKind, int> runs[] = {{SolverKind::Dfsph, 32}, {SolverKind::Dfsph, 40}, {SolverKind::Wcsph, 32},
-                                             {SolverKind::Pbf, 32},   {SolverKind::Pbf, 40}};
+  struct DamRun {
+    SolverKind solver;
+    int per_a;
+    std::size_t q;  // index among the resolutions
+  };
+  std::vector<DamRun> runs;
+  const std::size_t nres = o.dam_resolutions.size();
+  for (std::size_t q = 0; q < nres; ++q) runs.push_back({SolverKind::Dfsph, o.dam_resolutions[q], q});
+  runs.push_back({SolverKind::Wcsph, o.dam_resolutions[0], 0});
+  for (std::size_t q = 0; q < nres; ++q) runs.push_back({SolverKind::Pbf, o.dam_resolutions[q], q});
   for (BoundaryModel bm : {BoundaryModel::Akinci, BoundaryModel::Short}) {
   float previous_error = 1e30f, previous_pbf_error = 1e30f;
-  for (const auto& [k, per_a] : runs) {
+  for (const auto& [k, per_a, q] : runs) {
     const DamBreakResult db = run_dam_break(k, 0.05f, per_a, 6, 3.1, o.threads, implicit, bm);
     if (!db.cost.error.empty()) err << "dam break: " << db.cost.error << "\n";
     const bool within = db.cost.error.empty() && db.max_rel_error < 0.10f && std::abs(db.shift) <= 0.2f + 1e-6f;
     bool closer = true;
-    if (k != SolverKind::Wcsph) {  // the implicit solvers run at two resolutions: the finer closer
+    if (k != SolverKind::Wcsph) {  // the implicit solvers run at every resolution: each finer one closer
       float& previous = k == SolverKind::Dfsph ? previous_error : previous_pbf_error;
       closer = db.max_rel_error < previous;
       previous = db.max_rel_error;
@@ -157,7 +214,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     f << "T,Z\n";
     for (std::size_t i = 0; i < db.T.size(); ++i) f << db.T[i] << "," << db.Z[i] << "\n";
     PlotSeries curve;
-    curve.color = colors[run_index++];
+    curve.color = dam_color(k, q, k == SolverKind::Wcsph ? 1 : nres, bm == BoundaryModel::Akinci);
     for (std::size_t i = 0; i < db.T.size(); ++i)
       if (db.T[i] + db.shift <= dam_plot.x_max) curve.points.emplace_back(db.T[i] + db.shift, std::min(db.Z[i], dam_plot.y_max));
     dam_plot.series.push_back(curve);
@@ -165,13 +222,16 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   }
   dam_plot.series.push_back(experiment);
   if (Status st = write_plot_png(dam_plot, dir / "dam_break.png"); !st) err << st.message() << "\n";
-  md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, the finer run closer. "
+  md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, each finer run closer "
+        "than the one before it (`--dam-resolutions` sets the resolutions). "
         "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n![surge front](dam_break.png)\n\n"
-        "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH 32 per a blue, "
-        "DFSPH 40 red, WCSPH 32 green, PBF 32 light orange, PBF 40 dark orange (pale: akinci boundary, dark: "
-        "short); dots: Martin & Moyce 1952.*\n\n";
+        "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH blue, WCSPH "
+        "green, PBF orange, darker at each finer resolution (pale: akinci boundary, strong: short); dots: Martin "
+        "& Moyce 1952.*\n\n";
+  }
 
-  // Drop on a tilted plate.
+  // Drop on a tilted plate, films on the underside, shear-thinning blood.
+  if (runs_case(o, "plate")) {
   md << "## Drop on a plate tilted by 30 degrees, 0.5 s (DFSPH, surface tension 0.2, akinci boundary)\n\n"
         "| adhesion | attached | downhill travel (mm) |\n|---|---:|---:|\n";
   // Runs a plate case on the command's threads; a run that stopped early is reported.
@@ -242,6 +302,7 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
   all_ok = all_ok && carreau_ok;
   md << "\nGoal: slow blood is thicker (56 mPa s at rest), so the Carreau drop travels less than 0.8x as far: "
      << verdict(carreau_ok) << ".\n";
+  }
 
   std::ofstream(dir / "report.md") << md.str();
   out << md.str();

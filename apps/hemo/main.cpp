@@ -119,6 +119,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(2, 1000));
   val_cmd->add_flag("--pairs-at-start", val.pairs_at_start,
                     "Every PBF run's projections read the pairs listed at the step's start, as bench realtime's (default: at the predicted positions)");
+  val_cmd->add_option("--cases", val.cases, "Which cases run, comma-separated: tank, dam_break, plate (default: all)")
+      ->delimiter(',');
+  val_cmd->add_option("--dam-resolutions", val.dam_resolutions,
+                      "The dam break's particles per column width, comma-separated and increasing (8..96; default 32,40)")
+      ->delimiter(',');
   val_cmd->add_option("--threads", val.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   if (argc == 1) {  // no command at all: what there is to run

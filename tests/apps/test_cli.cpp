@@ -385,6 +385,74 @@ TEST(ValidateCli, RefusesANonEmptyOutputFolderAndKeepsItsFiles) {
   EXPECT_FALSE(fs::exists(dir / "report.md"));
 }
 
+TEST(ValidateCli, NamesABadCaseOrResolutionListBeforeTouchingTheOutputFolder) {
+  apps::ValidateOptions o;
+  o.out_dir = tmp("validate_bad_options").string();
+  auto problem = [&](std::vector<std::string> cases, std::vector<int> res) {
+    o.cases = std::move(cases);
+    o.dam_resolutions = std::move(res);
+    return apps::validate_options_problem(o);
+  };
+  EXPECT_EQ(problem({}, {32, 40}), "");
+  EXPECT_EQ(problem({"tank", "plate"}, {24}), "");
+  EXPECT_NE(problem({"tanks"}, {32, 40}).find("unknown case 'tanks'"), std::string::npos);
+  EXPECT_NE(problem({}, {}).find("at least one"), std::string::npos);
+  EXPECT_NE(problem({}, {32, 32}).find("must increase (32 then 32)"), std::string::npos);
+  EXPECT_NE(problem({}, {7, 32}).find("7 particles per column width is outside 8..96"), std::string::npos);
+  EXPECT_NE(problem({}, {32, 97}).find("97"), std::string::npos);
+  std::ostringstream out, err;
+  o.cases = {"dam_break"};
+  o.dam_resolutions = {40, 32};
+  EXPECT_EQ(apps::validate_command(o, out, err), 2);
+  EXPECT_NE(err.str().find("hemo validate: --dam-resolutions must increase"), std::string::npos) << err.str();
+  EXPECT_FALSE(fs::exists(o.out_dir));
+}
+
+TEST(ValidateCli, RunsTheChosenCasesAtTheChosenResolutionsAndChecksEachFinerRunAgainstTheOneBefore) {
+  apps::ValidateOptions o;
+  o.out_dir = tmp("validate_dam_only").string();
+  o.overwrite = true;
+  o.cases = {"dam_break"};
+  o.dam_resolutions = {8, 12};
+  std::ostringstream out, err;
+  const int rc = apps::validate_command(o, out, err);
+  ASSERT_TRUE(rc == 0 || rc == 1) << err.str();
+  const std::string md = out.str();
+  EXPECT_EQ(md.find("## Hydrostatic tank"), std::string::npos);
+  EXPECT_EQ(md.find("## Drop on a plate"), std::string::npos);
+  EXPECT_NE(md.find("Cases run (`--cases`): dam_break"), std::string::npos);
+  // Every implicit solver at both resolutions with both boundary models, WCSPH at the first;
+  // a finer row is marked "finer not closer" exactly when its error is not below the coarser one's.
+  int rows = 0;
+  for (const char* solver : {"dfsph", "pbf", "wcsph"})
+    for (const char* model : {"akinci", "short"}) {
+      double previous = -1.0;
+      for (int per_a : {8, 12}) {
+        const std::string head = std::string("| ") + solver + " | " + model + " | " + std::to_string(per_a) + " | ";
+        const std::size_t at = md.find(head);
+        const bool expected = std::string(solver) != "wcsph" || per_a == 8;
+        ASSERT_EQ(at != std::string::npos, expected) << head << "\n" << md;
+        if (!expected) continue;
+        ++rows;
+        std::vector<std::string> cells;
+        std::stringstream line(md.substr(at + 1, md.find('\n', at) - at - 1));
+        for (std::string c; std::getline(line, c, '|');) cells.push_back(c);
+        ASSERT_GE(cells.size(), 11u) << line.str();
+        const double error = std::stod(cells[8]);  // "max rel. error", in %
+        const bool marked = cells[10].find("finer not closer") != std::string::npos;
+        const bool within = error < 10.0 && std::abs(std::stod(cells[7])) <= 0.2 + 1e-6;
+        if (std::string(solver) != "wcsph" && previous >= 0.0 && within) EXPECT_EQ(marked, error >= previous) << line.str();
+        else EXPECT_FALSE(marked) << line.str();
+        previous = error;
+        EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / ("dam_break_" + std::string(solver) + "_" + model + "_" +
+                                                      std::to_string(per_a) + ".csv")));
+      }
+    }
+  EXPECT_EQ(rows, 10);
+  EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "dam_break.png"));
+  EXPECT_FALSE(fs::exists(fs::path(o.out_dir) / "hydrostatic.png"));
+}
+
 TEST(Plot, WritesAWellFormedPng) {
   apps::Plot p;
   p.width = 120;
