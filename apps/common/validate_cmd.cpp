@@ -45,9 +45,13 @@ std::array<unsigned char, 3> dam_color(SolverKind k, std::size_t q, std::size_t 
 }  // namespace
 
 std::string validate_options_problem(const ValidateOptions& o) {
-  for (const std::string& c : o.cases)
+  for (std::size_t k = 0; k < o.cases.size(); ++k) {
+    const std::string& c = o.cases[k];
     if (std::find(std::begin(kCases), std::end(kCases), c) == std::end(kCases))
       return "unknown case '" + c + "' (tank, dam_break, plate)";
+    if (std::find(o.cases.begin(), o.cases.begin() + static_cast<std::ptrdiff_t>(k), c) != o.cases.begin() + static_cast<std::ptrdiff_t>(k))
+      return "case '" + c + "' named twice";
+  }
   if (o.dam_resolutions.empty()) return "--dam-resolutions needs at least one resolution";
   for (std::size_t q = 0; q < o.dam_resolutions.size(); ++q) {
     const int n = o.dam_resolutions[q];

@@ -396,6 +396,7 @@ TEST(ValidateCli, NamesABadCaseOrResolutionListBeforeTouchingTheOutputFolder) {
   EXPECT_EQ(problem({}, {32, 40}), "");
   EXPECT_EQ(problem({"tank", "plate"}, {24}), "");
   EXPECT_NE(problem({"tanks"}, {32, 40}).find("unknown case 'tanks'"), std::string::npos);
+  EXPECT_NE(problem({"plate", "tank", "plate"}, {32, 40}).find("case 'plate' named twice"), std::string::npos);
   EXPECT_NE(problem({}, {}).find("at least one"), std::string::npos);
   EXPECT_NE(problem({}, {32, 32}).find("must increase (32 then 32)"), std::string::npos);
   EXPECT_NE(problem({}, {7, 32}).find("7 particles per column width is outside 8..96"), std::string::npos);
