@@ -47,8 +47,11 @@ std::array<unsigned char, 3> dam_color(SolverKind k, std::size_t q, std::size_t 
 std::string validate_options_problem(const ValidateOptions& o) {
   for (std::size_t k = 0; k < o.cases.size(); ++k) {
     const std::string& c = o.cases[k];
-    if (std::find(std::begin(kCases), std::end(kCases), c) == std::end(kCases))
-      return "unknown case '" + c + "' (tank, dam_break, plate)";
+    if (std::find(std::begin(kCases), std::end(kCases), c) == std::end(kCases)) {
+      std::string names;
+      for (const char* name : kCases) names += (names.empty() ? "" : ", ") + std::string(name);
+      return "unknown case '" + c + "' (" + names + ")";
+    }
     if (std::find(o.cases.begin(), o.cases.begin() + static_cast<std::ptrdiff_t>(k), c) != o.cases.begin() + static_cast<std::ptrdiff_t>(k))
       return "case '" + c + "' named twice";
   }

@@ -346,8 +346,9 @@ class DfsphSolver final : public FluidSolver {
   /// solver's factors alpha, in one pass over the neighbours.
   void compute_density_gradients_and_factors(ParticleSet& ps);
   /// Mean (over particles) of the clamped error for the current velocities, per particle in err:
-  /// density = true: predicted compression after dt; false: density change rate (1/s).
-  float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const;
+  /// density = true: predicted compression after dt; false: density change rate (1/s). worst
+  /// (if given): the largest, from the same pass.
+  float predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err, float* worst = nullptr) const;
   /// v -= sum_j V_j (k_i + k_j) grad W_ij + sum_b s V_b k_i grad W_b with k = err * alpha * factor.
   void correct(ParticleSet& ps, float factor, bool density);
   /// The velocity update for the k already in kappa_ (and adds them to the step's sum).

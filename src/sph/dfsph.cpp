@@ -148,7 +148,7 @@ void DfsphSolver::boundary_velocity_terms(const ParticleSet& ps) {
   }
 }
 
-float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err) const {
+float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::vector<float>& err, float* worst) const {
   const std::int64_t n = static_cast<std::int64_t>(ps.size());
   const int threads = threads_for(settings_.threads, ps.size());
   const float *vx = ps.data(Field::VX), *vy = ps.data(Field::VY), *vz = ps.data(Field::VZ);
@@ -160,7 +160,8 @@ float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::v
   const float *bgrad = boundary_gradient_.data(), *bvel = boundary_velocity_term_.data();
   err.resize(n);
   double total = 0.0;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total)
+  float largest = 0.0f;
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(+ : total) reduction(max : largest)
   for (std::int64_t i = 0; i < n; ++i) {
     float div = 0.0f;
     for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
@@ -183,7 +184,9 @@ float DfsphSolver::predict(const ParticleSet& ps, float dt, bool density, std::v
     }
     err[i] = e;
     total += e;
+    largest = std::max(largest, e);
   }
+  if (worst) *worst = largest;
   return n > 0 ? static_cast<float>(total / n) : 0.0f;
 }
 
@@ -336,15 +339,16 @@ void DfsphSolver::integrate(ParticleSet& ps, float dt, StepStats& stats) {
   int it = settings_.density_solver == DensitySolver::GaussSeidel || rescue ? gauss_seidel_density(ps, dt) : 0;
   // Jacobi: the solve; after Gauss-Seidel, a polish should its sweeps have ended above the
   // tolerance (their figure is met during a sweep, this one after it).
-  float e = predict(ps, dt, true, err_);
+  float worst = 0.0f;  // the last prediction's largest
+  float e = predict(ps, dt, true, err_, &worst);
   while ((e > settings_.density_tolerance || it < 2) && it < settings_.max_iterations) {
     correct(ps, 1.0f / dt, true);  // k = e alpha / dt^2, times dt in the update
     ++it;
-    e = predict(ps, dt, true, err_);
+    e = predict(ps, dt, true, err_, &worst);
   }
   stats.pressure_iterations += it;
   stats.density_error = e;
-  stats.max_compression = err_.empty() ? 0.0f : *std::max_element(err_.begin(), err_.end());  // the last prediction's
+  stats.max_compression = worst;
   // Pressure (Pa) that the corrections of this step amount to: an impulse rho0 k per unit mass
   // spread over dt (divergence and density solver together), for output and validation.
   float* p = ps.data(Field::Pressure);
