@@ -40,6 +40,19 @@ target_link_libraries(hemo_example_embed PRIVATE hemo::hemo)
 add_test(NAME Example.Embed COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl)
 set_tests_properties(Example.Embed PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1 ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:PASSIVE)
 
+# The same example in a host's own CMake project (tests/consumer), both ways the README's
+# "Embedding" section offers: find_package of this build installed into a scratch prefix, and the
+# source tree vendored with add_subdirectory (a library build of its own, ~40 s on 2 cores).
+foreach(mode install subdir)
+  add_test(NAME Embedding.${mode}
+           COMMAND ${CMAKE_COMMAND} -DMODE=${mode} -DHEMO_SOURCE=${PROJECT_SOURCE_DIR} -DHEMO_BUILD=${PROJECT_BINARY_DIR}
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_${mode} "-DGENERATOR=${CMAKE_GENERATOR}"
+                   -DCXX=${CMAKE_CXX_COMPILER} "-DCXX_FLAGS=${CMAKE_CXX_FLAGS}" "-DLINK_FLAGS=${CMAKE_EXE_LINKER_FLAGS}"
+                   -DMESH=${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+  set_tests_properties(Embedding.${mode} PROPERTIES TIMEOUT 1200 ENVIRONMENT OMP_NUM_THREADS=1)
+endforeach()
+
 # The command line as a user meets it: the binary's own argument parsing (main.cpp), which the
 # in-process command tests (apps/test_cli.cpp) do not reach. Each runs hemo and checks its exit
 # status and message.
