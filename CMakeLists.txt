@@ -92,7 +92,7 @@ if(HEMO_BUILD_CLI OR HEMO_BUILD_BENCHMARKS OR HEMO_BUILD_TESTS)
   add_library(hemo_apps STATIC apps/common/workloads.cpp apps/common/bench_nnps.cpp
     apps/common/demo.cpp apps/common/contact_query.cpp
     apps/common/bench_collision.cpp apps/common/detect_cmd.cpp apps/common/validation.cpp
-    apps/common/validate_cmd.cpp apps/common/bench_realtime.cpp apps/common/plot.cpp
+    apps/common/validate_cmd.cpp apps/common/bench_realtime.cpp apps/common/plot.cpp apps/common/font.cpp
     apps/common/scene_file.cpp apps/common/plane_cut.cpp apps/common/run_cmd.cpp apps/common/render.cpp
     apps/common/step_report.cpp)
   target_include_directories(hemo_apps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/apps/common)

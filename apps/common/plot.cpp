@@ -8,6 +8,8 @@
 
 #include <zlib.h>
 
+#include "font.hpp"
+
 namespace hemo::apps {
 namespace {
 
@@ -26,9 +28,13 @@ const std::uint8_t* glyph(char c) {
 struct Canvas {
   int w, h;
   std::vector<unsigned char> rgb;
-  Canvas(int w_, int h_) : w(w_), h(h_), rgb(static_cast<std::size_t>(3) * w_ * h_, 255) {}
+  int clip_x0 = 0, clip_y0 = 0, clip_x1, clip_y1;  // the pixels set() may change, inclusive
+  Canvas(int w_, int h_) : w(w_), h(h_), rgb(static_cast<std::size_t>(3) * w_ * h_, 255), clip_x1(w_ - 1), clip_y1(h_ - 1) {}
+  void clip(int x0, int y0, int x1, int y1) {
+    clip_x0 = std::max(0, x0), clip_y0 = std::max(0, y0), clip_x1 = std::min(w - 1, x1), clip_y1 = std::min(h - 1, y1);
+  }
   void set(int x, int y, const std::array<unsigned char, 3>& c) {
-    if (x < 0 || y < 0 || x >= w || y >= h) return;
+    if (x < clip_x0 || y < clip_y0 || x > clip_x1 || y > clip_y1) return;
     std::copy(c.begin(), c.end(), rgb.begin() + 3 * (static_cast<std::size_t>(y) * w + x));
   }
   void line(float x0, float y0, float x1, float y1, const std::array<unsigned char, 3>& c, int thick = 1) {
@@ -51,7 +57,27 @@ struct Canvas {
       x += 4 * scale;
     }
   }
+  /// Words in the 5 x 7 font from (x, y), the top left of the first cell; `up`: turned a quarter
+  /// to the left, reading from bottom to top with (x, y) the bottom left.
+  void words(int x, int y, const std::string& s, const std::array<unsigned char, 3>& color, bool up = false) {
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      const std::uint8_t* g = glyph5x7(s[i]);
+      const int o = static_cast<int>(i) * kGlyphAdvance;
+      for (int r = 0; r < kGlyphHeight; ++r)
+        for (int col = 0; col < kGlyphWidth; ++col)
+          if (g[r] & (16 >> col)) {
+            if (up) set(x + r, y - o - col, color);
+            else set(x + o + col, y + r, color);
+          }
+    }
+  }
+  void fill(int x0, int y0, int x1, int y1, const std::array<unsigned char, 3>& c) {
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) set(x, y, c);
+  }
 };
+
+int words_width(const std::string& s) { return static_cast<int>(s.size()) * kGlyphAdvance; }
 
 std::uint32_t crc32(const unsigned char* p, std::size_t n, std::uint32_t c = 0xffffffffu) {
   for (std::size_t i = 0; i < n; ++i) {
@@ -74,43 +100,108 @@ void chunk(std::ofstream& f, const char* type, const std::vector<unsigned char>&
   f.write(reinterpret_cast<const char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
 }
 
-std::string label(float v) {
-  char s[32];
-  std::snprintf(s, sizeof s, std::abs(v) >= 100 || v == std::floor(v) ? "%.0f" : "%.1f", v);
+/// Ticks for [lo, hi]: the multiples of a step of 1, 2 or 5 times a power of ten that give about
+/// five divisions, and the decimals their labels need.
+struct Ticks {
+  double step = 1.0;
+  int decimals = 0;
+};
+Ticks ticks_for(float lo, float hi) {
+  Ticks t;
+  const double raw = (static_cast<double>(hi) - lo) / 5.0;
+  if (!(raw > 0.0) || !std::isfinite(raw)) return t;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  const double f = raw / mag;
+  t.step = mag * (f <= 1.0 ? 1.0 : f <= 2.0 ? 2.0 : f <= 5.0 ? 5.0 : 10.0);
+  t.decimals = std::max(0, static_cast<int>(-std::floor(std::log10(t.step) + 1e-9)));
+  return t;
+}
+
+std::string label(double v, int decimals) {
+  char s[48];
+  std::snprintf(s, sizeof s, "%.*f", decimals, std::abs(v) < 1e-12 ? 0.0 : v);
   return s;
 }
 
 }  // namespace
 
 Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
+  auto range_ok = [](float lo, float hi) { return std::isfinite(lo) && std::isfinite(hi) && hi > lo; };
+  if (!range_ok(plot.x_min, plot.x_max) || !range_ok(plot.y_min, plot.y_max))
+    return Status::error("plot '" + path.string() + "': an axis range is empty or not finite");
+  // Margins: the tick labels, and a line each for the title and the axes' names.
+  const int left = plot.y_label.empty() ? 70 : 84, right = 20, top = plot.title.empty() ? 20 : 32;
+  const int bottom = plot.x_label.empty() ? 50 : 62;
+  if (plot.width < left + right + 8 || plot.height < top + bottom + 8 || plot.width > 8192 || plot.height > 8192)
+    return Status::error("plot '" + path.string() + "': size " + std::to_string(plot.width) + " x " +
+                         std::to_string(plot.height) + " leaves no room for the axes inside its margins, or is over 8192");
   Canvas c(plot.width, plot.height);
-  const int left = 70, right = 20, top = 20, bottom = 50;
   const float pw = static_cast<float>(plot.width - left - right), ph = static_cast<float>(plot.height - top - bottom);
   auto X = [&](float x) { return left + (x - plot.x_min) / (plot.x_max - plot.x_min) * pw; };
   auto Y = [&](float y) { return top + ph - (y - plot.y_min) / (plot.y_max - plot.y_min) * ph; };
   const std::array<unsigned char, 3> black{0, 0, 0}, grey{220, 220, 220};
-  // Grid, ticks and labels: 5 divisions per axis.
-  for (int k = 0; k <= 5; ++k) {
-    const float xv = plot.x_min + k * (plot.x_max - plot.x_min) / 5, yv = plot.y_min + k * (plot.y_max - plot.y_min) / 5;
+  // Grid, ticks and labels at round values, about five divisions per axis.
+  const Ticks tx = ticks_for(plot.x_min, plot.x_max), ty = ticks_for(plot.y_min, plot.y_max);
+  for (double v = std::ceil(plot.x_min / tx.step - 1e-6) * tx.step; v <= plot.x_max + 1e-6 * tx.step; v += tx.step) {
+    const float xv = static_cast<float>(v);
     c.line(X(xv), static_cast<float>(top), X(xv), top + ph, grey);
+    const std::string lx = label(v, tx.decimals);
+    c.text(static_cast<int>(X(xv)) - 4 * static_cast<int>(lx.size()), top + static_cast<int>(ph) + 10, lx);
+  }
+  for (double v = std::ceil(plot.y_min / ty.step - 1e-6) * ty.step; v <= plot.y_max + 1e-6 * ty.step; v += ty.step) {
+    const float yv = static_cast<float>(v);
     c.line(static_cast<float>(left), Y(yv), left + pw, Y(yv), grey);
-    c.text(static_cast<int>(X(xv)) - 8, top + static_cast<int>(ph) + 10, label(xv));
-    const std::string ly = label(yv);
+    const std::string ly = label(v, ty.decimals);
     c.text(left - 10 - 8 * static_cast<int>(ly.size()), static_cast<int>(Y(yv)) - 5, ly);
   }
   c.line(static_cast<float>(left), top + ph, left + pw, top + ph, black, 2);
   c.line(static_cast<float>(left), static_cast<float>(top), static_cast<float>(left), top + ph, black, 2);
+  auto dot = [&](int px, int py, const std::array<unsigned char, 3>& color) {
+    for (int dy = -3; dy <= 3; ++dy)
+      for (int dx = -3; dx <= 3; ++dx)
+        if (dx * dx + dy * dy <= 9) c.set(px + dx, py + dy, color);
+  };
+  // The series inside the axes only (a point off the range is not drawn over the labels).
+  c.clip(left, top, left + static_cast<int>(pw), top + static_cast<int>(ph));
   for (const PlotSeries& s : plot.series) {
     for (std::size_t i = 0; i < s.points.size(); ++i) {
       const auto [x, y] = s.points[i];
       if (s.markers) {
-        for (int dy = -3; dy <= 3; ++dy)
-          for (int dx = -3; dx <= 3; ++dx)
-            if (dx * dx + dy * dy <= 9) c.set(static_cast<int>(X(x)) + dx, static_cast<int>(Y(y)) + dy, s.color);
+        dot(static_cast<int>(X(x)), static_cast<int>(Y(y)), s.color);
       } else if (i > 0) {
         const auto [x0, y0] = s.points[i - 1];
-        c.line(X(x0), Y(y0), X(x), Y(y), s.color, 2);
+        c.line(X(x0), Y(y0), X(x), Y(y), s.color, std::max(1, s.thickness));
       }
+    }
+  }
+  c.clip(0, 0, c.w - 1, c.h - 1);
+  // Title above the plot, the axes' names beside their ticks.
+  if (!plot.title.empty()) c.words(left + (static_cast<int>(pw) - words_width(plot.title)) / 2, 10, plot.title, black);
+  if (!plot.x_label.empty())
+    c.words(left + (static_cast<int>(pw) - words_width(plot.x_label)) / 2, plot.height - 17, plot.x_label, black);
+  if (!plot.y_label.empty())
+    c.words(6, top + (static_cast<int>(ph) + words_width(plot.y_label)) / 2, plot.y_label, black, /*up=*/true);
+  // The legend: the labelled series in a framed box at the plot's top left (an empty corner in
+  // every plot of the report), one line each, its swatch a short line or a dot.
+  int entries = 0, widest = 0;
+  for (const PlotSeries& s : plot.series)
+    if (!s.label.empty()) ++entries, widest = std::max(widest, words_width(s.label));
+  if (entries > 0) {
+    const int x0 = left + 8, y0 = top + 6, swatch = 18;
+    const int x1 = x0 + 6 + swatch + 6 + widest + 4, y1 = y0 + 4 + entries * (kGlyphLine + 2) + 2;
+    c.fill(x0, y0, x1, y1, {255, 255, 255});
+    c.line(static_cast<float>(x0), static_cast<float>(y0), static_cast<float>(x1), static_cast<float>(y0), grey);
+    c.line(static_cast<float>(x0), static_cast<float>(y1), static_cast<float>(x1), static_cast<float>(y1), grey);
+    c.line(static_cast<float>(x0), static_cast<float>(y0), static_cast<float>(x0), static_cast<float>(y1), grey);
+    c.line(static_cast<float>(x1), static_cast<float>(y0), static_cast<float>(x1), static_cast<float>(y1), grey);
+    int y = y0 + 5;
+    for (const PlotSeries& s : plot.series) {
+      if (s.label.empty()) continue;
+      const int mid = y + kGlyphHeight / 2;
+      if (s.markers) dot(x0 + 6 + swatch / 2, mid, s.color);
+      else c.line(static_cast<float>(x0 + 6), static_cast<float>(mid), static_cast<float>(x0 + 6 + swatch), static_cast<float>(mid), s.color, 2);
+      c.words(x0 + 6 + swatch + 6, y, s.label, black);
+      y += kGlyphLine + 2;
     }
   }
   return write_png(path, c.w, c.h, c.rgb);

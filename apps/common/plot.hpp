@@ -1,6 +1,7 @@
 #pragma once
-/// A small line/scatter plotter writing PNG (RGB, zlib), for the validation report. Axes with ticks and numeric labels; series are told apart
-/// by colour, and the report's caption names them.
+/// A small line/scatter plotter writing PNG (RGB, zlib), for the validation report: axes with
+/// ticks and numeric labels, a title and axis names, and a legend of the labelled series, so that
+/// the picture reads on its own.
 #include <array>
 #include <filesystem>
 #include <string>
@@ -15,11 +16,14 @@ struct PlotSeries {
   std::vector<std::pair<float, float>> points;
   std::array<unsigned char, 3> color{0, 0, 0};
   bool markers = false;  ///< dots instead of a polyline
+  std::string label;     ///< its legend entry; empty: not in the legend
+  int thickness = 2;     ///< of the polyline, pixels
 };
 
 struct Plot {
   int width = 640, height = 420;
   float x_min = 0, x_max = 1, y_min = 0, y_max = 1;
+  std::string title, x_label, y_label;  ///< empty: none
   std::vector<PlotSeries> series;
 };
 

@@ -135,8 +135,10 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       const bool akinci = bm == BoundaryModel::Akinci;
       pts.color = k == SolverKind::Wcsph ? (akinci ? std::array<unsigned char, 3>{150, 200, 150} : std::array<unsigned char, 3>{0, 150, 0})
                   : k == SolverKind::Pbf   ? (akinci ? std::array<unsigned char, 3>{240, 190, 120} : std::array<unsigned char, 3>{230, 130, 0})
+                  : gs                     ? std::array<unsigned char, 3>{130, 40, 200}
                                            : (akinci ? std::array<unsigned char, 3>{150, 170, 230} : std::array<unsigned char, 3>{0, 70, 220});
       for (std::size_t i = 0; i < hs.depth.size(); i += 3) pts.points.emplace_back(1e3f * hs.depth[i], hs.pressure[i]);
+      pts.label = solver + ", " + std::string(boundary_model_name(bm));
       hydro_plot.series.push_back(pts);
       hydro_plot.x_max = std::max(hydro_plot.x_max, 1e3f * hs.height);
       std::ofstream f(dir / ("hydrostatic_" + name + ".csv"));
@@ -160,14 +162,20 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
     // to 100 projections per step).
     tank_row(SolverKind::Pbf, BoundaryModel::Short, DensitySolver::Jacobi, o.quick ? 1.5 : 2.5);
     hydro_plot.y_max = 1.5f * 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max;
-    hydro_plot.series.push_back({{{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}}, {0, 0, 0}, false});
+    PlotSeries exact;
+    exact.points = {{0.0f, 0.0f}, {hydro_plot.x_max, 1060.0f * 9.81f * 1e-3f * hydro_plot.x_max}};
+    exact.label = "rho g depth";
+    hydro_plot.series.push_back(exact);
+    hydro_plot.title = "Hydrostatic tank: pressure against depth (every third particle)";
+    hydro_plot.x_label = "depth (mm)";
+    hydro_plot.y_label = "pressure (Pa)";
     if (Status st = write_plot_png(hydro_plot, dir / "hydrostatic.png"); !st) err << st.message() << "\n";
     md << "\nGoals: bottom pressure within 2% of rho g H, layer-mean profile RMS below 3% of rho g H, speeds below "
           "1e-3 sqrt(g H) at the end (every particle; the checks column: at how many instants 0.1 s apart in the "
           "last fifth of the run every particle was, a tank at rest having bursts of a few particles). Boundary models (FluidSettings::boundary_model): akinci, one layer of samples with the fluid's "
           "kernel; short, samples 0.4 spacings apart with half the kernel support, calibrated to the fluid a wall "
           "replaces.\n\n![pressure against depth](hydrostatic.png)\n\n*Pressure (Pa) against depth (mm): every "
-          "third particle, WCSPH green, DFSPH blue, PBF orange (pale: akinci, dark: short); black line rho g depth.*\n\n";
+          "third particle, WCSPH green, DFSPH blue (its Gauss-Seidel density solver violet), PBF orange (pale: akinci, dark: short); black line rho g depth.*\n\n";
   }
 
   // Dam break: the implicit solvers at each resolution, WCSPH at the first beside them for the wall time.
@@ -182,12 +190,18 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
       f << "T,Z\n";
       for (const auto& [T, Z] : martin_moyce_square()) f << T << "," << Z << "\n";
     }
-    Plot dam_plot;
-    dam_plot.x_max = 3.2f;
-    dam_plot.y_min = 1.0f;
-    dam_plot.y_max = 5.0f;
+    Plot dam_plot{.width = 720, .height = 480, .x_min = 0.0f, .x_max = 3.2f, .y_min = 1.0f, .y_max = 5.0f,
+                  .title = "Dam break: surge front against Martin & Moyce 1952",
+                  .x_label = "T = t sqrt(g / a), each run shifted by its best shift", .y_label = "Z = x / a", .series = {}};
     PlotSeries experiment;
     experiment.markers = true;
+    experiment.label = "Martin & Moyce 1952";
+    // Each run's error against the experiment, point by point: how close, at a glance (its range
+    // is set from the errors below).
+    Plot error_plot{.width = 720, .height = 480, .x_min = 0.0f, .x_max = 3.2f, .y_min = -20.0f, .y_max = 30.0f,
+                    .title = "Dam break: error of the surge front against Martin & Moyce 1952",
+                    .x_label = "T = t sqrt(g / a) of the experiment's points",
+                    .y_label = "(Z - Z_experiment) / Z_experiment (%)", .series = {}};
     for (const auto& [T, Z] : martin_moyce_square()) experiment.points.emplace_back(T, Z);
     struct DamRun {
       SolverKind solver;
@@ -222,19 +236,46 @@ int validate_command(const ValidateOptions& o, std::ostream& out, std::ostream& 
         for (std::size_t i = 0; i < db.T.size(); ++i) f << db.T[i] << "," << db.Z[i] << "\n";
         PlotSeries curve;
         curve.color = dam_color(k, q, k == SolverKind::Wcsph ? 1 : nres, bm == BoundaryModel::Akinci);
+        curve.label = std::string(solver_name(k)) + ", " + std::string(boundary_model_name(bm)) + ", " +
+                      std::to_string(per_a) + " per a";
         for (std::size_t i = 0; i < db.T.size(); ++i)
           if (db.T[i] + db.shift <= dam_plot.x_max) curve.points.emplace_back(db.T[i] + db.shift, std::min(db.Z[i], dam_plot.y_max));
         dam_plot.series.push_back(curve);
+        PlotSeries off = curve;  // its error at the experiment's points, in percent
+        off.points.clear();
+        for (const auto& [T, e] : db.errors) off.points.emplace_back(T, 100.0f * e);
+        error_plot.series.push_back(off);
       }
     }
     dam_plot.series.push_back(experiment);
     if (Status st = write_plot_png(dam_plot, dir / "dam_break.png"); !st) err << st.message() << "\n";
+    // The narrowest of three ranges (ticks every 10, 20, 50%) that holds every run's errors; a
+    // run off even the widest is drawn along its edge.
+    float lo = 0.0f, hi = 0.0f;
+    for (const PlotSeries& e : error_plot.series)
+      for (const auto& pt : e.points) lo = std::min(lo, pt.second), hi = std::max(hi, pt.second);
+    for (const auto& [a, b] : {std::pair{-20.0f, 30.0f}, std::pair{-40.0f, 60.0f}, std::pair{-100.0f, 150.0f}}) {
+      error_plot.y_min = a, error_plot.y_max = b;
+      if (lo >= a && hi <= b) break;
+    }
+    for (PlotSeries& e : error_plot.series)
+      for (auto& pt : e.points) pt.second = std::clamp(pt.second, error_plot.y_min, error_plot.y_max);
+    for (float bound : {-10.0f, 10.0f}) {  // the goal's band
+      PlotSeries b;
+      b.points = {{0.0f, bound}, {error_plot.x_max, bound}};
+      b.thickness = 1;
+      if (bound > 0.0f) b.label = "goal: within 10%";
+      error_plot.series.push_back(b);
+    }
+    if (Status st = write_plot_png(error_plot, dir / "dam_break_error.png"); !st) err << st.message() << "\n";
     md << "\nGoal: within 10% of the experiment for T <= 3 after a time shift of at most 0.2, each finer run closer "
           "than the one before it (`--dam-resolutions` sets the resolutions). "
           "Surge fronts: `dam_break_*.csv` (T, Z); experiment: `martin_moyce.csv`.\n\n![surge front](dam_break.png)\n\n"
+          "![error of the surge front](dam_break_error.png)\n\n"
           "*Surge front Z = x / a against T = t sqrt(g / a), each run shifted by its best shift: DFSPH blue, WCSPH "
           "green, PBF orange, darker at each finer resolution (pale: akinci boundary, strong: short); dots: Martin "
-          "& Moyce 1952.*\n\n";
+          "& Moyce 1952. Second plot: each run's relative error at the experiment's points (the error the "
+          "table's columns summarise), the goal's band at +-10%.*\n\n";
   }
 
   // Drop on a tilted plate, films on the underside, shear-thinning blood.

@@ -385,6 +385,8 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
       res.shift = shift;
     }
   }
+  for (const auto& [T, Z] : martin_moyce_square())
+    if (T <= 3.0f) res.errors.emplace_back(T, (z_at(T - res.shift) - Z) / Z);
   return res;
 }
 

@@ -2,6 +2,7 @@
 /// The physical validation cases, defined once: the test suite runs them small, `hemo validate`
 /// runs them at two resolutions and writes the report.
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hemo/simulation.hpp"
@@ -84,6 +85,8 @@ struct DamBreakResult {
   float shift = 0.0f;        ///< time shift (in T) applied to the simulation, |shift| <= 0.2
   float max_rel_error = 0.0f;///< over the experiment's points with T <= 3, after the shift
   float mean_rel_error = 0.0f;
+  /// (T, (Z_sim - Z) / Z) at each of the experiment's points with T <= 3, after the shift.
+  std::vector<std::pair<float, float>> errors;
 };
 /// The experiment: (T, Z) of Martin & Moyce 1952, square column.
 const std::vector<std::pair<float, float>>& martin_moyce_square();
