@@ -138,9 +138,11 @@ int demo_liver(const DemoOptions& o, std::ostream& out, std::ostream& err) {
       if (Status s = reconstruct_fluid_surface(ps, surface_settings, blood_surface); !s)
         return fail(err, s, 1);
       std::snprintf(name, sizeof name, "frame_%04d.png", f);
+      char caption[96];
+      std::snprintf(caption, sizeof caption, "Hemo demo   t = %.2f s   %zu blood particles", sim.time(), ps.size());
       if (Status s = write_picture(camera, sim.tissue().vertices(), sim.tissue().triangles(),
                                    std::span<const PicturePart>(&liver_part, 1), blood_surface, dir / name,
-                                   &scene.settings.fluid.domain.box); !s)
+                                   &scene.settings.fluid.domain.box, caption); !s)
         return fail(err, s, 1);
       picture_s += omp_get_wtime() - a;
     }

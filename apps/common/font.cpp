@@ -1,5 +1,6 @@
 #include "font.hpp"
 
+#include <algorithm>
 #include <array>
 #include <string>
 
@@ -126,6 +127,28 @@ constexpr auto kRows = rows_of_art();
 const std::uint8_t* glyph5x7(char c) {
   const int i = static_cast<unsigned char>(c);
   return kRows[i >= 32 && i <= 126 ? i - 32 : '?' - 32].data();
+}
+
+void draw_text(unsigned char* rgb, int width, int height, int x, int y, std::string_view s,
+               const std::array<unsigned char, 3>& color, int scale, bool up) {
+  scale = std::max(1, scale);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const std::uint8_t* g = glyph5x7(s[i]);
+    const int o = static_cast<int>(i) * kGlyphAdvance * scale;
+    for (int r = 0; r < kGlyphHeight; ++r)
+      for (int col = 0; col < kGlyphWidth; ++col) {
+        if (!(g[r] & (16 >> col))) continue;
+        for (int a = 0; a < scale; ++a)
+          for (int b = 0; b < scale; ++b) {
+            // Along the text: o + col * scale + a; across it: r * scale + b.
+            const int u = o + col * scale + a, v = r * scale + b;
+            const int px = up ? x + v : x + u, py = up ? y - u : y + v;
+            if (px < 0 || py < 0 || px >= width || py >= height) continue;
+            unsigned char* p = rgb + 3 * (static_cast<std::size_t>(py) * width + px);
+            p[0] = color[0], p[1] = color[1], p[2] = color[2];
+          }
+      }
+  }
 }
 
 }  // namespace hemo::apps

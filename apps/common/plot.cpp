@@ -60,16 +60,7 @@ struct Canvas {
   /// Words in the 5 x 7 font from (x, y), the top left of the first cell; `up`: turned a quarter
   /// to the left, reading from bottom to top with (x, y) the bottom left.
   void words(int x, int y, const std::string& s, const std::array<unsigned char, 3>& color, bool up = false) {
-    for (std::size_t i = 0; i < s.size(); ++i) {
-      const std::uint8_t* g = glyph5x7(s[i]);
-      const int o = static_cast<int>(i) * kGlyphAdvance;
-      for (int r = 0; r < kGlyphHeight; ++r)
-        for (int col = 0; col < kGlyphWidth; ++col)
-          if (g[r] & (16 >> col)) {
-            if (up) set(x + r, y - o - col, color);
-            else set(x + o + col, y + r, color);
-          }
-    }
+    draw_text(rgb.data(), w, h, x, y, s, color, 1, up);  // drawn after the series: the whole image
   }
   void fill(int x0, int y0, int x1, int y1, const std::array<unsigned char, 3>& c) {
     for (int y = y0; y <= y1; ++y)
@@ -77,7 +68,7 @@ struct Canvas {
   }
 };
 
-int words_width(const std::string& s) { return static_cast<int>(s.size()) * kGlyphAdvance; }
+int words_width(const std::string& s) { return text_width(s); }
 
 std::uint32_t crc32(const unsigned char* p, std::size_t n, std::uint32_t c = 0xffffffffu) {
   for (std::size_t i = 0; i < n; ++i) {

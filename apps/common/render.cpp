@@ -8,6 +8,7 @@
 
 #include "hemo/parallel.hpp"
 
+#include "font.hpp"
 #include "plot.hpp"
 
 namespace hemo::apps {
@@ -149,7 +150,7 @@ Image render(std::span<const RenderMesh> meshes, const Camera& cam) {
 
 Status write_picture(const Camera& camera, std::span<const Vec3f> vertices, std::span<const Triangle> triangles,
                      std::span<const PicturePart> parts, const SurfaceMesh& blood, const std::filesystem::path& file,
-                     const Aabb* ground) {
+                     const Aabb* ground, std::string_view caption) {
   std::vector<RenderMesh> meshes;
   SurfaceMesh floor;
   if (ground && !ground->empty()) {
@@ -183,7 +184,10 @@ Status write_picture(const Camera& camera, std::span<const Vec3f> vertices, std:
     meshes.push_back(m);
   }
   meshes.push_back(RenderMesh{blood.vertices, blood.triangles, {0.45f, 0.01f, 0.02f}, 0.55f});
-  const Image img = render(meshes, camera);
+  Image img = render(meshes, camera);
+  // Twice the font's size from 960 pixels wide up (a line of ~75 characters), once below.
+  const int scale = img.width >= 960 ? 2 : 1;
+  draw_text(img.rgb.data(), img.width, img.height, 8 * scale, 8 * scale, caption, {50, 50, 55}, scale);
   return write_png(file, img.width, img.height, img.rgb);
 }
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <filesystem>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "hemo/fluid_surface.hpp"
@@ -70,9 +71,11 @@ struct PicturePart {
 };
 
 /// One frame's picture as PNG: the tissue's parts and the blood's surface, wet red; with
-/// `ground`, that box's face lowest along the camera's up (the fluid domain's floor) in light grey.
+/// `ground`, that box's face lowest along the camera's up (the fluid domain's floor) in light grey;
+/// `caption` (e.g. the frame's time) written in its top left corner.
 Status write_picture(const Camera& camera, std::span<const Vec3f> tissue_vertices,
                      std::span<const Triangle> tissue_triangles, std::span<const PicturePart> parts,
-                     const SurfaceMesh& blood, const std::filesystem::path& file, const Aabb* ground = nullptr);
+                     const SurfaceMesh& blood, const std::filesystem::path& file, const Aabb* ground = nullptr,
+                     std::string_view caption = {});
 
 }  // namespace hemo::apps

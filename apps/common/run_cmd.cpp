@@ -183,9 +183,12 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     if (o.images) {
       const double a = omp_get_wtime();
       std::snprintf(name, sizeof name, "frame_%04d.png", f);
+      char caption[160];
+      std::snprintf(caption, sizeof caption, "%.60s   t = %.2f s   %zu blood particles",
+                    std::filesystem::path(o.scene).stem().string().c_str(), sim.time(), sim.particles().size());
       if (Status s = write_picture(pictures.camera, sim.tissue().vertices(), sim.tissue().triangles(), pictures.parts,
                                    blood_surface, dir / name,
-                                   sc.settings.fluid.domain.enabled ? &sc.settings.fluid.domain.box : nullptr); !s)
+                                   sc.settings.fluid.domain.enabled ? &sc.settings.fluid.domain.box : nullptr, caption); !s)
         return fail(err, s.message(), 1);
       image_ms += 1e3 * (omp_get_wtime() - a);
     }

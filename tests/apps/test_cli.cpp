@@ -16,6 +16,7 @@
 #include "plot.hpp"
 #include "workloads.hpp"
 #include "../mutate.hpp"
+#include "../png.hpp"
 #include "../scratch.hpp"
 
 using namespace hemo;
@@ -410,65 +411,6 @@ TEST(ValidateCli, NamesABadCaseOrResolutionListBeforeTouchingTheOutputFolder) {
   EXPECT_FALSE(fs::exists(o.out_dir));
 }
 
-/// The pixels of a PNG that write_png made (RGB, 8 bits, one IDAT, filter 0 on every row),
-/// checking its structure on the way: signature, IHDR's size, chunk lengths that add up to the
-/// file, an IEND, and each row's filter byte. Empty where any of that fails (with a gtest failure).
-std::vector<unsigned char> read_plot_png(const fs::path& file, std::uint32_t w, std::uint32_t h) {
-  std::ifstream in(file, std::ios::binary);
-  std::vector<unsigned char> b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (b.size() <= 8u + 25u) {
-    ADD_FAILURE() << file << ": " << b.size() << " bytes";
-    return {};
-  }
-  const unsigned char sig[8] = {137, 'P', 'N', 'G', 13, 10, 26, 10};
-  EXPECT_TRUE(std::equal(sig, sig + 8, b.begin()));
-  auto be32 = [&](std::size_t o) { return (std::uint32_t{b[o]} << 24) | (b[o + 1] << 16) | (b[o + 2] << 8) | b[o + 3]; };
-  EXPECT_EQ(std::string(b.begin() + 12, b.begin() + 16), "IHDR");
-  EXPECT_EQ(be32(16), w);
-  EXPECT_EQ(be32(20), h);
-  // Walk the chunks: lengths add up to the file; IDAT inflates to every scanline, each with its
-  // filter byte.
-  std::size_t o = 8;
-  bool end = false;
-  const std::size_t stride = 3u * w + 1u;
-  std::vector<unsigned char> raw(h * stride + 16u);
-  uLongf raw_size = 0;
-  while (o + 12 <= b.size()) {
-    const std::uint32_t len = be32(o);
-    const std::string type(b.begin() + o + 4, b.begin() + o + 8);
-    if (type == "IDAT") {
-      raw_size = raw.size();
-      EXPECT_EQ(uncompress(raw.data(), &raw_size, b.data() + o + 8, len), Z_OK);
-    }
-    if (type == "IEND") end = true;
-    o += 12 + len;
-  }
-  EXPECT_TRUE(end);
-  EXPECT_EQ(o, b.size());
-  if (raw_size != h * stride) {
-    ADD_FAILURE() << file << ": " << raw_size << " bytes of scanlines, not " << h * stride;
-    return {};
-  }
-  std::vector<unsigned char> rgb;
-  for (std::size_t row = 0; row < h; ++row) {
-    EXPECT_EQ(raw[row * stride], 0u);
-    rgb.insert(rgb.end(), raw.begin() + row * stride + 1, raw.begin() + (row + 1) * stride);
-  }
-  return rgb;
-}
-
-/// How many pixels of rectangle [x0, x1) x [y0, y1) of a w-wide image have colour c.
-std::size_t count_colour(const std::vector<unsigned char>& rgb, std::size_t w, std::size_t x0, std::size_t x1,
-                         std::size_t y0, std::size_t y1, std::array<unsigned char, 3> c) {
-  std::size_t n = 0;
-  for (std::size_t y = y0; y < y1; ++y)
-    for (std::size_t x = x0; x < x1; ++x) {
-      const unsigned char* p = &rgb[3 * (y * w + x)];
-      n += p[0] == c[0] && p[1] == c[1] && p[2] == c[2];
-    }
-  return n;
-}
-
 TEST(ValidateCli, RunsTheChosenCasesAtTheChosenResolutionsAndChecksEachFinerRunAgainstTheOneBefore) {
   apps::ValidateOptions o;
   o.out_dir = tmp("validate_dam_only").string();
@@ -514,7 +456,7 @@ TEST(ValidateCli, RunsTheChosenCasesAtTheChosenResolutionsAndChecksEachFinerRunA
   EXPECT_FALSE(fs::exists(fs::path(o.out_dir) / "hydrostatic.png"));
   // The error plot: the runs' curves in their colours (and their legend swatches), the report
   // naming the picture.
-  const std::vector<unsigned char> rgb = read_plot_png(fs::path(o.out_dir) / "dam_break_error.png", 720, 480);
+  const std::vector<unsigned char> rgb = hemo::test::read_png(fs::path(o.out_dir) / "dam_break_error.png", 720, 480);
   ASSERT_FALSE(rgb.empty());
   std::size_t coloured = 0;  // neither the background, the grid's grey nor the black of axes and words
   for (std::size_t q = 0; q + 2 < rgb.size(); q += 3)
@@ -533,9 +475,9 @@ TEST(Plot, WritesAWellFormedPng) {
   p.series.push_back(line);
   const fs::path file = tmp("plot.png");
   ASSERT_TRUE(apps::write_plot_png(p, file).ok());
-  const std::vector<unsigned char> rgb = read_plot_png(file, 120, 80);
+  const std::vector<unsigned char> rgb = hemo::test::read_png(file, 120, 80);
   ASSERT_FALSE(rgb.empty());
-  EXPECT_GT(count_colour(rgb, 120, 0, 120, 0, 80, {255, 0, 0}), 20u);  // the plot's red line
+  EXPECT_GT(hemo::test::count_colour(rgb, 120, 0, 120, 0, 80, {255, 0, 0}), 20u);  // the plot's red line
 }
 
 TEST(Plot, TitleAxisNamesAndLegendAreDrawnWhereTheyBelong) {
@@ -561,23 +503,23 @@ TEST(Plot, TitleAxisNamesAndLegendAreDrawnWhereTheyBelong) {
     p.series = {s, quiet};
     const fs::path file = tmp(words ? "plot_words.png" : "plot_bare.png");
     EXPECT_TRUE(apps::write_plot_png(p, file).ok());
-    return read_plot_png(file, 400, 300);
+    return hemo::test::read_png(file, 400, 300);
   };
   const std::vector<unsigned char> with = make(true), without = make(false);
   ASSERT_FALSE(with.empty());
   ASSERT_FALSE(without.empty());
   // Legend: the plot area starts at x 84, y 32 with words; its swatch is in the first 40 pixels
   // of the area's top left, the entry's words to its right.
-  EXPECT_GT(count_colour(with, 400, 84, 124, 32, 60, teal), 10u);
-  EXPECT_GT(count_colour(with, 400, 124, 260, 32, 60, black), 40u);
-  EXPECT_EQ(count_colour(with, 400, 84, 260, 32, 60, plum), 0u);
-  EXPECT_EQ(count_colour(without, 400, 70, 260, 20, 60, teal), 0u);
+  EXPECT_GT(hemo::test::count_colour(with, 400, 84, 124, 32, 60, teal), 10u);
+  EXPECT_GT(hemo::test::count_colour(with, 400, 124, 260, 32, 60, black), 40u);
+  EXPECT_EQ(hemo::test::count_colour(with, 400, 84, 260, 32, 60, plum), 0u);
+  EXPECT_EQ(hemo::test::count_colour(without, 400, 70, 260, 20, 60, teal), 0u);
   // Title band above the area, x name below the tick labels, y name left of them.
-  EXPECT_GT(count_colour(with, 400, 0, 400, 8, 20, black), 40u);
-  EXPECT_EQ(count_colour(without, 400, 0, 400, 0, 14, black), 0u);
-  EXPECT_GT(count_colour(with, 400, 84, 380, 280, 292, black), 20u);
-  EXPECT_GT(count_colour(with, 400, 4, 16, 32, 238, black), 40u);
-  EXPECT_EQ(count_colour(without, 400, 4, 16, 0, 300, black), 0u);
+  EXPECT_GT(hemo::test::count_colour(with, 400, 0, 400, 8, 20, black), 40u);
+  EXPECT_EQ(hemo::test::count_colour(without, 400, 0, 400, 0, 14, black), 0u);
+  EXPECT_GT(hemo::test::count_colour(with, 400, 84, 380, 280, 292, black), 20u);
+  EXPECT_GT(hemo::test::count_colour(with, 400, 4, 16, 32, 238, black), 40u);
+  EXPECT_EQ(hemo::test::count_colour(without, 400, 4, 16, 0, 300, black), 0u);
 }
 
 TEST(Plot, CharactersOutsideThePrintableAsciiAreDrawnAsQuestionMarks) {
@@ -601,7 +543,7 @@ TEST(Plot, CharactersOutsideThePrintableAsciiAreDrawnAsQuestionMarks) {
   p.series = {s};
   const fs::path file = tmp("plot_odd.png");
   ASSERT_TRUE(apps::write_plot_png(p, file).ok());
-  EXPECT_FALSE(read_plot_png(file, 200, 100).empty());
+  EXPECT_FALSE(hemo::test::read_png(file, 200, 100).empty());
 }
 
 TEST(Plot, AnEmptyOrNonFiniteRangeOrAnImpossibleSizeIsRefusedWithAMessage) {

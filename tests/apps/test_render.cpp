@@ -3,6 +3,8 @@
 #include <vector>
 
 #include "../meshes.hpp"
+#include "../png.hpp"
+#include "../scratch.hpp"
 #include "render.hpp"
 #include "validation.hpp"
 
@@ -64,4 +66,34 @@ TEST(Render, TheBoxCameraFramesTheBoxAndTheCutawayShowsWhatIsInside) {
     c2.threads = threads;
     EXPECT_EQ(apps::render(std::vector<RenderMesh>{walls, red}, c2).rgb, img.rgb) << threads << " threads";
   }
+}
+
+TEST(Render, APictureCarriesItsCaptionInItsTopLeftCornerAndNothingElseChanges) {
+  const Vec3f lo(0.0f, 0.0f, 0.0f), hi(0.2f, 0.2f, 0.1f);
+  const Camera cam = apps::camera_for_box(Aabb{lo, hi}, Vec3f(0, 0, 1), 320, 240);
+  const SurfaceMesh organ = hemo::test::closed_box(Vec3f(0.05f, 0.05f, 0.0f), Vec3f(0.15f, 0.15f, 0.08f));
+  const apps::PicturePart part{0, organ.triangles.size(), true, Vec3f::Zero()};
+  const SurfaceMesh no_blood;
+  const auto dir = hemo::test::scratch_dir("render");
+  ASSERT_TRUE(apps::write_picture(cam, organ.vertices, organ.triangles, std::span(&part, 1), no_blood, dir / "plain.png").ok());
+  ASSERT_TRUE(apps::write_picture(cam, organ.vertices, organ.triangles, std::span(&part, 1), no_blood,
+                                  dir / "captioned.png", nullptr, "t = 1.25 s   4704 blood particles")
+                  .ok());
+  const std::vector<unsigned char> plain = hemo::test::read_png(dir / "plain.png", 320, 240);
+  const std::vector<unsigned char> captioned = hemo::test::read_png(dir / "captioned.png", 320, 240);
+  ASSERT_EQ(plain.size(), captioned.size());
+  ASSERT_FALSE(plain.empty());
+  // Below 960 pixels wide the caption is the font at scale 1 from (8, 8): 34 characters of 6
+  // pixels, 7 rows. Inside that box its ink, dark grey; outside it every pixel as without it.
+  std::size_t ink = 0, changed_outside = 0;
+  for (int y = 0; y < 240; ++y)
+    for (int x = 0; x < 320; ++x) {
+      const std::size_t q = 3 * (static_cast<std::size_t>(y) * 320 + x);
+      const bool differs = !std::equal(&plain[q], &plain[q] + 3, &captioned[q]);
+      const bool inside = x >= 8 && x < 8 + 34 * 6 && y >= 8 && y < 8 + 7;
+      if (inside) ink += captioned[q] == 50 && captioned[q + 1] == 50 && captioned[q + 2] == 55;
+      else changed_outside += differs;
+    }
+  EXPECT_GT(ink, 34u * 8u);
+  EXPECT_EQ(changed_outside, 0u);
 }
