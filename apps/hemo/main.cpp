@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--threads", run.threads, "OpenMP threads (0 = all)")->check(CLI::Range(0, 1024));
 
   hemo::apps::ValidateOptions val;
-  auto* val_cmd = app.add_subcommand("validate", "Physical validation cases: report.md and CSV series");
+  auto* val_cmd = app.add_subcommand("validate", "Physical validation cases: report.md, PNG plots and CSV series");
   val_cmd->add_option("--out", val.out_dir, "Output folder")->capture_default_str();
   val_cmd->add_flag("--overwrite", val.overwrite, "Replace files in a non-empty output folder");
   val_cmd->add_flag("--quick", val.quick, "Smaller resolutions");
