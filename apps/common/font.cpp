@@ -130,14 +130,15 @@ const std::uint8_t* glyph5x7(char c) {
 }
 
 void draw_text(unsigned char* rgb, int width, int height, int x, int y, std::string_view s,
-               const std::array<unsigned char, 3>& color, int scale, bool up) {
+               const std::array<unsigned char, 3>& color, int scale, bool up, const BitmapFont& font) {
   scale = std::max(1, scale);
   for (std::size_t i = 0; i < s.size(); ++i) {
-    const std::uint8_t* g = glyph5x7(s[i]);
-    const int o = static_cast<int>(i) * kGlyphAdvance * scale;
-    for (int r = 0; r < kGlyphHeight; ++r)
-      for (int col = 0; col < kGlyphWidth; ++col) {
-        if (!(g[r] & (16 >> col))) continue;
+    const std::uint8_t* g = font.glyph(s[i]);
+    if (!g) continue;
+    const int o = static_cast<int>(i) * font.advance * scale;
+    for (int r = 0; r < font.height; ++r)
+      for (int col = 0; col < font.width; ++col) {
+        if (!(g[r] & (1u << (font.width - 1 - col)))) continue;
         for (int a = 0; a < scale; ++a)
           for (int b = 0; b < scale; ++b) {
             // Along the text: o + col * scale + a; across it: r * scale + b.

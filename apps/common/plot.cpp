@@ -13,8 +13,8 @@
 namespace hemo::apps {
 namespace {
 
-// 3x5 digits, '.', '-' (bit 2 = left column), rows top to bottom.
-const std::uint8_t* glyph(char c) {
+// The tick labels' font: 3x5 digits, '.', '-' (bit 2 = left column), rows top to bottom.
+const std::uint8_t* tick_glyph(char c) {
   static const std::uint8_t digits[10][5] = {{7, 5, 5, 5, 7}, {2, 6, 2, 2, 7}, {7, 1, 7, 4, 7}, {7, 1, 7, 1, 7},
                                              {5, 5, 7, 1, 1}, {7, 4, 7, 1, 7}, {7, 4, 7, 5, 7}, {7, 1, 1, 1, 1},
                                              {7, 5, 7, 5, 7}, {7, 5, 7, 1, 7}};
@@ -24,6 +24,7 @@ const std::uint8_t* glyph(char c) {
   if (c == '-') return minus;
   return nullptr;
 }
+constexpr BitmapFont kTickFont{tick_glyph, 3, 5, 4};
 
 struct Canvas {
   int w, h;
@@ -46,29 +47,20 @@ struct Canvas {
         for (int dx = 0; dx < thick; ++dx) set(x + dx, y + dy, c);
     }
   }
-  void text(int x, int y, const std::string& s, int scale = 2) {
-    for (char ch : s) {
-      if (const std::uint8_t* g = glyph(ch))
-        for (int r = 0; r < 5; ++r)
-          for (int col = 0; col < 3; ++col)
-            if (g[r] & (4 >> col))
-              for (int a = 0; a < scale; ++a)
-                for (int b = 0; b < scale; ++b) set(x + col * scale + a, y + r * scale + b, {0, 0, 0});
-      x += 4 * scale;
-    }
-  }
+  /// Tick labels, in their font at scale 2 (drawn before the series' clip: the whole image).
+  void text(int x, int y, const std::string& s) { draw_text(rgb.data(), w, h, x, y, s, {0, 0, 0}, 2, false, kTickFont); }
   /// Words in the 5 x 7 font from (x, y), the top left of the first cell; `up`: turned a quarter
   /// to the left, reading from bottom to top with (x, y) the bottom left.
   void words(int x, int y, const std::string& s, const std::array<unsigned char, 3>& color, bool up = false) {
     draw_text(rgb.data(), w, h, x, y, s, color, 1, up);  // drawn after the series: the whole image
   }
-  void fill(int x0, int y0, int x1, int y1, const std::array<unsigned char, 3>& c) {
+  /// The box [x0, x1] x [y0, y1] filled with `inside`, its edge drawn in `edge`.
+  void framed_box(int x0, int y0, int x1, int y1, const std::array<unsigned char, 3>& inside,
+                  const std::array<unsigned char, 3>& edge) {
     for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) set(x, y, c);
+      for (int x = x0; x <= x1; ++x) set(x, y, x == x0 || x == x1 || y == y0 || y == y1 ? edge : inside);
   }
 };
-
-int words_width(const std::string& s) { return text_width(s); }
 
 std::uint32_t crc32(const unsigned char* p, std::size_t n, std::uint32_t c = 0xffffffffu) {
   for (std::size_t i = 0; i < n; ++i) {
@@ -167,24 +159,20 @@ Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
   }
   c.clip(0, 0, c.w - 1, c.h - 1);
   // Title above the plot, the axes' names beside their ticks.
-  if (!plot.title.empty()) c.words(left + (static_cast<int>(pw) - words_width(plot.title)) / 2, 10, plot.title, black);
+  if (!plot.title.empty()) c.words(left + (static_cast<int>(pw) - text_width(plot.title)) / 2, 10, plot.title, black);
   if (!plot.x_label.empty())
-    c.words(left + (static_cast<int>(pw) - words_width(plot.x_label)) / 2, plot.height - 17, plot.x_label, black);
+    c.words(left + (static_cast<int>(pw) - text_width(plot.x_label)) / 2, plot.height - 17, plot.x_label, black);
   if (!plot.y_label.empty())
-    c.words(6, top + (static_cast<int>(ph) + words_width(plot.y_label)) / 2, plot.y_label, black, /*up=*/true);
+    c.words(6, top + (static_cast<int>(ph) + text_width(plot.y_label)) / 2, plot.y_label, black, /*up=*/true);
   // The legend: the labelled series in a framed box at the plot's top left (an empty corner in
   // every plot of the report), one line each, its swatch a short line or a dot.
   int entries = 0, widest = 0;
   for (const PlotSeries& s : plot.series)
-    if (!s.label.empty()) ++entries, widest = std::max(widest, words_width(s.label));
+    if (!s.label.empty()) ++entries, widest = std::max(widest, text_width(s.label));
   if (entries > 0) {
     const int x0 = left + 8, y0 = top + 6, swatch = 18;
     const int x1 = x0 + 6 + swatch + 6 + widest + 4, y1 = y0 + 4 + entries * (kGlyphLine + 2) + 2;
-    c.fill(x0, y0, x1, y1, {255, 255, 255});
-    c.line(static_cast<float>(x0), static_cast<float>(y0), static_cast<float>(x1), static_cast<float>(y0), grey);
-    c.line(static_cast<float>(x0), static_cast<float>(y1), static_cast<float>(x1), static_cast<float>(y1), grey);
-    c.line(static_cast<float>(x0), static_cast<float>(y0), static_cast<float>(x0), static_cast<float>(y1), grey);
-    c.line(static_cast<float>(x1), static_cast<float>(y0), static_cast<float>(x1), static_cast<float>(y1), grey);
+    c.framed_box(x0, y0, x1, y1, {255, 255, 255}, grey);
     int y = y0 + 5;
     for (const PlotSeries& s : plot.series) {
       if (s.label.empty()) continue;

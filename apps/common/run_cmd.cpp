@@ -107,9 +107,9 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
   if (o.seconds >= 0.0) sc.duration = o.seconds;
   if (o.fps > 0.0) sc.fps = o.fps;
   sc.settings.fluid.threads = o.threads;
-  const std::filesystem::path dir = o.out_dir.empty()
-                                        ? std::filesystem::path("out") / std::filesystem::path(o.scene).stem()
-                                        : std::filesystem::path(o.out_dir);
+  const std::string scene_name = std::filesystem::path(o.scene).stem().string();  // the default folder's, the pictures' caption's
+  const std::filesystem::path dir =
+      o.out_dir.empty() ? std::filesystem::path("out") / scene_name : std::filesystem::path(o.out_dir);
   if (Status s = prepare_output_dir(dir, o.overwrite); !s) return fail(err, s.message(), 2);
   if (Status s = write_resolved_scene(o.scene, dir / "scene.json"); !s) return fail(err, s.message(), 1);
 
@@ -184,8 +184,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
       const double a = omp_get_wtime();
       std::snprintf(name, sizeof name, "frame_%04d.png", f);
       char caption[160];
-      std::snprintf(caption, sizeof caption, "%.60s   t = %.2f s   %zu blood particles",
-                    std::filesystem::path(o.scene).stem().string().c_str(), sim.time(), sim.particles().size());
+      std::snprintf(caption, sizeof caption, "%.60s   t = %.2f s   %zu blood particles", scene_name.c_str(), sim.time(),
+                    sim.particles().size());
       if (Status s = write_picture(pictures.camera, sim.tissue().vertices(), sim.tissue().triangles(), pictures.parts,
                                    blood_surface, dir / name,
                                    sc.settings.fluid.domain.enabled ? &sc.settings.fluid.domain.box : nullptr, caption); !s)
