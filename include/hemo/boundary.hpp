@@ -218,7 +218,11 @@ class BoundarySamples {
   // Binned samples of this step: the steady part, then the moving part.
   std::vector<std::uint32_t> bsrc_;
   std::vector<float> bx_, by_, bz_, bvx_, bvy_, bvz_, bvol_;
-  std::vector<std::uint8_t> used_;
+  // Which binned samples some particle lists: a bit per sample, an array per thread of the lists'
+  // pass (no thread writes another's), `used_stride_` bytes apart, ORed by the compaction.
+  std::vector<std::uint8_t> used_bits_;
+  std::size_t used_stride_ = 0;
+  int used_threads_ = 0;
   std::vector<std::uint32_t> active_;  // binned samples with fluid neighbours
   // A still surface binned the same way as at the last bind: the last bind's active samples,
   // whose volumes and records still hold, and the samples active now that were not then.

@@ -3,16 +3,11 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <atomic>
-#include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numbers>
 #include <sstream>
-
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 #include "../collision/simd.hpp"
 #include "../core/radix_sort.hpp"
@@ -626,7 +621,11 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   const float *fx = grid.sorted_x(), *fy = grid.sorted_y(), *fz = grid.sorted_z();
   const auto occupied = grid.occupied_cells();
   const std::int64_t nc = static_cast<std::int64_t>(occupied.size());
-  used_.resize(std::max(used_.size(), nb), 0);  // all zero between binds (reset below)
+  // A bit per binned sample and thread, zeroed every bind (2 x 15 KB for the pour's ~120,000);
+  // 8 bytes of slack for the last block's two-byte store.
+  used_threads_ = threads;
+  used_stride_ = (nb + 7) / 8 + 8;
+  used_bits_.assign(static_cast<std::size_t>(threads) * used_stride_, 0);
   local_lists_.resize(threads);
   list_owner_.resize(nf);
   list_start_.resize(nf);
@@ -647,10 +646,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     // flagged used once per cell, not once per particle that lists it (~8 per cell; the flags'
     // scattered byte stores were a quarter of this pass).
     std::vector<std::uint8_t> cell_near;
-    // (Hoisted: the lanes' vector stores and the flags' byte stores may alias the vectors'
-    // members, which the loops would otherwise load again at every block.)
+    // (Hoisted: the lanes' vector stores and the flags' stores may alias the vectors' members,
+    // which the loops would otherwise load again at every block.)
     const float *sbx = bx_.data(), *sby = by_.data(), *sbz = bz_.data();
-    std::uint8_t* used = used_.data();
+    std::uint8_t* used = used_bits_.data() + static_cast<std::size_t>(tid) * used_stride_;
     // Contiguous shares of the cells: each thread's lists and flags stay in its own cache (bench
     // realtime, two and three alternating runs: boundary 0.383-0.395 ms per step on the still
     // liver against 0.427-0.437 with chunks of 64 cells handed out dynamically, 1.80-1.83 against
@@ -713,12 +712,17 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
         list_start_[p] = static_cast<std::uint32_t>(start);
         offsets_[p + 1] = static_cast<std::uint32_t>(n - start);
       }
+      // The cell's near lanes into this thread's bits: a block's eight at once, branch-free (a
+      // byte store per near lane, a loop over its bits, mispredicted on their counts and took
+      // as many samples as the lanes' distances: perf of the still pour, 2026-12-25).
       const std::uint8_t* cn = cell_near.data();
       for (const auto& [rs, re] : ranges)
-        for (std::uint32_t b = rs; b < re; b += 8, ++cn)
-          for (unsigned m = *cn; m != 0; m &= m - 1)
-            std::atomic_ref<std::uint8_t>(used[b + static_cast<unsigned>(std::countr_zero(m))])
-                .store(1, std::memory_order_relaxed);
+        for (std::uint32_t b = rs; b < re; b += 8, ++cn) {
+          std::uint16_t w;
+          std::memcpy(&w, used + (b >> 3), sizeof w);
+          w = static_cast<std::uint16_t>(w | (static_cast<unsigned>(*cn) << (b & 7u)));
+          std::memcpy(used + (b >> 3), &w, sizeof w);
+        }
     }
   }
   for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
@@ -749,20 +753,21 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     std::uint32_t* out = first;
     std::uint32_t b = b0;
     for (; b + 16 <= b1; b += 16) {
-#if defined(__SSE2__)
-      // One compare and a byte mask for the sixteen flags (the loop of shifts compiled to scalar code).
-      const __m128i f = _mm_loadu_si128(reinterpret_cast<const __m128i*>(used_.data() + b));
-      const unsigned m = ~static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(f, _mm_setzero_si128()))) & 0xffffu;
-#else
-      unsigned m = 0;
-      for (int k = 0; k < 16; ++k) m |= static_cast<unsigned>(used_[b + k] != 0) << k;
-#endif
+      unsigned m = 0;  // the sixteen samples' bits, over every thread's array
+      for (int u = 0; u < used_threads_; ++u) {
+        std::uint16_t w;
+        std::memcpy(&w, used_bits_.data() + static_cast<std::size_t>(u) * used_stride_ + (b >> 3), sizeof w);
+        m |= w;
+      }
       out = detail::simd::append_lanes(out, b, m & 0xffu);
       out = detail::simd::append_lanes(out, b + 8, m >> 8);
     }
     for (; b < b1; ++b) {
+      unsigned bit = 0;
+      for (int u = 0; u < used_threads_; ++u)
+        bit |= (used_bits_[static_cast<std::size_t>(u) * used_stride_ + (b >> 3)] >> (b & 7u)) & 1u;
       *out = b;
-      out += used_[b];
+      out += bit;
     }
     compact_count_[t + 1] = static_cast<std::size_t>(out - first);
 #pragma omp barrier
@@ -783,7 +788,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
       active_[a] = sb;
       active_samples_[a] = bsrc_[sb];
       active_by_sample_[a] = sb;
-      used_[sb] = 0;
     }
   }
   if (!surface_->still())

@@ -829,19 +829,25 @@ TEST(Boundary, ListsVolumesAndVelocitiesDoNotDependOnTheThreadCount) {
   for (Vec3f& v : moved) v.x() += 0.0003f;
   ASSERT_TRUE(liver.set_positions(moved).ok());
   const std::vector<Vec3f> pts = random_points_in_box(moved, 20000, 11);
-  Bound one, two;
+  Bound one;
   bind_samples(pts, liver, d, h, one, 1);
-  bind_samples(pts, liver, d, h, two, 2);
   ASSERT_GT(one.stats.active, 10000u);
-  ASSERT_EQ(one.stats.active, two.stats.active);
-  ASSERT_TRUE(std::equal(one.samples.offsets().begin(), one.samples.offsets().end(), two.samples.offsets().begin(),
-                         two.samples.offsets().end()));
-  ASSERT_TRUE(std::equal(one.samples.indices().begin(), one.samples.indices().end(), two.samples.indices().begin(),
-                         two.samples.indices().end()));
-  for (std::uint32_t q : one.samples.indices()) {
-    ASSERT_EQ(one.samples.volume()[q], two.samples.volume()[q]);
-    ASSERT_EQ(one.samples.vx()[q], two.samples.vx()[q]);
-    ASSERT_NEAR(one.samples.vx()[q], 0.3f, 1e-3f);  // 0.3 mm over the 1 ms step
+  // Two threads, and three (more than the cores here: each thread of the lists' pass marks the
+  // samples it lists in an array of its own, which the compaction joins).
+  for (int threads : {2, 3}) {
+    SCOPED_TRACE(threads);
+    Bound two;
+    bind_samples(pts, liver, d, h, two, threads);
+    ASSERT_EQ(one.stats.active, two.stats.active);
+    ASSERT_TRUE(std::equal(one.samples.offsets().begin(), one.samples.offsets().end(), two.samples.offsets().begin(),
+                           two.samples.offsets().end()));
+    ASSERT_TRUE(std::equal(one.samples.indices().begin(), one.samples.indices().end(), two.samples.indices().begin(),
+                           two.samples.indices().end()));
+    for (std::uint32_t q : one.samples.indices()) {
+      ASSERT_EQ(one.samples.volume()[q], two.samples.volume()[q]);
+      ASSERT_EQ(one.samples.vx()[q], two.samples.vx()[q]);
+      ASSERT_NEAR(one.samples.vx()[q], 0.3f, 1e-3f);  // 0.3 mm over the 1 ms step
+    }
   }
 }
 
