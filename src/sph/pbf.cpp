@@ -261,14 +261,23 @@ void PbfSolver::boundary_records(const ParticleSet& ps, float dt) {
   const bool moving = !bd->still();  // a still surface's velocities are zero
   boundary_records_.resize(4 * static_cast<std::size_t>(bo[n]));
   float* rec = boundary_records_.data();
-#pragma omp parallel for num_threads(threads_for(settings_.threads, ps.size())) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i)
-    for (std::uint32_t k = bo[i]; k < bo[i + 1]; ++k) {
+  // One flat loop over every listed pair (the lists lie back to back): a loop per particle
+  // ended at an unpredictable count each time.
+  const std::int64_t pairs = static_cast<std::int64_t>(bo[n]);
+  const int threads = threads_for(settings_.threads, ps.size());
+  if (moving) {
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (std::int64_t k = 0; k < pairs; ++k) {
       const std::uint32_t b = bi[k];
-      float* r = rec + 4 * static_cast<std::size_t>(k);
+      float* r = rec + 4 * k;
       std::memcpy(r, src + 4 * static_cast<std::size_t>(b), 4 * sizeof(float));
-      if (moving) r[0] += dt * bvx[b], r[1] += dt * bvy[b], r[2] += dt * bvz[b];
+      r[0] += dt * bvx[b], r[1] += dt * bvy[b], r[2] += dt * bvz[b];
     }
+  } else {
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (std::int64_t k = 0; k < pairs; ++k)
+      std::memcpy(rec + 4 * k, src + 4 * static_cast<std::size_t>(bi[k]), 4 * sizeof(float));
+  }
 }
 
 void PbfSolver::projection_pass(const ParticleSet& ps) {
