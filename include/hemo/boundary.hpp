@@ -237,8 +237,9 @@ class BoundarySamples {
   int pad_ = 0;
   int threads_ = 0;  // the last bind's thread request, for set_velocities
   std::vector<CacheAligned<std::vector<std::uint32_t>>> local_lists_;  // per thread, during bind
-  std::vector<std::uint16_t> list_owner_;                // per fluid particle: thread of its list
-  std::vector<std::uint32_t> list_start_;                // and where it starts there
+  // Per thread of the lists' pass: the first fluid particle of its contiguous share and how many
+  // entries its buffer holds (its particles' lists back to back, in particle order).
+  std::vector<std::size_t> share_first_, share_entries_;
   std::vector<std::uint64_t> scratch_keys_;  // per sample: its key in its part's box, or none
   std::vector<std::pair<std::uint64_t, std::uint32_t>> sparse_scratch_;
   std::vector<std::uint32_t> part_end_;  // dense binning: samples in each thread's cells (prefix)

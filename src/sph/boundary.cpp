@@ -627,8 +627,8 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
   used_stride_ = (nb + 7) / 8 + 8;
   used_bits_.assign(static_cast<std::size_t>(threads) * used_stride_, 0);
   local_lists_.resize(threads);
-  list_owner_.resize(nf);
-  list_start_.resize(nf);
+  share_first_.assign(threads, nf);
+  share_entries_.assign(threads, 0);
   const Bins* parts[2];  // the parts that hold samples
   int nparts = 0;
   for (const Bins* bins : {&steady_, &moving_})
@@ -640,7 +640,7 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     // branch-free (append_lanes; a loop over the near lanes' bits mispredicted on their
     // unpredictable counts).
     std::vector<std::uint32_t>& out = local_lists_[tid];
-    std::size_t n = 0;
+    std::size_t n = 0, first = nf;  // entries written; the share's first particle
     std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
     // The near lanes of each block of the cell's ranges over all its particles: a sample is
     // flagged used once per cell, not once per particle that lists it (~8 per cell; the flags'
@@ -654,9 +654,10 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
     // realtime, two and three alternating runs: boundary 0.383-0.395 ms per step on the still
     // liver against 0.427-0.437 with chunks of 64 cells handed out dynamically, 1.80-1.83 against
     // 1.86-1.87 on the squashed one; shares of equal particle counts instead: 0.423-0.430).
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
     for (std::int64_t ci = 0; ci < nc; ++ci) {
       const OccupiedCell& cell = occupied[ci];
+      if (first == nf) first = cell.particles.begin;
       const Vec3i c = cell.coords + Vec3i::Constant(pad_);
       ranges.clear();
       std::size_t lanes = 0;  // lanes a particle of this cell writes at most
@@ -708,8 +709,6 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
             n = static_cast<std::size_t>(append_lanes(o + n, b, near) - o);
             *cn |= static_cast<std::uint8_t>(near);
           }
-        list_owner_[p] = static_cast<std::uint16_t>(tid);
-        list_start_[p] = static_cast<std::uint32_t>(start);
         offsets_[p + 1] = static_cast<std::uint32_t>(n - start);
       }
       // The cell's near lanes into this thread's bits: a block's eight at once, branch-free (a
@@ -724,15 +723,18 @@ Status BoundarySamples::bind(const UniformGrid& grid, const CubicSplineKernel& k
           std::memcpy(used + (b >> 3), &w, sizeof w);
         }
     }
+    share_first_[tid] = first;
+    share_entries_[tid] = n;
   }
   for (std::size_t p = 0; p < nf; ++p) offsets_[p + 1] += offsets_[p];
   indices_.resize(offsets_[nf]);  // every entry written below (a resize without a clear fills only growth)
-  const std::int64_t nfi = static_cast<std::int64_t>(nf);
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::int64_t p = 0; p < nfi; ++p) {
-    const std::uint32_t* src = local_lists_[list_owner_[p]].data() + list_start_[p];
-    std::copy(src, src + (offsets_[p + 1] - offsets_[p]), indices_.data() + offsets_[p]);
-  }
+  // Each thread's buffer in one copy (a copy per particle, of ~11 entries, cost a call and its
+  // size branches each time).
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+  for (int t = 0; t < threads; ++t)
+    if (share_entries_[t] > 0)
+      std::memcpy(indices_.data() + offsets_[share_first_[t]], local_lists_[t].data(),
+                  share_entries_[t] * sizeof(std::uint32_t));
 
   // The samples some fluid particle reads, in binned order: sixteen flags at a time, their set
   // lanes appended branch-free, into a buffer that keeps its size (a resize of active_ to nb
