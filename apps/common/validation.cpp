@@ -368,25 +368,25 @@ DamBreakResult run_dam_break(SolverKind solver, float a, int per_a, int depth_la
     return res.Z.back();
   };
   res.max_rel_error = 1e30f;
+  std::vector<std::pair<float, float>> errors;  // (T, signed relative error) at one shift
   for (int k = -20; k <= 20; ++k) {
     const float shift = 0.01f * k;
+    errors.clear();
     float worst = 0.0f, sum = 0.0f;
-    int count = 0;
     for (const auto& [T, Z] : martin_moyce_square()) {
       if (T > 3.0f) continue;
-      const float e = std::abs(z_at(T - shift) - Z) / Z;
+      errors.emplace_back(T, (z_at(T - shift) - Z) / Z);
+      const float e = std::abs(errors.back().second);
       worst = std::max(worst, e);
       sum += e;
-      ++count;
     }
     if (worst < res.max_rel_error) {
       res.max_rel_error = worst;
-      res.mean_rel_error = sum / count;
+      res.mean_rel_error = sum / static_cast<float>(errors.size());
       res.shift = shift;
+      res.errors = errors;
     }
   }
-  for (const auto& [T, Z] : martin_moyce_square())
-    if (T <= 3.0f) res.errors.emplace_back(T, (z_at(T - res.shift) - Z) / Z);
   return res;
 }
 
