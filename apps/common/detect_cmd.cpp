@@ -5,9 +5,11 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <ostream>
 #include <sstream>
+#include <string_view>
 
 #include "commands.hpp"
 #include "contact_query.hpp"
@@ -74,6 +76,35 @@ Status read_particles_csv(const std::string& path, ParticleArrays& p) {
   return {};
 }
 
+namespace {
+
+/// Why --out must not be replaced (empty: it may). A rerun writes over its own earlier output, so
+/// tools that call `hemo detect` again with the same path keep working; any other existing file
+/// (a mesh, a scene, someone's notes given by a slip of the path) is left alone.
+std::string replaceable_output(const std::string& path) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) return {};  // a new file (or an unreadable path: open says)
+  if (std::filesystem::is_directory(st)) return "--out '" + path + "' is a folder; give a file path";
+  if (!std::filesystem::is_regular_file(st)) return {};  // a device or pipe (/dev/stdout): nothing kept in it
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return "--out '" + path + "' exists and cannot be read; refusing to overwrite it";
+  // Its first bytes only (a large binary file may hold no line break at all).
+  static constexpr std::string_view kHeader = "particle,triangle,distance";
+  char head[kHeader.size() + 2] = {};
+  in.read(head, sizeof head);
+  const std::string_view got(head, static_cast<std::size_t>(in.gcount()));
+  if (got.empty()) return {};  // empty
+  if (got.substr(0, kHeader.size()) == kHeader &&
+      (got.size() == kHeader.size() || got[kHeader.size()] == '\n' || got.substr(kHeader.size()) == "\r\n"))
+    return {};
+  return "--out '" + path +
+         "' exists and is not a contacts file of hemo detect (its first line is not 'particle,triangle,distance'); "
+         "refusing to overwrite it: remove it or give another path";
+}
+
+}  // namespace
+
 int detect_command(const DetectOptions& o, std::ostream& out, std::ostream& err) {
   auto fail = [&](const std::string& msg) {
     err << "hemo detect: " << msg << "\n";
@@ -96,6 +127,7 @@ int detect_command(const DetectOptions& o, std::ostream& out, std::ostream& err)
     for (const std::string& in : {o.mesh, o.mesh_prev, o.particles})
       if (!in.empty() && std::filesystem::exists(o.out, ec) && std::filesystem::equivalent(o.out, in, ec))
         return fail("--out '" + o.out + "' is one of the input files; refusing to overwrite it");
+    if (const std::string why = replaceable_output(o.out); !why.empty()) return fail(why);
   }
   const double t0 = omp_get_wtime();
   // Unwelded: triangle corners then correspond one to one between MESH and MESH0 for any format.

@@ -106,6 +106,46 @@ TEST(DetectCli, OutputContractAndDetectorAgreement) {
   EXPECT_EQ(ss.str(), reference);
 }
 
+TEST(DetectCli, OutReplacesOnlyAnEarlierContactsFileOrAnEmptyOne) {
+  write(tmp("p_out.csv"), "x,y,z\n0,0,0\n");
+  write(tmp("tri.obj"), "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n");
+  apps::DetectOptions o;
+  o.mesh = tmp("tri.obj").string();
+  o.particles = tmp("p_out.csv").string();
+  o.radius = 0.5;
+  const std::string contacts = "particle,triangle,distance\n0,0,0\n";
+  auto content = [](const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  };
+  // A file that is not an earlier output (a path given by a slip: notes, a mesh, a scene) is kept.
+  for (const std::string& kept : {std::string("my notes\n"), std::string("particle,triangle,distance,extra\n1,2,3,4\n"),
+                                  std::string("particle,triangle")}) {
+    write(tmp("kept.txt"), kept);
+    o.out = tmp("kept.txt").string();
+    const CliRun r = detect(o);
+    EXPECT_NE(r.code, 0) << kept;
+    EXPECT_NE(r.err.find("refusing to overwrite"), std::string::npos) << r.err;
+    EXPECT_EQ(content(tmp("kept.txt")), kept) << "the user's file must be untouched";
+  }
+  // An earlier run's output (also with CRLF line ends, as a spreadsheet saves it) and an empty
+  // file are replaced: a tool that reruns detect into the same path keeps working.
+  for (const std::string& old : {std::string("particle,triangle,distance\n5,6,0.25\n"), std::string("particle,triangle,distance\r\n"),
+                                 std::string("particle,triangle,distance"), std::string()}) {
+    write(tmp("again.csv"), old);
+    o.out = tmp("again.csv").string();
+    const CliRun r = detect(o);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(content(tmp("again.csv")), contacts);
+  }
+  // A folder is named as such.
+  fs::create_directories(tmp("a_folder"));
+  o.out = tmp("a_folder").string();
+  const CliRun r = detect(o);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("is a folder"), std::string::npos) << r.err;
+}
+
 TEST(DetectCli, WithoutPreviousColumnsPreviousEqualsCurrent) {
   write(tmp("p3.csv"), particles_csv(false));
   apps::DetectOptions o;
