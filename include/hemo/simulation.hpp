@@ -74,8 +74,12 @@ class Simulation {
 
   /// Advances one host frame of length frame_dt: the tissue moves linearly from its current
   /// positions to `target` (same vertex count) over the frame, split over as many steps as
-  /// stability needs. `target` empty: the tissue stays still.
+  /// stability needs. `target` empty: the tissue stays still. A frame that would need more than
+  /// kMaxStepsPerFrame steps is refused with a message: a target vertex far from where it was
+  /// (before the frame's first step, nothing changed), or a fluid whose stable step collapsed
+  /// (before the step that found it).
   Status advance(double frame_dt, std::span<const Vec3f> target, SimulationStepStats& total);
+  static constexpr double kMaxStepsPerFrame = 1e6;
 
  private:
   void emit(SimulationStepStats& stats);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 namespace hemo {
 
@@ -206,11 +207,25 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
                          std::to_string(tissue_.vertices().size()) + " tissue vertices");
   frame_start_.assign(tissue_.vertices().begin(), tissue_.vertices().end());
   float max_motion = 0.0f;
+  std::size_t fastest = 0;
   for (std::size_t v = 0; moving && v < target.size(); ++v) {
     if (!target[v].allFinite()) return Status::error("advance: target position " + std::to_string(v) + " is not finite");
-    max_motion = std::max(max_motion, (target[v] - frame_start_[v]).norm());
+    if (const float d = (target[v] - frame_start_[v]).norm(); d > max_motion) max_motion = d, fastest = v;
   }
+  // In double for the check below: a vertex handed over 1e20 m away has a float norm of infinity.
+  const double farthest = moving ? (target[fastest] - frame_start_[fastest]).cast<double>().norm() : 0.0;
   const float limit = settings_.max_tissue_motion * settings_.fluid.particle_radius;
+  // A frame that needs more steps than kMaxStepsPerFrame comes from input no simulation can use
+  // (a vertex handed over kilometres from where it was, a blown-up particle): refused, where
+  // stepping it would not end in any useful time.
+  if (farthest > kMaxStepsPerFrame * static_cast<double>(limit)) {
+    std::ostringstream msg;
+    msg << "advance: tissue vertex " << fastest << " moves " << farthest << " m in this frame; at most "
+        << settings_.max_tissue_motion << " particle radii (" << limit << " m) per step that would take "
+        << std::ceil(farthest / limit) << " steps (the limit is " << kMaxStepsPerFrame
+        << "): check the positions handed over";
+    return Status::error(msg.str());
+  }
   // The tissue's bound on a step (none for a still tissue).
   const double tissue_dt = max_motion > 0.0f ? frame_dt * limit / max_motion : std::numeric_limits<double>::infinity();
   if (tissue_.triangle_count() > 0) (void)tissue_.set_positions(frame_start_);  // previous = current
@@ -225,6 +240,13 @@ Status Simulation::advance(double frame_dt, std::span<const Vec3f> target, Simul
     const double left = frame_dt - t;
     const double longest = std::min(tissue_dt, static_cast<double>(stable));
     const double pieces = std::max(1.0, std::ceil(left / longest - 1e-9));
+    if (!(pieces <= kMaxStepsPerFrame)) {  // the tissue's bound was checked above: the fluid's
+      std::ostringstream msg;
+      msg << "advance: the fluid's stable step is " << stable << " s (set by " << step_limit_name(stable_limit_)
+          << "), so the rest of this frame (" << left << " s) would take " << pieces << " steps (the limit is "
+          << kMaxStepsPerFrame << ")";
+      return Status::error(msg.str());
+    }
     const double dt = left / pieces;
     // The bound that set `longest` (the frame's split into equal steps follows from it), or the
     // caller's frame if the whole frame is shorter than that bound.

@@ -219,3 +219,44 @@ TEST(StepLimit, AdvanceNamesTheTissueAndTheFrame) {
   EXPECT_EQ(st2.steps, 1);
   EXPECT_EQ(st2.fluid.limited_by[static_cast<int>(StepLimit::Caller)], 1);
 }
+
+// Simulation::advance refuses a frame it could not finish in any useful time, with a message,
+// instead of stepping forever: a target vertex handed over far from where it was (before the
+// frame's first step: the tissue and the time stay as they were) or a frame so long that the
+// fluid's stable step would need more than kMaxStepsPerFrame steps. A fast but real motion runs.
+TEST(StepLimit, AdvanceRefusesAFrameThatWouldNeedMoreStepsThanTheLimit) {
+  SimulationSettings s;
+  s.fluid.solver = SolverKind::Pbf;
+  s.fluid.particle_radius = 0.001f;
+  ASSERT_TRUE(s.validate().ok());
+  Simulation sim(s);
+  apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
+  SurfaceMesh tri;
+  tri.vertices = {Vec3f(0.5f, 0.5f, 0.5f), Vec3f(0.6f, 0.5f, 0.5f), Vec3f(0.5f, 0.6f, 0.5f)};
+  tri.triangles = {{0, 1, 2}};
+  ASSERT_TRUE(sim.tissue().set_mesh(tri).ok());
+  const std::size_t n = sim.particles().size();
+  for (const float far : {1e20f, 1e4f}) {  // 1e4 m: 1e7 radii, a float norm still finite
+    std::vector<Vec3f> target = tri.vertices;
+    target[2].y() += far;
+    SimulationStepStats st;
+    const Status r = sim.advance(1.0 / 60.0, target, st);
+    ASSERT_FALSE(r.ok()) << far;
+    EXPECT_NE(r.message().find("tissue vertex 2 moves"), std::string::npos) << r.message();
+    EXPECT_EQ(st.steps, 0);
+    EXPECT_EQ(sim.time(), 0.0);
+    EXPECT_EQ(sim.tissue().vertices()[2], tri.vertices[2]);
+  }
+  // A frame of 1e6 s: the fluid's step (at most max_time_step) would need over 1e6 steps.
+  SimulationStepStats st;
+  const Status r = sim.advance(1e6, {}, st);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("the fluid's stable step"), std::string::npos) << r.message();
+  EXPECT_EQ(sim.time(), 0.0);
+  // 10 cm in a frame (6 m/s): 100 steps of a radius, and the simulation goes on.
+  std::vector<Vec3f> target = tri.vertices;
+  for (Vec3f& v : target) v.x() += 0.1f;
+  ASSERT_TRUE(sim.advance(1.0 / 60.0, target, st).ok());
+  EXPECT_GE(st.steps, 100);
+  EXPECT_EQ(sim.particles().size(), n);
+}
