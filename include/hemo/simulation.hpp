@@ -70,6 +70,7 @@ class Simulation {
 
   /// One step of length min(stable, max_dt), with the tissue moving from its previous to its
   /// current positions during it (call tissue().set_positions before, for a moving tissue).
+  /// max_dt must be positive and finite (else an error, nothing changed).
   Status step(float max_dt, SimulationStepStats& stats);
 
   /// Advances one host frame of length frame_dt: the tissue moves linearly from its current

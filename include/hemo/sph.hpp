@@ -164,6 +164,9 @@ inline constexpr int kStepLimits = 6;
 /// "max_time_step", "viscous", "speed", "force", "caller", "tissue".
 const char* step_limit_name(StepLimit limit);
 
+/// Ok for a step length the solvers can take (positive and finite); else an error naming `who`.
+Status check_step_length(const char* who, float max_dt);
+
 /// Timings (ms) and counters of one step; flags instead of silence when something went wrong.
 struct StepStats {
   float dt = 0.0f;
@@ -227,12 +230,14 @@ class FluidSolver {
   virtual float stable_time_step(const ParticleSet& particles, StepLimit& limit) const = 0;
   /// Advances velocities and positions by dt (the implicit solver corrects the density here),
   /// then the box domain and sinks. Stores the start-of-step positions in the Prev fields.
+  /// dt must be positive and finite (step() checks it; check_step_length).
   virtual void integrate(ParticleSet& particles, float dt, StepStats& stats) = 0;
 
   /// Drops the particles that integrate flagged (non-finite, outside the kill box). Indices of
   /// the grid are stale afterwards; call it after anything that reads the grid (collision).
   std::size_t remove_flagged_particles(ParticleSet& particles);
-  /// compute_forces + integrate + remove_flagged_particles with dt = min(stable, max_dt).
+  /// compute_forces + integrate + remove_flagged_particles with dt = min(stable, max_dt); max_dt
+  /// must be positive and finite (else an error, nothing changed).
   Status step(ParticleSet& particles, float max_dt, StepStats& stats, BoundarySamples* boundary = nullptr);
 
   /// The NNPS grid of the last compute_forces (bins the start-of-step positions).

@@ -193,6 +193,7 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
 }
 
 Status Simulation::step(float max_dt, SimulationStepStats& stats) {
+  if (Status s = check_step_length("step", max_dt); !s) return s;
   float stable = 0.0f;
   if (Status s = begin_step(stats, stable, true); !s) return s;
   stats.fluid.limited_by[static_cast<int>(max_dt < stable ? StepLimit::Caller : stable_limit_)] += 1;

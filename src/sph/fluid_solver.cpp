@@ -696,7 +696,17 @@ void FluidSolver::advance_positions(ParticleSet& ps, float dt, StepStats& stats)
   stats.dt = dt;
 }
 
+Status check_step_length(const char* who, float max_dt) {
+  if (max_dt > 0.0f && std::isfinite(max_dt)) return {};
+  std::ostringstream msg;
+  msg << who << ": max_dt must be positive and finite (got " << max_dt << ")";
+  return Status::error(msg.str());
+}
+
 Status FluidSolver::step(ParticleSet& ps, float max_dt, StepStats& stats, BoundarySamples* boundary) {
+  // (A NaN or zero step made every particle non-finite, and they were all removed; a negative one
+  // ran time backwards.)
+  if (Status s = check_step_length("step", max_dt); !s) return s;
   if (Status s = compute_forces(ps, stats, boundary); !s) return s;
   StepLimit limit;
   const float stable = stable_time_step(ps, limit);

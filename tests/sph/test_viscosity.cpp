@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <limits>
 
 #include "hemo/simulation.hpp"
 #include "hemo/sph.hpp"
@@ -259,4 +260,38 @@ TEST(StepLimit, AdvanceRefusesAFrameThatWouldNeedMoreStepsThanTheLimit) {
   ASSERT_TRUE(sim.advance(1.0 / 60.0, target, st).ok());
   EXPECT_GE(st.steps, 100);
   EXPECT_EQ(sim.particles().size(), n);
+}
+
+// A step length that is NaN, zero or negative is refused with a message: before, NaN and (for the
+// implicit solvers) zero made every particle non-finite, and all were removed; a negative one ran
+// time backwards.
+TEST(StepLimit, StepRefusesALengthThatIsNotPositiveAndFinite) {
+  for (const SolverKind k : {SolverKind::Wcsph, SolverKind::Dfsph, SolverKind::Pbf}) {
+    SimulationSettings s;
+    s.fluid.solver = k;
+    s.fluid.particle_radius = 0.001f;
+    ASSERT_TRUE(s.validate().ok());
+    Simulation sim(s);
+    apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
+    const std::size_t n = sim.particles().size();
+    const Vec3f p0 = sim.particles().position(0);
+    for (const float bad : {std::numeric_limits<float>::quiet_NaN(), 0.0f, -1.0f, std::numeric_limits<float>::infinity()}) {
+      SimulationStepStats st;
+      const Status r = sim.step(bad, st);
+      ASSERT_FALSE(r.ok()) << solver_name(k) << " " << bad;
+      EXPECT_NE(r.message().find("max_dt must be positive and finite"), std::string::npos) << r.message();
+      EXPECT_EQ(sim.particles().size(), n);
+      EXPECT_EQ(sim.particles().position(0), p0);
+      EXPECT_EQ(sim.time(), 0.0);
+      auto solver = FluidSolver::create(s.fluid);
+      ParticleSet ps = sim.particles();
+      StepStats fs;
+      EXPECT_FALSE(solver->step(ps, bad, fs).ok()) << solver_name(k) << " " << bad;
+      EXPECT_EQ(ps.size(), n);
+    }
+    SimulationStepStats st;
+    EXPECT_TRUE(sim.step(1e30f, st).ok()) << "a huge cap is the stable step";
+    EXPECT_GT(sim.time(), 0.0);
+    EXPECT_EQ(sim.particles().size(), n);
+  }
 }
