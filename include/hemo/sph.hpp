@@ -25,10 +25,13 @@
 
 namespace hemo {
 
+/// Largest extent of BoxDomain::box along an axis (m) that FluidSettings::validate accepts.
+inline constexpr float kMaxDomainSize = 1e4f;
+
 /// An axis-aligned container. Particles are kept at least one particle radius inside it.
 struct BoxDomain {
   bool enabled = false;
-  Aabb box;                 ///< inner walls (m)
+  Aabb box;                 ///< inner walls (m), at most kMaxDomainSize along each axis
   float restitution = 0.0f; ///< normal velocity kept after hitting a wall, 0..1
   float friction = 0.0f;    ///< Coulomb coefficient on the tangential velocity, >= 0
 };

@@ -154,6 +154,10 @@ Status FluidSettings::validate() const {
     if (!finite3(domain.box.lo) || !finite3(domain.box.hi) ||
         ((domain.box.hi - domain.box.lo).array() < 2.0f * particle_radius).any())
       return Status::error("fluid setting 'domain': box must be finite and wider than a particle");
+    // WCSPH's automatic speed of sound grows with the domain's height (a fall from its top): a
+    // box of 1e30 m asked for steps of 1e-20 s.
+    if (((domain.box.hi - domain.box.lo).array() > kMaxDomainSize).any())
+      return Status::error("fluid setting 'domain': box larger than 1e4 m along an axis (a unit typo?)");
     if (!(domain.restitution >= 0.0f && domain.restitution <= 1.0f))
       return bad("domain.restitution", domain.restitution, "0..1");
     if (!(domain.friction >= 0.0f && domain.friction < 100.0f))

@@ -46,6 +46,12 @@ TEST(Wcsph, SettingsValidationNamesTheProblem) {
   s = FluidSettings{};
   s.domain.enabled = true;  // empty box
   EXPECT_NE(s.validate().message().find("domain"), std::string::npos);
+  // A box of 1e30 m (a unit typo): WCSPH's automatic speed of sound, from a fall from its top,
+  // asked for steps of 1e-20 s.
+  s.domain.box = {Vec3f(-1e30f, -1e30f, 0.0f), Vec3f(1e30f, 1e30f, 1e30f)};
+  EXPECT_NE(s.validate().message().find("box larger than 1e4 m"), std::string::npos) << s.validate().message();
+  s.domain.box = {Vec3f::Zero(), Vec3f::Constant(kMaxDomainSize)};
+  EXPECT_TRUE(s.validate().ok()) << s.validate().message();
   s = FluidSettings{};
   s.solver = SolverKind::Wcsph;
   s.cfl = 2.0f;  // WCSPH's step is bounded by the speed of sound: at most 1
