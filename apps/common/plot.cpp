@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 
 #include <zlib.h>
 
@@ -113,15 +114,74 @@ Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
   if (!range_ok(plot.x_min, plot.x_max) || !range_ok(plot.y_min, plot.y_max))
     return Status::error("plot '" + path.string() + "': an axis range is empty or not finite");
   // Margins: the tick labels, and a line each for the title and the axes' names.
-  const int left = plot.y_label.empty() ? 70 : 84, right = 20, top = plot.title.empty() ? 20 : 32;
+  const int left = plot.y_label.empty() ? 70 : 84, top = plot.title.empty() ? 20 : 32;
+  int right = 20;
   const int bottom = plot.x_label.empty() ? 50 : 62;
   if (plot.width < left + right + 8 || plot.height < top + bottom + 8 || plot.width > 8192 || plot.height > 8192)
     return Status::error("plot '" + path.string() + "': size " + std::to_string(plot.width) + " x " +
                          std::to_string(plot.height) + " leaves no room for the axes inside its margins, or is over 8192");
   Canvas c(plot.width, plot.height);
-  const float pw = static_cast<float>(plot.width - left - right), ph = static_cast<float>(plot.height - top - bottom);
+  float pw = static_cast<float>(plot.width - left - right);
+  const float ph = static_cast<float>(plot.height - top - bottom);
   auto X = [&](float x) { return left + (x - plot.x_min) / (plot.x_max - plot.x_min) * pw; };
   auto Y = [&](float y) { return top + ph - (y - plot.y_min) / (plot.y_max - plot.y_min) * ph; };
+  // The legend (the labelled series in a framed box, one line each, its swatch a short line or a
+  // dot) goes in the corner of the plot area where it hides the fewest of the series' pixels, the
+  // top left first; where every corner would hide some (many series, or data in every corner: the
+  // validation's error plot at four resolutions), to the right of a narrower plot area instead.
+  constexpr int kSwatch = 18;
+  int entries = 0, widest = 0;
+  for (const PlotSeries& s : plot.series)
+    if (!s.label.empty()) ++entries, widest = std::max(widest, text_width(s.label));
+  const int legend_w = 6 + kSwatch + 6 + widest + 4, legend_h = 4 + entries * (kGlyphLine + 2) + 2;
+  int legend_x = left + 8, legend_y = top + 6;
+  if (entries > 0) {
+    // The series' pixels (markers: 7 x 7 dots; lines: a sample per pixel of their length) that a
+    // box at (bx, by) would cover, in the current layout.
+    auto hidden = [&](int bx, int by) {
+      std::size_t n = 0;
+      const float x0 = static_cast<float>(bx), y0 = static_cast<float>(by);
+      const float x1 = x0 + legend_w, y1 = y0 + legend_h;
+      auto inside = [&](float x, float y, float grow) {
+        return x >= x0 - grow && x <= x1 + grow && y >= y0 - grow && y <= y1 + grow;
+      };
+      for (const PlotSeries& s : plot.series)
+        for (std::size_t i = 0; i < s.points.size(); ++i) {
+          const float px = X(s.points[i].first), py = Y(s.points[i].second);
+          if (s.markers) {
+            n += inside(px, py, 3.0f);
+          } else if (i > 0) {
+            const float qx = X(s.points[i - 1].first), qy = Y(s.points[i - 1].second);
+            const float len = std::max(std::abs(px - qx), std::abs(py - qy));
+            if (!std::isfinite(len)) continue;
+            const int k = static_cast<int>(std::min(len, 20000.0f)) + 1;
+            for (int q = 0; q <= k; ++q) {
+              const float t = static_cast<float>(q) / k;
+              n += inside(qx + t * (px - qx), qy + t * (py - qy), static_cast<float>(std::max(1, s.thickness)));
+            }
+          }
+        }
+      return n;
+    };
+    std::size_t best = std::numeric_limits<std::size_t>::max();
+    const int inner_w = static_cast<int>(pw) - 16, inner_h = static_cast<int>(ph) - 12;
+    if (legend_w <= inner_w && legend_h <= inner_h) {
+      const int xs[2] = {left + 8, left + static_cast<int>(pw) - 8 - legend_w};
+      const int ys[2] = {top + 6, top + static_cast<int>(ph) - 6 - legend_h};
+      for (const int by : ys)
+        for (const int bx : xs)  // top left, top right, bottom left, bottom right
+          if (const std::size_t n = hidden(bx, by); n < best) best = n, legend_x = bx, legend_y = by;
+    }
+    // Outside, right of the plot area, if that leaves the area at least half its width.
+    const int outside_right = legend_w + 16;
+    if (best > 0 && legend_h <= static_cast<int>(ph) &&
+        plot.width - left - outside_right >= (plot.width - left - right) / 2) {
+      right = outside_right;
+      pw = static_cast<float>(plot.width - left - right);
+      legend_x = plot.width - 8 - legend_w;
+      legend_y = top;
+    }
+  }
   const std::array<unsigned char, 3> black{0, 0, 0}, grey{220, 220, 220};
   // Grid, ticks and labels at round values, about five divisions per axis.
   const Ticks tx = ticks_for(plot.x_min, plot.x_max), ty = ticks_for(plot.y_min, plot.y_max);
@@ -164,22 +224,17 @@ Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
     c.words(left + (static_cast<int>(pw) - text_width(plot.x_label)) / 2, plot.height - 17, plot.x_label, black);
   if (!plot.y_label.empty())
     c.words(6, top + (static_cast<int>(ph) + text_width(plot.y_label)) / 2, plot.y_label, black, /*up=*/true);
-  // The legend: the labelled series in a framed box at the plot's top left (an empty corner in
-  // every plot of the report), one line each, its swatch a short line or a dot.
-  int entries = 0, widest = 0;
-  for (const PlotSeries& s : plot.series)
-    if (!s.label.empty()) ++entries, widest = std::max(widest, text_width(s.label));
+  // The legend where the layout above put it.
   if (entries > 0) {
-    const int x0 = left + 8, y0 = top + 6, swatch = 18;
-    const int x1 = x0 + 6 + swatch + 6 + widest + 4, y1 = y0 + 4 + entries * (kGlyphLine + 2) + 2;
+    const int x0 = legend_x, y0 = legend_y, x1 = x0 + legend_w, y1 = y0 + legend_h;
     c.framed_box(x0, y0, x1, y1, {255, 255, 255}, grey);
     int y = y0 + 5;
     for (const PlotSeries& s : plot.series) {
       if (s.label.empty()) continue;
       const int mid = y + kGlyphHeight / 2;
-      if (s.markers) dot(x0 + 6 + swatch / 2, mid, s.color);
-      else c.line(static_cast<float>(x0 + 6), static_cast<float>(mid), static_cast<float>(x0 + 6 + swatch), static_cast<float>(mid), s.color, 2);
-      c.words(x0 + 6 + swatch + 6, y, s.label, black);
+      if (s.markers) dot(x0 + 6 + kSwatch / 2, mid, s.color);
+      else c.line(static_cast<float>(x0 + 6), static_cast<float>(mid), static_cast<float>(x0 + 6 + kSwatch), static_cast<float>(mid), s.color, 2);
+      c.words(x0 + 6 + kSwatch + 6, y, s.label, black);
       y += kGlyphLine + 2;
     }
   }

@@ -562,6 +562,53 @@ TEST(Plot, TitleAxisNamesAndLegendAreDrawnWhereTheyBelong) {
   EXPECT_EQ(hemo::test::count_colour(without, 400, 4, 16, 0, 300, black), 0u);
 }
 
+// The legend takes the corner of the plot area where it hides the fewest of the series' pixels
+// (the top left first), and where every corner would hide some, the right of a narrower area.
+TEST(Plot, TheLegendMovesToAFreeCornerOrBesideTheAxes) {
+  const std::array<unsigned char, 3> teal{0, 128, 128}, plum{128, 0, 128}, black{0, 0, 0};
+  auto draw = [&](int width, std::vector<std::pair<float, float>> a, std::vector<std::pair<float, float>> b,
+                  const std::string& name) {
+    apps::Plot p;
+    p.width = width;
+    p.height = 300;
+    p.title = "Title";
+    p.x_label = "x";
+    p.y_label = "y";
+    apps::PlotSeries s;
+    s.points = std::move(a);
+    s.color = teal;
+    s.label = "teal series, 40 per a";  // 21 characters: a box 160 pixels wide
+    apps::PlotSeries quiet;
+    quiet.points = std::move(b);
+    quiet.color = plum;
+    p.series = {s, quiet};
+    EXPECT_TRUE(apps::write_plot_png(p, tmp(name)).ok());
+    return hemo::test::read_png(tmp(name), width, 300);
+  };
+  // The plot area: x 84..380, y 32..238 at 400 x 300 with words. Data across the top left only:
+  // the legend's swatch and words lie in the area's top right (the teal line stays left of x 180).
+  const std::vector<unsigned char> tr = draw(400, {{0.0f, 1.0f}, {0.3f, 0.7f}}, {{0.0f, 0.9f}, {0.2f, 0.8f}}, "legend_tr.png");
+  ASSERT_FALSE(tr.empty());
+  EXPECT_GT(hemo::test::count_colour(tr, 400, 232, 380, 32, 60, teal), 10u);
+  EXPECT_GT(hemo::test::count_colour(tr, 400, 232, 380, 32, 60, black), 40u);
+  EXPECT_EQ(hemo::test::count_colour(tr, 400, 232, 380, 32, 60, plum), 0u);
+  // An X across the whole area hides something in every corner: at 640 pixels wide the legend
+  // goes right of the area, which ends 8 pixels left of it (x 464), the axis with it.
+  const std::vector<unsigned char> out = draw(640, {{0.0f, 0.0f}, {1.0f, 1.0f}}, {{0.0f, 1.0f}, {1.0f, 0.0f}}, "legend_out.png");
+  ASSERT_FALSE(out.empty());
+  EXPECT_GT(hemo::test::count_colour(out, 640, 470, 640, 32, 60, teal), 10u);  // the swatch
+  EXPECT_GT(hemo::test::count_colour(out, 640, 470, 640, 32, 60, black), 40u);  // its words
+  EXPECT_EQ(hemo::test::count_colour(out, 640, 470, 640, 60, 300, teal), 0u);  // nothing of the data
+  EXPECT_EQ(hemo::test::count_colour(out, 640, 470, 640, 0, 300, plum), 0u);
+  EXPECT_EQ(hemo::test::count_colour(out, 640, 468, 640, 236, 241, black), 0u);  // the x axis ends at the area
+  EXPECT_GT(hemo::test::count_colour(out, 640, 84, 460, 236, 241, black), 300u);
+  // The same X at 400 pixels: outside would leave the area under half its width, so the legend
+  // stays in a corner (the top left, where the X's arms hide as little as anywhere).
+  const std::vector<unsigned char> in = draw(400, {{0.0f, 0.0f}, {1.0f, 1.0f}}, {{0.0f, 1.0f}, {1.0f, 0.0f}}, "legend_in.png");
+  ASSERT_FALSE(in.empty());
+  EXPECT_GT(hemo::test::count_colour(in, 400, 84, 130, 32, 60, teal), 10u);
+}
+
 TEST(Plot, CharactersOutsideThePrintableAsciiAreDrawnAsQuestionMarks) {
   // UTF-8 bytes and control characters: each its own '?' cell, no read outside the font.
   const std::uint8_t* q = apps::glyph5x7('?');
