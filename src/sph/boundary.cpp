@@ -75,7 +75,6 @@ class TriangleSampling {
   std::size_t count() const { return count_; }
   /// Whether the triangle needs more than kMaxSamplesPerEdge samples along an edge or a column.
   bool capped() const { return capped_; }
-  float longest_edge() const { return length_; }
 
   /// f(w) for every sample: w its weights of the corners (a, b, c).
   template <class F>
@@ -160,12 +159,17 @@ void BoundarySamples::resample(const TissueSurface& surface, float spacing) {
   // Counted before anything is placed: a spacing far below the triangles' size asks for billions.
   double total = 0.0;
   std::size_t capped = 0, first_capped = 0;
-  float capped_edge = 0.0f;  // the first capped triangle's longest edge
+  double capped_edge = 0.0;  // the first capped triangle's longest edge (in double: a 1e20 m edge
+                             // has a float squared length of infinity)
   for (std::size_t t = 0; t < tris.size(); ++t) {
     if (surface.degenerate(t)) continue;
-    const TriangleSampling ts(verts[tris[t][0]], verts[tris[t][1]], verts[tris[t][2]], spacing);
+    const Vec3f &a = verts[tris[t][0]], &b = verts[tris[t][1]], &c = verts[tris[t][2]];
+    const TriangleSampling ts(a, b, c, spacing);
     total += static_cast<double>(ts.count());
-    if (ts.capped() && capped++ == 0) first_capped = t, capped_edge = ts.longest_edge();
+    if (ts.capped() && capped++ == 0) {
+      first_capped = t;
+      capped_edge = std::max({(b - a).cast<double>().norm(), (c - b).cast<double>().norm(), (a - c).cast<double>().norm()});
+    }
   }
   error_.clear();
   if (capped > 0) {

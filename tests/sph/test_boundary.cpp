@@ -286,6 +286,20 @@ TEST(Boundary, ATriangleTooLongForItsSpacingIsRefusedNotThinned) {
   EXPECT_GE(expect_refused_then_bound(surface, pts, 0.0004f, 0.001f,
                                       {"need more than 65536 samples along an edge", "triangle 0: longest edge 40"}, b),
             40000u);
+  // An edge of 1.4e20 m (a float squared length of infinity) is named by its length.
+  SurfaceMesh huge;
+  huge.vertices = {Vec3f(0, 0, 0), Vec3f(1e20f, 0, 0), Vec3f(0, 1e20f, 0)};
+  huge.triangles = {{0, 1, 2}};
+  TissueSurface far;
+  ASSERT_TRUE(far.set_mesh(huge).ok());
+  Bound c;
+  GridSettings gs;
+  gs.cell_size = 0.004f;
+  build_grid(c.grid, pts, gs);
+  c.samples.place(far, 0.001f, 0.001f);
+  const Status e = c.samples.bind(c.grid, CubicSplineKernel(0.004f), 0, c.stats);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("triangle 0: longest edge 1.41421e+20 m"), std::string::npos) << e.message();
 }
 
 TEST(Boundary, ModelsAreNamedAndSetTheirKernelStrengthAndSpacing) {
