@@ -109,6 +109,10 @@ struct ResponseStats {
   /// Particles touching still triangles only whose projected position failed the side check
   /// (crossed a touched face, or farther than r from its path): put back at their start.
   std::size_t returned_to_start = 0;
+  /// Contacts whose particle or triangle index lies outside the particle set or the surface, or
+  /// that break the order by particle: when any is found, nothing is resolved (a caller's own or
+  /// stale contact list; the detectors' are always valid).
+  std::size_t invalid_contacts = 0;
 };
 
 /// Moves each contacting particle out to distance r on the side it came from and removes its
@@ -116,6 +120,8 @@ struct ResponseStats {
 /// one particle are satisfied together (plane constraints, iterated), so resolving one cannot push
 /// it through another. `contacts` sorted by particle (as detectors return them); particle indices
 /// refer to `particles` (positions and velocities are updated; masses are read for impulses).
+/// A list with an index out of range or out of order is not resolved at all: counted in
+/// ResponseStats::invalid_contacts.
 class ParticleSet;
 ResponseStats resolve_contacts(ParticleSet& particles, TissueSurface& surface,
                                const std::vector<Contact>& contacts, const ResponseSettings& settings);

@@ -177,6 +177,9 @@ Status Simulation::finish_step(float dt, SimulationStepStats& stats) {
     rs.dt = dt;
     rs.accumulate_impulses = settings_.two_way_coupling;
     const ResponseStats r = resolve_contacts(particles_, tissue_, contacts_, rs);
+    if (r.invalid_contacts > 0)  // the detector's own list: a fault of the library, not the input
+      return Status::error("collision response: " + std::to_string(r.invalid_contacts) +
+                           " of the detector's contacts name no particle or triangle, or are out of order");
     stats.response.particles_moved += r.particles_moved;
     stats.response.unresolved += r.unresolved;
     stats.response.returned_to_start += r.returned_to_start;

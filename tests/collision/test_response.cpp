@@ -84,6 +84,62 @@ TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
   EXPECT_NEAR(ps.velocity(0).x(), 5.0f, 1e-3f) << "no friction: the tangential velocity stays";
 }
 
+// A contact list that names a particle or triangle that does not exist, or is out of the
+// detectors' order, is not resolved at all and is counted: an index past the arrays read and
+// wrote out of bounds, and one particle in two groups was moved by two threads at once.
+TEST(Response, AContactListWithABadIndexOrOrderIsCountedAndNothingMoves) {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  const float r = 0.01f, dt = 0.01f;
+  add_moving(ps, Vec3f(0.2f, 0.2f, 0.5f), Vec3f(0.25f, 0.2f, -0.5f), dt);
+  add_moving(ps, Vec3f(0.3f, 0.3f, 0.5f), Vec3f(0.3f, 0.3f, -0.5f), dt);
+  // The detector's two contacts (one per particle), then lists spoilt from them.
+  UniformGrid g;
+  ASSERT_TRUE(g.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), {4 * r}).ok());
+  ps.permute(g.order());
+  g.relabel_identity();
+  const ParticlePaths paths{ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ),
+                            ps.data(Field::X),     ps.data(Field::Y),     ps.data(Field::Z), ps.size()};
+  std::vector<Contact> found;
+  DetectStats dst;
+  DetectSettings ds;
+  ds.radius = r;
+  ASSERT_TRUE(make_detector(DetectorKind::Brute)->detect(g, paths, s, ds, found, dst).ok());
+  ASSERT_EQ(found.size(), 2u);
+  const Contact a = found[0], b = found[1];
+  ResponseSettings rs;
+  rs.radius = r;
+  rs.dt = dt;
+  const ParticleSet before = ps;
+  auto with = [](Contact c, std::uint32_t particle, std::uint32_t triangle) {
+    c.particle = particle, c.triangle = triangle;
+    return c;
+  };
+  const std::vector<std::vector<Contact>> bad = {
+      {a, b, with(b, 2, 0)},             // no particle 2
+      {a, with(b, b.particle, 1)},       // no triangle 1
+      {b, a},                            // out of order
+      {a, with(b, 4000000000u, 0)}};     // far past the end
+  for (std::size_t q = 0; q < bad.size(); ++q) {
+    const ResponseStats st = resolve_contacts(ps, s, bad[q], rs);
+    EXPECT_GE(st.invalid_contacts, 1u) << q;
+    EXPECT_EQ(st.particles_moved, 0u) << q;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      EXPECT_EQ(ps.position(i), before.position(i)) << q;
+      EXPECT_EQ(ps.velocity(i), before.velocity(i)) << q;
+    }
+  }
+  // The detector's own list is resolved: both end r above the triangle.
+  const ResponseStats ok = resolve_contacts(ps, s, found, rs);
+  EXPECT_EQ(ok.invalid_contacts, 0u);
+  EXPECT_EQ(ok.particles_moved, 2u);
+  for (std::size_t i = 0; i < ps.size(); ++i) EXPECT_NEAR(ps.position(i).z(), r, 1e-5f) << i;
+}
+
 TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
   TissueSurface s;
   ParticleSet ps;
