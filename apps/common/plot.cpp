@@ -40,6 +40,27 @@ struct Canvas {
     std::copy(c.begin(), c.end(), rgb.begin() + 3 * (static_cast<std::size_t>(y) * w + x));
   }
   void line(float x0, float y0, float x1, float y1, const std::array<unsigned char, 3>& c, int thick = 1) {
+    // Cut to the clip box (a pixel wider) first: a point far off the axes' range (a run that blew
+    // up) made a segment of ~1e30 pixels, whose count overflowed an int; a non-finite end draws
+    // nothing.
+    if (!std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) return;
+    float t0 = 0.0f, t1 = 1.0f;
+    const float ex = x1 - x0, ey = y1 - y0;
+    auto cut = [&](float p, float q) {  // keep the part of the segment where p t <= q
+      if (p == 0.0f) return q >= 0.0f;
+      const float t = q / p;
+      if (p < 0.0f) t0 = std::max(t0, t);
+      else t1 = std::min(t1, t);
+      return t0 <= t1;
+    };
+    const float lo_x = static_cast<float>(clip_x0 - 1), hi_x = static_cast<float>(clip_x1 + 1);
+    const float lo_y = static_cast<float>(clip_y0 - 1), hi_y = static_cast<float>(clip_y1 + 1);
+    // (Only segments far longer than the canvas: the others are sampled as they always were.)
+    if (std::max(std::abs(ex), std::abs(ey)) > 4.0f * static_cast<float>(w + h)) {
+      if (!cut(-ex, x0 - lo_x) || !cut(ex, hi_x - x0) || !cut(-ey, y0 - lo_y) || !cut(ey, hi_y - y0)) return;
+      if (t1 < 1.0f) x1 = x0 + t1 * ex, y1 = y0 + t1 * ey;
+      if (t0 > 0.0f) x0 = x0 + t0 * ex, y0 = y0 + t0 * ey;
+    }
     const int n = static_cast<int>(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
     for (int k = 0; k <= n; ++k) {
       const float t = static_cast<float>(k) / n;
@@ -210,7 +231,8 @@ Status write_plot_png(const Plot& plot, const std::filesystem::path& path) {
     for (std::size_t i = 0; i < s.points.size(); ++i) {
       const auto [x, y] = s.points[i];
       if (s.markers) {
-        dot(static_cast<int>(X(x)), static_cast<int>(Y(y)), s.color);
+        const float px = X(x), py = Y(y);  // (off the canvas, or not finite: nothing to draw)
+        if (std::abs(px) < 1e5f && std::abs(py) < 1e5f) dot(static_cast<int>(px), static_cast<int>(py), s.color);
       } else if (i > 0) {
         const auto [x0, y0] = s.points[i - 1];
         c.line(X(x0), Y(y0), X(x), Y(y), s.color, std::max(1, s.thickness));

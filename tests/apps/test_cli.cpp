@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -607,6 +608,36 @@ TEST(Plot, TheLegendMovesToAFreeCornerOrBesideTheAxes) {
   const std::vector<unsigned char> in = draw(400, {{0.0f, 0.0f}, {1.0f, 1.0f}}, {{0.0f, 1.0f}, {1.0f, 0.0f}}, "legend_in.png");
   ASSERT_FALSE(in.empty());
   EXPECT_GT(hemo::test::count_colour(in, 400, 84, 130, 32, 60, teal), 10u);
+}
+
+// Points far off the axes' range or not finite (a run that blew up) are drawn as far as they lie
+// inside the axes, or not at all: before, a segment to y = 1e30 asked for ~1e30 pixels (an int
+// overflow) and a NaN was converted to a pixel index.
+TEST(Plot, PointsFarOffTheRangeOrNotFiniteAreClippedOrLeftOut) {
+  const std::array<unsigned char, 3> teal{0, 128, 128}, plum{128, 0, 128};
+  apps::Plot p;
+  p.width = 400;
+  p.height = 300;
+  apps::PlotSeries line;
+  line.points = {{0.0f, 0.5f}, {0.5f, 0.5f}, {0.6f, 1e30f}, {0.7f, std::numeric_limits<float>::quiet_NaN()},
+                 {0.8f, -1e30f}, {1.0f, std::numeric_limits<float>::infinity()}};
+  line.color = teal;
+  line.label = "blown up";
+  apps::PlotSeries dots;
+  dots.markers = true;
+  dots.points = {{0.2f, 0.2f}, {0.3f, 1e30f}, {std::numeric_limits<float>::quiet_NaN(), 0.4f}};
+  dots.color = plum;
+  p.series = {line, dots};
+  const fs::path file = tmp("plot_far.png");
+  ASSERT_TRUE(apps::write_plot_png(p, file).ok());
+  const std::vector<unsigned char> rgb = hemo::test::read_png(file, 400, 300);
+  ASSERT_FALSE(rgb.empty());
+  // The plot area: x 70..380, y 20..250. The flat part at y 0.5 (pixel row 135, x 70..225) is
+  // drawn, and so is the segment from its end towards y = 1e30: straight up at x ~225, cut at the
+  // area's top.
+  EXPECT_GT(hemo::test::count_colour(rgb, 400, 80, 220, 130, 140, teal), 100u);
+  EXPECT_GT(hemo::test::count_colour(rgb, 400, 222, 230, 20, 125, teal), 150u);
+  EXPECT_GT(hemo::test::count_colour(rgb, 400, 80, 140, 190, 210, plum), 20u);   // the one finite dot
 }
 
 TEST(Plot, CharactersOutsideThePrintableAsciiAreDrawnAsQuestionMarks) {
