@@ -42,18 +42,17 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
                                const std::vector<Contact>& contacts, const ResponseSettings& rs) {
   ResponseStats stats;
   if (contacts.empty()) return stats;
-  // Indices within the particles and the surface, sorted by particle: else nothing is touched
-  // (an index past either array read and wrote out of bounds; one particle split over two groups
-  // was moved by two threads at once).
+  // Group boundaries, in the same pass as the list's check: indices within the particles and
+  // the surface, sorted by particle, else nothing is touched (an index past either array read
+  // and wrote out of bounds; one particle split over two groups was moved by two threads at once).
   const std::size_t np = ps.size(), nt = surface.triangle_count();
-  for (std::size_t k = 0; k < contacts.size(); ++k)
-    stats.invalid_contacts += contacts[k].particle >= np || contacts[k].triangle >= nt ||
-                              (k > 0 && contacts[k].particle < contacts[k - 1].particle);
-  if (stats.invalid_contacts > 0) return stats;
-  // Group boundaries: contacts are sorted by particle.
   std::vector<std::size_t> starts;
-  for (std::size_t k = 0; k < contacts.size(); ++k)
-    if (k == 0 || contacts[k].particle != contacts[k - 1].particle) starts.push_back(k);
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    const std::uint32_t p = contacts[k].particle;
+    stats.invalid_contacts += p >= np || contacts[k].triangle >= nt || (k > 0 && p < contacts[k - 1].particle);
+    if (k == 0 || p != contacts[k - 1].particle) starts.push_back(k);
+  }
+  if (stats.invalid_contacts > 0) return stats;
   starts.push_back(contacts.size());
   const std::int64_t groups = static_cast<std::int64_t>(starts.size()) - 1;
   const double r = rs.radius;

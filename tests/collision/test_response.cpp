@@ -15,9 +15,9 @@ using namespace hemo;
 
 namespace {
 
-/// Runs detection (brute, the oracle, unless told) and response on particles whose Prev fields hold the start.
-std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float r, float dt, float friction = 0.0f,
-                                        bool impulses = false, DetectorKind detector = DetectorKind::Brute) {
+/// Runs detection (brute, the oracle, unless told) on particles whose Prev fields hold the start;
+/// the particles are put in the grid's order first, so the contacts' indices are theirs.
+std::vector<Contact> detect(ParticleSet& ps, const TissueSurface& s, float r, DetectorKind detector = DetectorKind::Brute) {
   UniformGrid g;
   EXPECT_TRUE(g.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), {4 * r}).ok());
   ps.permute(g.order());
@@ -29,6 +29,13 @@ std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float
   DetectSettings ds;
   ds.radius = r;
   EXPECT_TRUE(make_detector(detector)->detect(g, paths, s, ds, contacts, st).ok());
+  return contacts;
+}
+
+/// detect, then the response.
+std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float r, float dt, float friction = 0.0f,
+                                        bool impulses = false, DetectorKind detector = DetectorKind::Brute) {
+  const std::vector<Contact> contacts = detect(ps, s, r, detector);
   ResponseSettings rs;
   rs.radius = r;
   rs.dt = dt;
@@ -36,6 +43,14 @@ std::vector<Contact> detect_and_resolve(ParticleSet& ps, TissueSurface& s, float
   rs.accumulate_impulses = impulses;
   resolve_contacts(ps, s, contacts, rs);
   return contacts;
+}
+
+/// The triangle (0,0,0) (1,0,0) (0,1,0), in the plane z = 0.
+SurfaceMesh unit_triangle() {
+  SurfaceMesh m;
+  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
+  m.triangles = {{0, 1, 2}};
+  return m;
 }
 
 void add_moving(ParticleSet& ps, const Vec3f& start, const Vec3f& end, float dt) {
@@ -65,11 +80,8 @@ void plunge_into_a_valley(TissueSurface& s, ParticleSet& ps, unsigned seed, floa
 }  // namespace
 
 TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
-  SurfaceMesh m;
-  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
-  m.triangles = {{0, 1, 2}};
   TissueSurface s;
-  ASSERT_TRUE(s.set_mesh(m).ok());
+  ASSERT_TRUE(s.set_mesh(unit_triangle()).ok());
   ParticleSet ps;
   const float r = 0.01f, dt = 0.01f;
   add_moving(ps, Vec3f(0.2f, 0.2f, 0.5f), Vec3f(0.25f, 0.2f, -0.5f), dt);  // 100 m/s through it
@@ -88,27 +100,14 @@ TEST(Response, FastParticleEndsOnTheSideItCameFromWithNoApproachingVelocity) {
 // detectors' order, is not resolved at all and is counted: an index past the arrays read and
 // wrote out of bounds, and one particle in two groups was moved by two threads at once.
 TEST(Response, AContactListWithABadIndexOrOrderIsCountedAndNothingMoves) {
-  SurfaceMesh m;
-  m.vertices = {Vec3f(0, 0, 0), Vec3f(1, 0, 0), Vec3f(0, 1, 0)};
-  m.triangles = {{0, 1, 2}};
   TissueSurface s;
-  ASSERT_TRUE(s.set_mesh(m).ok());
+  ASSERT_TRUE(s.set_mesh(unit_triangle()).ok());
   ParticleSet ps;
   const float r = 0.01f, dt = 0.01f;
   add_moving(ps, Vec3f(0.2f, 0.2f, 0.5f), Vec3f(0.25f, 0.2f, -0.5f), dt);
   add_moving(ps, Vec3f(0.3f, 0.3f, 0.5f), Vec3f(0.3f, 0.3f, -0.5f), dt);
   // The detector's two contacts (one per particle), then lists spoilt from them.
-  UniformGrid g;
-  ASSERT_TRUE(g.build(ps.data(Field::X), ps.data(Field::Y), ps.data(Field::Z), ps.size(), {4 * r}).ok());
-  ps.permute(g.order());
-  g.relabel_identity();
-  const ParticlePaths paths{ps.data(Field::PrevX), ps.data(Field::PrevY), ps.data(Field::PrevZ),
-                            ps.data(Field::X),     ps.data(Field::Y),     ps.data(Field::Z), ps.size()};
-  std::vector<Contact> found;
-  DetectStats dst;
-  DetectSettings ds;
-  ds.radius = r;
-  ASSERT_TRUE(make_detector(DetectorKind::Brute)->detect(g, paths, s, ds, found, dst).ok());
+  const std::vector<Contact> found = detect(ps, s, r);
   ASSERT_EQ(found.size(), 2u);
   const Contact a = found[0], b = found[1];
   ResponseSettings rs;

@@ -112,13 +112,18 @@ float boundary_density(const Bound& b, std::uint32_t s, const Vec3f& p, float h)
 // The samples of `surface` bound to a grid over pts: at spacing `bad` refused with a message
 // holding every one of `parts` and no sample placed, then at `good` bound. Returns the samples
 // placed at `good` (0 after a failed expectation).
-std::size_t expect_refused_then_bound(const TissueSurface& surface, const std::vector<Vec3f>& pts, float bad, float good,
-                                      std::initializer_list<const char*> parts, Bound& b) {
+/// The grid of `pts` (cells of 4 mm) and the surface's samples at `spacing`, bound to it.
+Status bind_at(const TissueSurface& surface, const std::vector<Vec3f>& pts, float spacing, Bound& b) {
   GridSettings gs;
   gs.cell_size = 0.004f;
   build_grid(b.grid, pts, gs);
-  b.samples.place(surface, bad, 0.001f);
-  const Status e = b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+  b.samples.place(surface, spacing, 0.001f);
+  return b.samples.bind(b.grid, CubicSplineKernel(0.004f), 0, b.stats);
+}
+
+std::size_t expect_refused_then_bound(const TissueSurface& surface, const std::vector<Vec3f>& pts, float bad, float good,
+                                      std::initializer_list<const char*> parts, Bound& b) {
+  const Status e = bind_at(surface, pts, bad, b);
   EXPECT_FALSE(e.ok());
   for (const char* part : parts) EXPECT_NE(e.message().find(part), std::string::npos) << e.message();
   EXPECT_EQ(b.samples.sample_count(), 0u);
@@ -293,11 +298,7 @@ TEST(Boundary, ATriangleTooLongForItsSpacingIsRefusedNotThinned) {
   TissueSurface far;
   ASSERT_TRUE(far.set_mesh(huge).ok());
   Bound c;
-  GridSettings gs;
-  gs.cell_size = 0.004f;
-  build_grid(c.grid, pts, gs);
-  c.samples.place(far, 0.001f, 0.001f);
-  const Status e = c.samples.bind(c.grid, CubicSplineKernel(0.004f), 0, c.stats);
+  const Status e = bind_at(far, pts, 0.001f, c);
   ASSERT_FALSE(e.ok());
   EXPECT_NE(e.message().find("triangle 0: longest edge 1.41421e+20 m"), std::string::npos) << e.message();
 }

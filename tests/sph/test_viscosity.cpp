@@ -193,6 +193,21 @@ TEST(StepLimit, EachStepNamesTheBoundThatSetItsLength) {
   EXPECT_STREQ(step_limit_name(StepLimit::Tissue), "tissue");
 }
 
+namespace {
+
+/// A block of 6 x 6 x 6 particles at the origin and, as the tissue, one triangle 0.5 m above it
+/// (returned).
+SurfaceMesh block_under_a_triangle(Simulation& sim, const SimulationSettings& s) {
+  apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
+  SurfaceMesh tri;
+  tri.vertices = {Vec3f(0.5f, 0.5f, 0.5f), Vec3f(0.6f, 0.5f, 0.5f), Vec3f(0.5f, 0.6f, 0.5f)};
+  tri.triangles = {{0, 1, 2}};
+  EXPECT_TRUE(sim.tissue().set_mesh(tri).ok());
+  return tri;
+}
+
+}  // namespace
+
 // Simulation::advance: a frame split by the tissue's motion counts its steps as the tissue's; a
 // frame shorter than every bound as the caller's.
 TEST(StepLimit, AdvanceNamesTheTissueAndTheFrame) {
@@ -201,11 +216,8 @@ TEST(StepLimit, AdvanceNamesTheTissueAndTheFrame) {
   s.fluid.particle_radius = 0.001f;
   ASSERT_TRUE(s.validate().ok());
   Simulation sim(s);
-  apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
-  SurfaceMesh tri;
-  tri.vertices = {Vec3f(0.5f, 0.5f, 0.5f), Vec3f(0.6f, 0.5f, 0.5f), Vec3f(0.5f, 0.6f, 0.5f)};
-  tri.triangles = {{0, 1, 2}};
-  ASSERT_TRUE(sim.tissue().set_mesh(tri).ok());
+  const SurfaceMesh tri = block_under_a_triangle(sim, s);
+  ASSERT_EQ(sim.tissue().triangle_count(), 1u);
   // 5 cm in a 60 Hz frame: 50 radii, at most max_tissue_motion radii per step.
   std::vector<Vec3f> target = tri.vertices;
   for (Vec3f& v : target) v.x() += 0.05f;
@@ -231,11 +243,8 @@ TEST(StepLimit, AdvanceRefusesAFrameThatWouldNeedMoreStepsThanTheLimit) {
   s.fluid.particle_radius = 0.001f;
   ASSERT_TRUE(s.validate().ok());
   Simulation sim(s);
-  apps::add_fluid_block(sim.particles(), s.fluid, Vec3f::Zero(), Vec3f::Constant(6 * s.fluid.spacing()));
-  SurfaceMesh tri;
-  tri.vertices = {Vec3f(0.5f, 0.5f, 0.5f), Vec3f(0.6f, 0.5f, 0.5f), Vec3f(0.5f, 0.6f, 0.5f)};
-  tri.triangles = {{0, 1, 2}};
-  ASSERT_TRUE(sim.tissue().set_mesh(tri).ok());
+  const SurfaceMesh tri = block_under_a_triangle(sim, s);
+  ASSERT_EQ(sim.tissue().triangle_count(), 1u);
   const std::size_t n = sim.particles().size();
   for (const float far : {1e20f, 1e4f}) {  // 1e4 m: 1e7 radii, a float norm still finite
     std::vector<Vec3f> target = tri.vertices;
