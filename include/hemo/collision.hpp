@@ -104,8 +104,7 @@ struct ResponseSettings {
 
 struct ResponseStats {
   std::size_t particles_moved = 0;
-  std::size_t unresolved = 0;  ///< particles still violating a contact after the iterations, or
-                               ///< with more than 32 contacts (the rest are not solved)
+  std::size_t unresolved = 0;  ///< particles still violating a contact after the iterations
   /// Particles touching still triangles only whose projected position failed the side check
   /// (crossed a touched face, or farther than r from its path): put back at their start.
   std::size_t returned_to_start = 0;

@@ -155,6 +155,37 @@ TEST(Response, CreaseContactsDoNotPushThroughTheOtherTriangle) {
   }
 }
 
+// The bottom of a conical pit of 48 faces (a vertex of high valence in a fine mesh, or what a
+// fast organ sweeps over): a particle plunging past its apex touches every face, and the fluid's
+// side is the region above all of their planes. Until 2026-12-25 a particle's solve held 32
+// contacts and left the rest unsolved: this particle then ended behind the 16 faces it ignored.
+TEST(Response, AParticleTouchingDozensOfFacesIsKeptOnTheFluidSideOfEveryOne) {
+  const int faces = 48;
+  const float r = 0.01f, dt = 0.01f, rim = 4 * r, depth = 8 * r;  // steep sides
+  SurfaceMesh m;
+  m.vertices.push_back(Vec3f::Zero());  // the apex, at the bottom
+  for (int k = 0; k < faces; ++k) {
+    const float a = 2.0f * 3.14159265f * k / faces;
+    m.vertices.push_back(Vec3f(rim * std::cos(a), rim * std::sin(a), depth));
+  }
+  for (int k = 0; k < faces; ++k)  // normals up and in: towards the pit's inside, the fluid
+    m.triangles.push_back({0u, static_cast<std::uint32_t>(1 + k), static_cast<std::uint32_t>(1 + (k + 1) % faces)});
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m).ok());
+  ParticleSet ps;
+  // Through the apex, drifting towards the faces listed last (the sector from 240 to 360 degrees).
+  const Vec3f drift(std::cos(5.236f), std::sin(5.236f), 0.0f);
+  add_moving(ps, 0.5f * r * drift + Vec3f(0, 0, 3 * r), 0.9f * r * drift - Vec3f(0, 0, 3 * r), dt);
+  const std::vector<Contact> contacts = detect_and_resolve(ps, s, r, dt);
+  ASSERT_EQ(contacts.size(), static_cast<std::size_t>(faces)) << "the path passes within r of the apex, so of every face";
+  const Vec3f p = ps.position(0);
+  for (int k = 0; k < faces; ++k) {
+    const Triangle& t = m.triangles[k];
+    const Vec3f a = m.vertices[t[0]], n = (m.vertices[t[1]] - a).cross(m.vertices[t[2]] - a).normalized();
+    EXPECT_GE((p - a).dot(n), r * (1.0f - 1e-3f)) << "face " << k << ": the particle at " << p.transpose() << " is behind its plane";
+  }
+}
+
 TEST(Response, ParticlesInACreaseKeepNoVelocityTowardsAnyFaceTheyTouch) {
   // The valley: a particle touching both faces must not keep a velocity into either (it would
   // be projected back every step and report a speed it never moves with).
