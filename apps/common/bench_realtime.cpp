@@ -147,6 +147,7 @@ int run_once(const RealtimeBenchOptions& o, nlohmann::json& row, std::string& li
                      {"density_error_max", f.density_error},
                      {"particle_compression_max", f.max_compression},
                      {"gauss_seidel_rescues", f.gauss_seidel_rescues},
+                     {"divergence_runaways", f.divergence_runaways},
                      {"projection_rescues", f.projection_rescues},
                      {"pair_relistings", f.pair_relistings},
                      {"boundary_samples_active", f.boundary.active},

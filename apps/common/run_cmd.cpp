@@ -232,7 +232,8 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
         << total.fluid.divergence_iterations / steps << " divergence iterations per step; worst mean compression "
         << 100.0 * total.fluid.density_error << "% (tolerance " << 100.0 * fs.density_tolerance << "%), worst particle "
         << 100.0 * total.fluid.max_compression << "% (predicted); "
-        << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed)\n";
+        << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed); "
+        << total.fluid.divergence_runaways << " divergence solves undone (running away)\n";
   if (sc.settings.tissue_boundary) {
     const BoundaryStats& b = total.fluid.boundary;
     out << "  boundary         " << b.samples << " samples (at most " << b.binned << " binned and " << b.active
@@ -292,6 +293,7 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
     js["divergence_iterations_per_step"] = total.fluid.divergence_iterations / steps;
     js["worst_mean_compression"] = total.fluid.density_error;
     js["gauss_seidel_rescues"] = total.fluid.gauss_seidel_rescues;
+    js["divergence_runaways"] = total.fluid.divergence_runaways;
     js["projection_rescues"] = total.fluid.projection_rescues;
     js["pair_relistings"] = total.fluid.pair_relistings;
     js["particle_compression_max"] = total.fluid.max_compression;

@@ -187,6 +187,9 @@ struct StepStats {
   /// Jacobi steps whose density solve went to the Gauss-Seidel sweeps because some particle
   /// inside the fluid started them compressed by over 20% (see dfsph.cpp).
   int gauss_seidel_rescues = 0;
+  /// DFSPH steps whose divergence solve ran away (its mean error over ten times the start's: a
+  /// fast squeeze of densely packed particles) and was undone (see dfsph.cpp).
+  int divergence_runaways = 0;
   /// PBF steps that went past their projection cap because it left the fluid over five times the
   /// tolerance compressed (FluidSettings::projection_rescue).
   int projection_rescues = 0;
@@ -364,6 +367,10 @@ class DfsphSolver final : public FluidSolver {
   /// DensitySolver::GaussSeidel's sweeps after the warm start, until the mean compression met
   /// during a sweep is below the tolerance (at least two sweeps); returns the sweeps.
   int gauss_seidel_density(ParticleSet& ps, float dt);
+  /// The velocities before the divergence solve, for undoing one that runs away.
+  void save_velocities(const ParticleSet& ps);
+  void restore_velocities(ParticleSet& ps) const;
+  std::vector<float> saved_velocities_;
   std::vector<float> gx_, gy_, gz_;     // V_j grad W_ij per fluid pair
   /// Per particle: G_b = sum_b s V_b grad W_b (with the factors) and sum_b s V_b v_b . grad W_b
   /// (boundary_velocity_terms, at the start of each solve: the sample velocities are fixed

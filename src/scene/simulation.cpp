@@ -68,6 +68,7 @@ void SimulationStepStats::accumulate(const SimulationStepStats& o) {
   fluid.pressure_iterations += o.fluid.pressure_iterations;
   fluid.divergence_iterations += o.fluid.divergence_iterations;
   fluid.gauss_seidel_rescues += o.fluid.gauss_seidel_rescues;
+  fluid.divergence_runaways += o.fluid.divergence_runaways;
   fluid.projection_rescues += o.fluid.projection_rescues;
   fluid.pair_relistings += o.fluid.pair_relistings;
   for (int k = 0; k < kStepLimits; ++k) fluid.limited_by[k] += o.fluid.limited_by[k];

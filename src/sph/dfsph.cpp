@@ -37,6 +37,14 @@ constexpr float kMinDenominator = 1.0f;
 // +0.16-0.35 ms per step), nearly all for lone drops on the tray held at the collision distance;
 // inside the fluid 35 of 554 (+0.02-0.03 ms).
 constexpr float kGaussSeidelRescue = 0.2f;
+// The divergence solver's Jacobi sweeps can run away where particles are packed far above the
+// rest density and close in on each other fast (a host's organ swept through resting blood at
+// 15 m/s: 45 sweeps took the mean divergence from 0.2 to NaN, and every particle went with it).
+// A sweep that leaves the mean error above this many times its start stops the solve, and the
+// step keeps the velocities it began with: the density solver, with its Gauss-Seidel rescue for
+// such compressions, corrects what they do over the step. Converging solves do not come near it
+// (their error falls from the first sweep on).
+constexpr float kDivergenceRunaway = 10.0f;
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
 // Boundary samples take the particle's own k (Akinci et al. 2012), which keeps the pressure
@@ -292,10 +300,19 @@ Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
   boundary_velocity_terms(ps);
   int it = 0;
   float e = predict(ps, 1.0f, false, err_) * dt_ref;
+  const float e0 = e;
+  if (e > settings_.divergence_tolerance) save_velocities(ps);
   while (e > settings_.divergence_tolerance && it < settings_.max_iterations) {
     correct(ps, 1.0f, false);  // k = e alpha / dt, times dt in the update
     ++it;
     e = predict(ps, 1.0f, false, err_) * dt_ref;
+    if (!(e <= kDivergenceRunaway * e0)) {
+      // Jacobi running away (see kDivergenceRunaway): the step keeps the velocities it began with.
+      restore_velocities(ps);
+      ++stats.divergence_runaways;
+      e = e0;
+      break;
+    }
   }
   stats.divergence_iterations += it;
   stats.divergence_error = e;
@@ -307,6 +324,21 @@ Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
   stats.pressure_ms += 1e3 * (t2 - t1);
   stats.force_ms += 1e3 * (t3 - t2);
   return {};
+}
+
+void DfsphSolver::save_velocities(const ParticleSet& ps) {
+  const std::size_t n = ps.size();
+  saved_velocities_.resize(3 * n);
+  std::copy_n(ps.data(Field::VX), n, saved_velocities_.data());
+  std::copy_n(ps.data(Field::VY), n, saved_velocities_.data() + n);
+  std::copy_n(ps.data(Field::VZ), n, saved_velocities_.data() + 2 * n);
+}
+
+void DfsphSolver::restore_velocities(ParticleSet& ps) const {
+  const std::size_t n = ps.size();
+  std::copy_n(saved_velocities_.data(), n, ps.data(Field::VX));
+  std::copy_n(saved_velocities_.data() + n, n, ps.data(Field::VY));
+  std::copy_n(saved_velocities_.data() + 2 * n, n, ps.data(Field::VZ));
 }
 
 float DfsphSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {

@@ -402,6 +402,47 @@ TEST(Simulation, PaperDetectorRunsOnAGridOfThePapersCellLength) {
   }
 }
 
+// A host that moves an organ 30 mm in each step (the kidney, through blood held by the domain's
+// walls beside it): after the first step the blood it pushed is packed far above the rest density
+// and closing in at ~15 m/s. DFSPH's divergence solve then ran away (45 Jacobi sweeps took its
+// error from 0.2 to NaN) and every particle was removed as non-finite. A solve that runs away is
+// undone now, and counted.
+TEST(Simulation, ADivergenceSolveThatRunsAwayIsUndoneAndCounted) {
+  SurfaceMesh kidney;
+  ASSERT_TRUE(apps::load_data_mesh("kidney_left_openhelp.stl", kidney).ok());
+  Vec3f lo = kidney.vertices[0], hi = lo;
+  for (const Vec3f& v : kidney.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  const Vec3f c = 0.5f * (lo + hi), ext = hi - lo;
+  const float r = 0.001f, d = 2 * r, step = 0.03f;
+  SimulationSettings s;
+  s.fluid.particle_radius = r;
+  s.fluid.solver = SolverKind::Dfsph;
+  s.fluid.domain.enabled = true;
+  s.fluid.domain.box = {Vec3f(lo.x() - 0.01f, c.y() - 0.02f, lo.z() - 0.005f),
+                        Vec3f(hi.x() + 2 * step + 0.02f, c.y() + 0.02f, hi.z() + 0.02f)};
+  ASSERT_TRUE(s.validate().ok());
+  Simulation sim(s);
+  ASSERT_TRUE(sim.tissue().set_mesh(kidney).ok());
+  for (float x = hi.x() + 2 * d; x < hi.x() + 2 * d + 0.03f; x += d)  // a block ahead of the kidney
+    for (float y = c.y() - 0.012f; y < c.y() + 0.012f; y += d)
+      for (float z = lo.z() + 0.25f * ext.z(); z < lo.z() + 0.75f * ext.z(); z += d)
+        sim.particles().add(Vec3f(x, y, z), Vec3f::Zero(), s.fluid.particle_mass());
+  const std::size_t n = sim.particles().size();
+  std::vector<Vec3f> pose = kidney.vertices;
+  SimulationStepStats total;
+  for (int k = 0; k < 2; ++k) {
+    for (Vec3f& v : pose) v.x() += step;
+    ASSERT_TRUE(sim.tissue().set_positions(pose).ok());
+    ASSERT_TRUE(sim.step(1.0f / 240, total).ok());
+  }
+  EXPECT_GE(total.fluid.divergence_runaways, 1) << "the case must make the divergence solve run away";
+  EXPECT_EQ(total.fluid.removed_non_finite, 0u);
+  ASSERT_EQ(sim.particles().size(), n);
+  for (std::size_t i = 0; i < n; ++i) ASSERT_TRUE(sim.particles().velocity(i).allFinite()) << i;
+  EXPECT_EQ(count_inside(sim.tissue(), sim.particles().data(Field::X), sim.particles().data(Field::Y),
+                         sim.particles().data(Field::Z), n), 0u);
+}
+
 // A nozzle wide against its particle spacing (2 m of 20 um particles: 100,000 spacings, where
 // i * i + j * j of the disc's lattice overflowed an int): every particle it emits lies within its
 // radius, and it stops at its cap.
