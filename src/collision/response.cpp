@@ -11,6 +11,9 @@
 namespace hemo {
 namespace {
 
+// The smallest clearance (in radii) a particle squeezed between planes closer than 2r is kept at.
+constexpr double kLeastClearance = 1.0 / 64;
+
 struct TriangleState {
   Vec3d a, b, c, n;  // end-state vertices and unit normal
 };
@@ -113,22 +116,24 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         normal[k] = face || dir.squaredNorm() < 0.5 ? front : dir;
         anchor[k] = c.bary.x() * ts.a + c.bary.y() * ts.b + c.bary.z() * ts.c;
       }
-      auto violated = [&](const Vec3d& q) {
+      // Whether q is closer than `clear` to some plane (r: the contact distance).
+      auto violated = [&](const Vec3d& q, double clear) {
         for (std::size_t k = 0; k < nc; ++k)
-          if ((q - anchor[k]).dot(normal[k]) - r < -1e-6 * r) return true;
+          if ((q - anchor[k]).dot(normal[k]) - clear < -1e-6 * r) return true;
         return false;
       };
-      // Gauss-Seidel over the particle's planes from q; `jump`: a particle more than 2r behind a
-      // plane on the first pass passed through it and goes back to where it touched.
-      auto project = [&](Vec3d& q, bool jump) {
+      // Gauss-Seidel over the particle's planes from q, to `clear` from each; `jump`: a particle
+      // more than 2r behind a plane on the first pass passed through it and goes back to where it
+      // touched.
+      auto project = [&](Vec3d& q, bool jump, double clear) {
         bool changed_any = false;
         for (int it = 0; it < rs.iterations; ++it) {
           bool changed = false;
           for (std::size_t k = 0; k < nc; ++k) {
-            const double gap = (q - anchor[k]).dot(normal[k]) - r;
+            const double gap = (q - anchor[k]).dot(normal[k]) - clear;
             if (gap >= -1e-9 * r) continue;
             if (jump && gap < -2.0 * r && it == 0)
-              q = anchor[k] + r * normal[k];
+              q = anchor[k] + clear * normal[k];
             else
               q -= gap * normal[k];  // resting or shallow: along the constraint normal
             changed = changed_any = true;
@@ -137,14 +142,14 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         }
         return changed_any;
       };
-      if (!project(p, true)) continue;
+      if (!project(p, true, r)) continue;
       // The planes are each contact's own, met at its own time of the path, and they can disagree:
       // a long step through a crevice, or a particle coming edge-on at a rim thinner than 2r, whose
       // two faces' planes (each the side the particle came from) exclude each other. Then, or when
       // a position satisfying them all is not on the side the particle came from, it goes back to
       // its start, which lies on the approach side of every plane (each touch point was met moving
       // towards it), and the projections run again from there without the jump.
-      bool bad = violated(p);
+      bool bad = violated(p, r);
       const bool checkable = all_static;
       const Vec3d p_end = ps.position(i).cast<double>();
       // On still triangles the start is on the right side of every face, and so is p if the segment
@@ -158,12 +163,25 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         return true;
       };
       if (!bad && checkable) bad = !valid(p);
+      double clear = r;  // the distance the particle keeps from its planes
       if (bad) {
         ++returned;
         p = p_start;
-        project(p, false);
+        project(p, false, r);
         if (checkable && !valid(p)) p = p_start;
-        if (violated(p)) ++unresolved;
+        if (violated(p, r)) {
+          // No place r from every plane: surfaces closer than 2r on both sides of the particle
+          // (two organs or an instrument's jaws closing on blood, a fold, a rim thinner than 2r).
+          // It keeps the largest clearance the planes leave (halved until they agree), so that it
+          // stays outside both, where the blood around it can push it out of the gap.
+          bool placed = false;
+          for (double c = 0.5 * r; c >= kLeastClearance * r && !placed; c *= 0.5) {
+            Vec3d q = p;
+            project(q, false, c);
+            if (!violated(q, c)) p = q, clear = c, placed = true;
+          }
+          if (!placed) ++unresolved;
+        }
       }
       // Velocity relative to the surface, for every contact the particle now rests on (within a
       // millionth of r of its plane; if none, the most constraining one): its approaching normal
@@ -176,7 +194,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       for (std::size_t k = 0; k < nc; ++k) {
         const double gap = (p - anchor[k]).dot(normal[k]);
         if (gap < best) best = gap, closest = k;
-        if (gap - r <= 1e-6 * r) resting[nr++] = k;
+        if (gap - clear <= 1e-6 * r) resting[nr++] = k;
       }
       if (nr == 0) resting[nr++] = closest;
       for (std::size_t q = 0; q < nr; ++q) {

@@ -186,6 +186,41 @@ TEST(Response, AParticleTouchingDozensOfFacesIsKeptOnTheFluidSideOfEveryOne) {
   }
 }
 
+// Two surfaces closing to less than a particle's diameter with blood between (an instrument's jaws
+// or two organs closing on it): no place lies r from both. The particle used to be left where its
+// last projection put it, behind one of the two planes (r above the lower one, inside the upper
+// tissue, or r below the upper one, inside the lower); it keeps the largest clearance the planes
+// leave now (r / 4 in a gap of r / 2), outside both.
+TEST(Response, AParticleInAGapNarrowerThanItsDiameterStaysBetweenTheSurfaces) {
+  const float r = 0.01f, dt = 0.01f, gap = 0.5f * r;
+  SurfaceMesh m;
+  m.vertices = {Vec3f(-1, -1, 0), Vec3f(1, -1, 0), Vec3f(0, 1, 0), Vec3f(-1, -1, gap), Vec3f(0, 1, gap), Vec3f(1, -1, gap)};
+  m.triangles = {{0, 1, 2}, {3, 4, 5}};  // normals into the gap: +z below, -z above
+  std::vector<Vec3f> before = m.vertices;  // the upper surface comes down from 0.6 r
+  for (int v = 3; v < 6; ++v) before[v].z() = 0.6f * r;
+  TissueSurface s;
+  ASSERT_TRUE(s.set_mesh(m, before).ok());
+  ParticleSet ps;
+  for (float z : {0.2f * gap, 0.5f * gap, 0.8f * gap}) add_moving(ps, Vec3f(0, 0, z), Vec3f(0, 0, z), dt);
+  add_moving(ps, Vec3f(0.1f * r, 0, 3 * r), Vec3f(0.1f * r, 0, 0.3f * gap), dt);  // arriving from above
+  const std::vector<Contact> contacts = detect(ps, s, r);
+  ASSERT_EQ(contacts.size(), 8u) << "every particle touches both surfaces";
+  ResponseSettings rs;
+  rs.radius = r;
+  rs.dt = dt;
+  const ResponseStats st = resolve_contacts(ps, s, contacts, rs);
+  EXPECT_EQ(st.unresolved, 0u);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const float z = ps.position(i).z();
+    if (ps.previous_position(i).z() > gap) {
+      EXPECT_GE(z, gap + r * (1.0f - 1e-4f)) << "the arriving particle goes back above the upper surface";
+      continue;
+    }
+    EXPECT_GE(z, 0.25f * r * (1.0f - 1e-3f)) << "particle " << i << " at z = " << z;
+    EXPECT_LE(z, gap - 0.25f * r * (1.0f - 1e-3f)) << "particle " << i << " at z = " << z;
+  }
+}
+
 TEST(Response, ParticlesInACreaseKeepNoVelocityTowardsAnyFaceTheyTouch) {
   // The valley: a particle touching both faces must not keep a velocity into either (it would
   // be projected back every step and report a speed it never moves with).
