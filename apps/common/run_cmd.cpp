@@ -234,6 +234,10 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
         << 100.0 * total.fluid.max_compression << "% (predicted); "
         << total.fluid.gauss_seidel_rescues << " steps rescued by Gauss-Seidel (a particle inside the fluid over 20% compressed); "
         << total.fluid.divergence_runaways << " divergence solves undone (running away)\n";
+  if (has_tissue)
+    out << "  contacts         " << total.contacts / steps << " per step; the response moved a particle " << total.response.particles_moved
+        << " times, put one back at its step's start " << total.response.returned_to_start << " times and left one closer than r to a surface "
+        << total.response.unresolved << " times (a gap under 2r, or planes it could not all meet)\n";
   if (sc.settings.tissue_boundary) {
     const BoundaryStats& b = total.fluid.boundary;
     out << "  boundary         " << b.samples << " samples (at most " << b.binned << " binned and " << b.active
@@ -258,6 +262,10 @@ int run_scene_command(const RunOptions& o, std::ostream& out, std::ostream& err)
                     {"emitted", total.emitted},
                     {"removed", total.fluid.removed_non_finite + total.fluid.removed_out_of_domain},
                     {"removed_non_finite", total.fluid.removed_non_finite},
+                    {"contacts_per_step", total.contacts / steps},
+                    {"response_moved", total.response.particles_moved},
+                    {"response_returned_to_start", total.response.returned_to_start},
+                    {"response_unresolved", total.response.unresolved},
                     {"triangles", sim.tissue().triangle_count()},
                     {"frames", frames + 1},
                     {"steps", total.steps},

@@ -470,6 +470,9 @@ TEST(RunCli, EveryShippedSceneRunsAShortWhileWithNoBloodInsideTissue) {
     EXPECT_NE(text.str().find("\"frames_with_blood_inside\": 0"), std::string::npos) << text.str();
     EXPECT_EQ(text.str().find("\"volumes_summed_per_step\"") != std::string::npos, sc.settings.tissue_boundary)
         << "the boundary's figures, where the tissue is a boundary: " << text.str();
+    // What the response did, in both (the printed line only where there is tissue).
+    EXPECT_NE(text.str().find("\"response_unresolved\""), std::string::npos) << text.str();
+    EXPECT_EQ(r.out.find("  contacts         ") != std::string::npos, !sc.tissue.empty()) << r.out;
     // The copy beside the frames loads from there (its mesh paths were made absolute).
     apps::SceneFile again;
     const Status copied = apps::load_scene(fs::path(o.out_dir) / "scene.json", again);
