@@ -28,7 +28,11 @@ namespace hemo {
 /// Largest extent of BoxDomain::box along an axis (m) that FluidSettings::validate accepts.
 inline constexpr float kMaxDomainSize = 1e4f;
 
-/// An axis-aligned container. Particles are kept at least one particle radius inside it.
+/// An axis-aligned container. Particles are kept at least one particle radius inside it. It is a
+/// last guard, not an SPH boundary: blood resting on its walls alone is clamped there, and DFSPH
+/// at CFL 1-4 blew up on its floor within 0.25 s (a collapsing column; PBF threw particles at
+/// 54-153 m/s), where both were stable at CFL 0.4. Where blood lands, put tissue (a tray or the
+/// walls as a mesh, tissue_boundary on), as the shipped scenes and the README's example do.
 struct BoxDomain {
   bool enabled = false;
   Aabb box;                 ///< inner walls (m), at most kMaxDomainSize along each axis
