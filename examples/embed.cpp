@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   hemo::SurfaceMesh liver;                       // or your own vertices/triangles
   if (auto s = hemo::load_mesh(mesh, liver, {0.001f}); !s) { std::puts(s.message().c_str()); return 1; }
   // Blood must land on tissue: the domain box is a last guard, not an SPH boundary, and blood
-  // resting on its walls alone blows up at CFL 2 (DFSPH, within 2 s here). A tray under the liver:
+  // resting on its walls alone blew up at CFL 2 (DFSPH, at 1.74 s here). A tray under the liver:
   hemo::SurfaceMesh tissue = liver;
   add_tray(tissue, {-0.148f, -0.048f, 0.002f}, {0.048f, 0.198f, 0.06f}, 0.02f);
   if (auto s = sim.tissue().set_mesh(tissue); !s) return 1;

@@ -38,8 +38,9 @@ gtest_discover_tests(hemo_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
 add_executable(hemo_example_embed ${PROJECT_SOURCE_DIR}/examples/embed.cpp)
 target_link_libraries(hemo_example_embed PRIVATE hemo::hemo)
 add_test(NAME Example.Embed COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl)
-# Two seconds: the blood reaches the tray (without it, on the domain box's floor, DFSPH blew up).
-add_test(NAME Example.EmbedTwoSeconds COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_2052.stl 120)
+# Two seconds on the 13,070-triangle liver: the blood reaches the tray (without it, on the domain
+# box's floor, DFSPH blew up at 1.74 s).
+add_test(NAME Example.EmbedTwoSeconds COMMAND hemo_example_embed ${PROJECT_SOURCE_DIR}/data/meshes/liver_openhelp_13070.stl 120)
 set_tests_properties(Example.Embed PROPERTIES ENVIRONMENT OMP_NUM_THREADS=1 ENVIRONMENT_MODIFICATION OMP_WAIT_POLICY=set:PASSIVE)
 
 # The same example in a host's own CMake project (tests/consumer), both ways the README's
