@@ -172,13 +172,14 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         if (violated(p, r)) {
           // No place r from every plane: surfaces closer than 2r on both sides of the particle
           // (two organs or an instrument's jaws closing on blood, a fold, a rim thinner than 2r).
-          // It keeps the largest clearance the planes leave (halved until they agree), so that it
-          // stays outside both, where the blood around it can push it out of the gap.
+          // It keeps the largest clearance the planes leave (halved until they agree; on still
+          // triangles also passing the check above), so that it stays outside both, where the
+          // blood around it can push it out of the gap.
           bool placed = false;
           for (double c = 0.5 * r; c >= kLeastClearance * r && !placed; c *= 0.5) {
             Vec3d q = p;
             project(q, false, c);
-            if (!violated(q, c)) p = q, clear = c, placed = true;
+            if (!violated(q, c) && (!checkable || valid(q))) p = q, clear = c, placed = true;
           }
           if (!placed) ++unresolved;
         }
