@@ -116,10 +116,12 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         normal[k] = face || dir.squaredNorm() < 0.5 ? front : dir;
         anchor[k] = c.bary.x() * ts.a + c.bary.y() * ts.b + c.bary.z() * ts.c;
       }
+      // How far q lies beyond `clear` from contact k's plane (negative: too close).
+      auto gap_of = [&](const Vec3d& q, std::size_t k, double clear) { return (q - anchor[k]).dot(normal[k]) - clear; };
       // Whether q is closer than `clear` to some plane (r: the contact distance).
       auto violated = [&](const Vec3d& q, double clear) {
         for (std::size_t k = 0; k < nc; ++k)
-          if ((q - anchor[k]).dot(normal[k]) - clear < -1e-6 * r) return true;
+          if (gap_of(q, k, clear) < -1e-6 * r) return true;
         return false;
       };
       // Gauss-Seidel over the particle's planes from q, to `clear` from each; `jump`: a particle
@@ -130,7 +132,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
         for (int it = 0; it < rs.iterations; ++it) {
           bool changed = false;
           for (std::size_t k = 0; k < nc; ++k) {
-            const double gap = (q - anchor[k]).dot(normal[k]) - clear;
+            const double gap = gap_of(q, k, clear);
             if (gap >= -1e-9 * r) continue;
             if (jump && gap < -2.0 * r && it == 0)
               q = anchor[k] + clear * normal[k];
@@ -150,7 +152,6 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       // its start, which lies on the approach side of every plane (each touch point was met moving
       // towards it), and the projections run again from there without the jump.
       bool bad = violated(p, r);
-      const bool checkable = all_static;
       const Vec3d p_end = ps.position(i).cast<double>();
       // On still triangles the start is on the right side of every face, and so is p if the segment
       // from the start to p crosses none of the touched faces and p lies within r of the path: then
@@ -162,13 +163,13 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
           if (crosses(p_start, q, tri[k])) return false;
         return true;
       };
-      if (!bad && checkable) bad = !valid(p);
+      if (!bad && all_static) bad = !valid(p);
       double clear = r;  // the distance the particle keeps from its planes
       if (bad) {
         ++returned;
         p = p_start;
         project(p, false, r);
-        if (checkable && !valid(p)) p = p_start;
+        if (all_static && !valid(p)) p = p_start;
         if (violated(p, r)) {
           // No place r from every plane: surfaces closer than 2r on both sides of the particle
           // (two organs or an instrument's jaws closing on blood, a fold, a rim thinner than 2r).
@@ -179,7 +180,7 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
           for (double c = 0.5 * r; c >= kLeastClearance * r && !placed; c *= 0.5) {
             Vec3d q = p;
             project(q, false, c);
-            if (!violated(q, c) && (!checkable || valid(q))) p = q, clear = c, placed = true;
+            if (!violated(q, c) && (!all_static || valid(q))) p = q, clear = c, placed = true;
           }
           if (!placed) ++unresolved;
         }
@@ -193,9 +194,9 @@ ResponseStats resolve_contacts(ParticleSet& ps, TissueSurface& surface,
       std::size_t nr = 0, closest = 0;
       double best = 1e300;
       for (std::size_t k = 0; k < nc; ++k) {
-        const double gap = (p - anchor[k]).dot(normal[k]);
+        const double gap = gap_of(p, k, clear);
         if (gap < best) best = gap, closest = k;
-        if (gap - clear <= 1e-6 * r) resting[nr++] = k;
+        if (gap <= 1e-6 * r) resting[nr++] = k;
       }
       if (nr == 0) resting[nr++] = closest;
       for (std::size_t q = 0; q < nr; ++q) {

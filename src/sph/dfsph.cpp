@@ -45,6 +45,7 @@ constexpr float kGaussSeidelRescue = 0.2f;
 // such compressions, corrects what they do over the step. Converging solves do not come near it
 // (their error falls from the first sweep on).
 constexpr float kDivergenceRunaway = 10.0f;
+constexpr Field kVelocityFields[3] = {Field::VX, Field::VY, Field::VZ};
 // Fraction of the last step's pressure the density solver starts from.
 constexpr float kWarmStart = 0.5f;
 // Boundary samples take the particle's own k (Akinci et al. 2012), which keeps the pressure
@@ -329,16 +330,12 @@ Status DfsphSolver::compute_forces(ParticleSet& ps, StepStats& stats, BoundarySa
 void DfsphSolver::save_velocities(const ParticleSet& ps) {
   const std::size_t n = ps.size();
   saved_velocities_.resize(3 * n);
-  std::copy_n(ps.data(Field::VX), n, saved_velocities_.data());
-  std::copy_n(ps.data(Field::VY), n, saved_velocities_.data() + n);
-  std::copy_n(ps.data(Field::VZ), n, saved_velocities_.data() + 2 * n);
+  for (int c = 0; c < 3; ++c) std::copy_n(ps.data(kVelocityFields[c]), n, saved_velocities_.data() + c * n);
 }
 
 void DfsphSolver::restore_velocities(ParticleSet& ps) const {
   const std::size_t n = ps.size();
-  std::copy_n(saved_velocities_.data(), n, ps.data(Field::VX));
-  std::copy_n(saved_velocities_.data() + n, n, ps.data(Field::VY));
-  std::copy_n(saved_velocities_.data() + 2 * n, n, ps.data(Field::VZ));
+  for (int c = 0; c < 3; ++c) std::copy_n(saved_velocities_.data() + c * n, n, ps.data(kVelocityFields[c]));
 }
 
 float DfsphSolver::stable_time_step(const ParticleSet&, StepLimit& limit) const {
